@@ -1,0 +1,51 @@
+cmake_minimum_required(VERSION 3.22)
+project(rhecs VERSION 0.1.0 DESCRIPTION "Stereo-vision robot hand-eye coordination" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RHECS_BUILD_TESTS "Build tests and benchmarks" ON)
+option(RHECS_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(RHECS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+set(RHECS_PLUGIN_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/rhecs/plugins")
+set(RHECS_CMAKE_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/rhecs")
+
+# Build-tree layout mirrors the install layout, so the tool finds its plugins the same way in both.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib")
+set(RHECS_BUILD_PLUGIN_DIR "${PROJECT_BINARY_DIR}/lib/rhecs/plugins")
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(TBB REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(core)
+include(core/cmake/RhecsPlugin.cmake)
+add_subdirectory(plugins)
+add_subdirectory(apps)
+
+if(RHECS_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  find_package(benchmark REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

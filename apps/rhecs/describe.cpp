@@ -1,0 +1,82 @@
+// What `rhecs describe` and `rhecs stages` print: a stage's contract, gst-inspect style.
+#include "describe.hpp"
+
+#include <sstream>
+
+namespace rhecs::app {
+
+namespace {
+std::string paramLine(const ParamSpec& p) {
+  std::ostringstream o;
+  o << "  " << p.name << "  (" << toString(p.type);
+  if (p.type == ParamType::Resource) o << " of type " << p.resource_type;
+  if (p.list_size) o << ", " << *p.list_size << " values";
+  o << ")\n      " << p.doc << "\n";
+  o << "      default: ";
+  if (p.default_value) o << "'" << formatValue(*p.default_value) << "'";
+  else o << "(required)";
+  if (p.min || p.max) {
+    o << "   range: [" << (p.min ? formatValue(*p.min) : "-inf") << ", " << (p.max ? formatValue(*p.max) : "inf") << "]";
+  }
+  if (!p.unit.empty()) o << "   unit: " << p.unit;
+  if (!p.choices.empty()) {
+    o << "   choices:";
+    for (auto& c : p.choices) o << " " << c;
+  }
+  o << "\n";
+  return o.str();
+}
+}  // namespace
+
+std::string describeStage(const StageType& t) {
+  const StageContract& c = t.contract;
+  std::ostringstream o;
+  o << "Stage " << c.type() << "\n  " << c.doc() << "\n\n";
+  o << "Plugin:    " << t.origin << "\n";
+  o << "Kind:      " << (c.isSource() ? "source (starts every frame)" : c.outputs().empty() ? "sink" : "filter") << "\n";
+  o << "Execution: " << (c.isStateless() ? "stateless: frames may run in parallel" : "stateful: one frame at a time, in frame order")
+    << "\n\nInputs:\n";
+  if (c.inputs().empty()) o << "  (none)\n";
+  for (auto& p : c.inputs())
+    o << "  " << p.name << "  <" << p.type << ">" << (p.optional ? "  optional" : "") << "\n      " << p.doc << "\n";
+  o << "\nOutputs:\n";
+  if (c.outputs().empty()) o << "  (none)\n";
+  for (auto& p : c.outputs()) o << "  " << p.name << "  <" << p.type << ">\n      " << p.doc << "\n";
+  o << "\nParameters:\n";
+  if (c.params().empty()) o << "  (none)\n";
+  for (auto& p : c.params()) o << paramLine(p);
+  return o.str();
+}
+
+std::string describeResource(const ResourceType& t) {
+  std::ostringstream o;
+  o << "Resource " << t.contract.type() << "\n  " << t.contract.doc() << "\n\nPlugin:    " << t.origin
+    << "\n\nParameters:\n";
+  if (t.contract.params().empty()) o << "  (none)\n";
+  for (auto& p : t.contract.params()) o << paramLine(p);
+  return o.str();
+}
+
+std::string describeLoadReport(const PluginLoadReport& r, bool verbose) {
+  std::ostringstream o;
+  if (verbose) {
+    o << "Plugin search path (in order):\n";
+    for (auto& d : r.search_dirs) {
+      bool missing = std::find(r.missing_dirs.begin(), r.missing_dirs.end(), d) != r.missing_dirs.end();
+      o << "  " << d << (missing ? "   (does not exist)" : "") << "\n";
+    }
+    o << "Files:\n";
+    for (auto& f : r.files) {
+      o << "  " << f.path << ": " << (f.loaded ? "loaded plugin '" + f.plugin_name + "'" : std::string("NOT LOADED")) << "\n";
+      for (auto& t : f.types) o << "      + " << t << "\n";
+      for (auto& p : f.problems) o << "      ! " << p << "\n";
+    }
+    if (r.files.empty()) o << "  (no .so files found)\n";
+  } else {
+    for (auto& f : r.files)
+      for (auto& p : f.problems) o << "warning: " << f.path << ": " << p << "\n";
+  }
+  return o.str();
+}
+
+}  // namespace rhecs::app

@@ -1,0 +1,299 @@
+// rhecs: run, check, inspect and draw pipelines.
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "describe.hpp"
+#include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/interrupt.hpp"
+#include "rhecs/engine/pipeline.hpp"
+#include "rhecs/engine/registry.hpp"
+
+namespace {
+
+constexpr int kOk = 0, kRunFailed = 1, kBadInput = 2, kInterrupted = 130;
+
+const char* kUsage = R"(usage: rhecs [--plugin-path DIR]... <command> [args]
+
+commands:
+  run FILE [--set path=value]... [--frames N] [--stats FILE]   run a pipeline
+  validate FILE [--set path=value]...                          check a pipeline, report every problem
+  stages [-v]                                                  list stage and resource types (-v: plugin load report)
+  describe TYPE                                                ports, parameters, defaults, ranges, docs of a type
+  graph FILE [--set path=value]...                             Graphviz dot of a pipeline (rhecs graph f.yaml | dot -Tpng)
+
+options:
+  --plugin-path DIR   search DIR for plugins first (repeatable; also RHECS_PLUGIN_PATH=DIR:DIR)
+  -h, --help          this help; 'rhecs COMMAND --help' for a command
+
+exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 130 interrupted (Ctrl-C)
+)";
+
+const char* kRunHelp = R"(usage: rhecs run FILE [--set path=value]... [--frames N] [--stats FILE]
+
+Runs the pipeline FILE to its end (run.frames, the source's end, or Ctrl-C), then prints a
+table of per-stage statistics and the stages' summaries.
+
+  --set path=value  override anything in the file before it is checked, e.g.
+                    --set stages.noisy.params.sigma=0.5   --set run.clock=realtime
+                    paths: name, run.KEY, stages.NAME.type, stages.NAME.params.KEY,
+                    stages.NAME.in.PORT, resources.NAME.type, resources.NAME.params.KEY
+  --frames N        same as --set run.frames=N
+  --stats FILE      also write the statistics as JSON to FILE
+)";
+
+const char* kValidateHelp = R"(usage: rhecs validate FILE [--set path=value]...
+
+Checks FILE against the installed stage contracts without running it, and prints every
+problem as file:line:col: message. Exit status 0 if valid, 2 if not.
+)";
+
+const char* kStagesHelp = R"(usage: rhecs stages [-v]
+
+Lists every stage and resource type the plugins provide. -v also shows the plugin search
+path and, for each file found, whether it loaded and why not.
+)";
+
+const char* kDescribeHelp = R"(usage: rhecs describe TYPE
+
+Prints a stage or resource type's contract: inputs and outputs with their packet types,
+parameters with type, default, range, unit and documentation.
+)";
+
+const char* kGraphHelp = R"(usage: rhecs graph FILE [--set path=value]...
+
+Prints the pipeline as a Graphviz dot graph; edges carry the port names and packet types.
+  rhecs graph pipelines/x.yaml | dot -Tpng -o x.png
+)";
+
+struct Args {
+  std::vector<std::string> plugin_dirs;
+  std::string command;
+  std::vector<std::string> rest;
+};
+
+int usageError(const std::string& message, const char* help = kUsage) {
+  std::cerr << "rhecs: " << message << "\n\n" << help;
+  return kBadInput;
+}
+
+bool wantsHelp(const std::vector<std::string>& rest) {
+  for (auto& a : rest)
+    if (a == "-h" || a == "--help") return true;
+  return false;
+}
+
+struct PipelineArgs {
+  std::string file, stats_file;
+  std::vector<std::string> overrides;
+  bool ok = false;
+};
+
+PipelineArgs parsePipelineArgs(const std::vector<std::string>& rest, bool allow_run_options, const char* help) {
+  PipelineArgs p;
+  for (std::size_t i = 0; i < rest.size(); ++i) {
+    const std::string& a = rest[i];
+    auto value = [&](const char* opt) -> const std::string* {
+      if (i + 1 >= rest.size()) {
+        usageError(std::string(opt) + " needs a value", help);
+        return nullptr;
+      }
+      return &rest[++i];
+    };
+    if (a == "--set") {
+      auto v = value("--set");
+      if (!v) return p;
+      p.overrides.push_back(*v);
+    } else if (a.rfind("--set=", 0) == 0) {
+      p.overrides.push_back(a.substr(6));
+    } else if (allow_run_options && a == "--frames") {
+      auto v = value("--frames");
+      if (!v) return p;
+      p.overrides.push_back("run.frames=" + *v);
+    } else if (allow_run_options && a == "--stats") {
+      auto v = value("--stats");
+      if (!v) return p;
+      p.stats_file = *v;
+    } else if (!a.empty() && a[0] == '-') {
+      usageError("unknown option '" + a + "'", help);
+      return p;
+    } else if (p.file.empty()) {
+      p.file = a;
+    } else {
+      usageError("unexpected argument '" + a + "' (one pipeline file at a time)", help);
+      return p;
+    }
+  }
+  if (p.file.empty()) {
+    usageError("a pipeline FILE is needed", help);
+    return p;
+  }
+  p.ok = true;
+  return p;
+}
+
+void loadPlugins(rhecs::Registry& registry, const Args& args, bool report_problems) {
+  auto report = registry.loadPlugins(rhecs::pluginSearchPath(args.plugin_dirs));
+  if (report_problems && report.problemCount())
+    std::cerr << rhecs::app::describeLoadReport(report, false) << "(details: rhecs stages -v)\n";
+}
+
+std::optional<rhecs::Pipeline> load(const PipelineArgs& p, const rhecs::Registry& registry) {
+  rhecs::PipelineLoad loaded = rhecs::loadPipelineFile(p.file, registry, p.overrides);
+  if (loaded.ok()) return std::move(loaded.pipeline);
+  for (auto& d : loaded.errors) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
+  std::cerr << loaded.errors.size() << (loaded.errors.size() == 1 ? " error" : " errors") << " in " << p.file << "\n";
+  return std::nullopt;
+}
+
+int cmdRun(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kRunHelp, kOk;
+  PipelineArgs p = parsePipelineArgs(args.rest, true, kRunHelp);
+  if (!p.ok) return kBadInput;
+  rhecs::Registry registry;
+  loadPlugins(registry, args, true);
+  auto pipeline = load(p, registry);
+  if (!pipeline) return kBadInput;
+  rhecs::Engine engine(*pipeline);
+  rhecs::RunResult result;
+  {
+    rhecs::InterruptGuard guard;
+    result = engine.run(&guard.flag());
+  }
+  std::cout << result.stats.table();
+  if (!p.stats_file.empty()) {
+    std::ofstream out(p.stats_file);
+    out << result.stats.json();
+    if (!out) {
+      std::cerr << "rhecs: cannot write statistics to '" << p.stats_file << "'\n";
+      if (result.status == rhecs::RunStatus::Completed) return kRunFailed;
+    }
+  }
+  switch (result.status) {
+    case rhecs::RunStatus::Completed: return kOk;
+    case rhecs::RunStatus::Interrupted:
+      std::cerr << "rhecs: interrupted after " << result.stats.frames << " frames; devices stopped safely\n";
+      return kInterrupted;
+    case rhecs::RunStatus::Failed:
+      std::cerr << "rhecs: " << result.error << "\n";
+      return kRunFailed;
+  }
+  return kRunFailed;
+}
+
+int cmdValidate(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kValidateHelp, kOk;
+  PipelineArgs p = parsePipelineArgs(args.rest, false, kValidateHelp);
+  if (!p.ok) return kBadInput;
+  rhecs::Registry registry;
+  loadPlugins(registry, args, true);
+  auto pipeline = load(p, registry);
+  if (!pipeline) return kBadInput;
+  std::cout << p.file << ": ok (" << pipeline->stages.size() << " stages, " << pipeline->resources.size()
+            << " resources)\n";
+  return kOk;
+}
+
+int cmdGraph(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kGraphHelp, kOk;
+  PipelineArgs p = parsePipelineArgs(args.rest, false, kGraphHelp);
+  if (!p.ok) return kBadInput;
+  rhecs::Registry registry;
+  loadPlugins(registry, args, true);
+  auto pipeline = load(p, registry);
+  if (!pipeline) return kBadInput;
+  std::cout << rhecs::toDot(*pipeline);
+  return kOk;
+}
+
+int cmdStages(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kStagesHelp, kOk;
+  bool verbose = false;
+  for (auto& a : args.rest) {
+    if (a == "-v" || a == "--verbose") verbose = true;
+    else return usageError("unknown argument '" + a + "'", kStagesHelp);
+  }
+  rhecs::Registry registry;
+  auto report = registry.loadPlugins(rhecs::pluginSearchPath(args.plugin_dirs));
+  if (verbose) std::cout << rhecs::app::describeLoadReport(report, true) << "\n";
+  else if (report.problemCount()) std::cerr << rhecs::app::describeLoadReport(report, false) << "(details: rhecs stages -v)\n";
+  std::cout << "Stage types:\n";
+  for (auto& name : registry.stageTypes()) {
+    const auto* t = registry.findStage(name);
+    std::cout << "  " << name << std::string(name.size() < 30 ? 30 - name.size() : 1, ' ') << t->contract.doc() << "\n";
+  }
+  std::cout << "Resource types:\n";
+  for (auto& name : registry.resourceTypes()) {
+    const auto* t = registry.findResource(name);
+    std::cout << "  " << name << std::string(name.size() < 30 ? 30 - name.size() : 1, ' ') << t->contract.doc() << "\n";
+  }
+  return kOk;
+}
+
+int cmdDescribe(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kDescribeHelp, kOk;
+  if (args.rest.size() != 1) return usageError("describe takes one TYPE", kDescribeHelp);
+  rhecs::Registry registry;
+  loadPlugins(registry, args, true);
+  const std::string& name = args.rest[0];
+  if (auto* s = registry.findStage(name)) return std::cout << rhecs::app::describeStage(*s), kOk;
+  if (auto* r = registry.findResource(name)) return std::cout << rhecs::app::describeResource(*r), kOk;
+  std::vector<std::string> all = registry.stageTypes();
+  for (auto& r : registry.resourceTypes()) all.push_back(r);
+  std::cerr << "rhecs: no stage or resource type '" << name << "'";
+  std::vector<std::string> close;
+  for (auto& c : all) {  // a cheap "did you mean": shared prefix or substring
+    if (c.find(name) != std::string::npos || name.find(c) != std::string::npos) close.push_back(c);
+  }
+  if (!close.empty()) {
+    std::cerr << "; did you mean:";
+    for (auto& c : close) std::cerr << " " << c;
+  }
+  std::cerr << " ('rhecs stages' lists them all)\n";
+  return kBadInput;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  int i = 1;
+  for (; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--plugin-path") {
+      if (i + 1 >= argc) return usageError("--plugin-path needs a directory");
+      args.plugin_dirs.push_back(argv[++i]);
+    } else if (a.rfind("--plugin-path=", 0) == 0) {
+      args.plugin_dirs.push_back(a.substr(14));
+    } else if (a == "-h" || a == "--help" || a == "help") {
+      std::cout << kUsage;
+      return kOk;
+    } else if (!a.empty() && a[0] == '-') {
+      return usageError("unknown option '" + a + "'");
+    } else {
+      args.command = a;
+      ++i;
+      break;
+    }
+  }
+  for (; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--plugin-path" && i + 1 < argc) args.plugin_dirs.push_back(argv[++i]);
+    else if (a.rfind("--plugin-path=", 0) == 0) args.plugin_dirs.push_back(a.substr(14));
+    else args.rest.push_back(a);
+  }
+  if (args.command.empty()) return usageError("a command is needed");
+  try {
+    if (args.command == "run") return cmdRun(args);
+    if (args.command == "validate") return cmdValidate(args);
+    if (args.command == "stages") return cmdStages(args);
+    if (args.command == "describe") return cmdDescribe(args);
+    if (args.command == "graph") return cmdGraph(args);
+  } catch (const std::exception& e) {
+    std::cerr << "rhecs: internal error: " << e.what() << "\n";
+    return kRunFailed;
+  }
+  return usageError("unknown command '" + args.command + "'");
+}

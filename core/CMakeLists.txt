@@ -1,0 +1,41 @@
+add_library(rhecs_core SHARED
+  src/engine/contract.cpp
+  src/engine/config.cpp
+  src/engine/registry.cpp
+  src/engine/plugin_loader.cpp
+  src/engine/pipeline_spec.cpp
+  src/engine/validate.cpp
+  src/engine/engine.cpp
+  src/engine/stats.cpp
+  src/engine/interrupt.cpp
+  src/engine/text.cpp
+)
+add_library(rhecs::core ALIAS rhecs_core)
+set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core VERSION ${PROJECT_VERSION} SOVERSION 0)
+# GCC 12 reports -Wdangling-pointer inside yaml-cpp 0.7's own headers (node/impl.h), a known
+# false positive of that compiler with that header; it is silenced for the one file that
+# builds YAML node trees, and nowhere else.
+set_source_files_properties(src/engine/pipeline_spec.cpp PROPERTIES COMPILE_OPTIONS "-Wno-dangling-pointer")
+target_include_directories(rhecs_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(rhecs_core PUBLIC cxx_std_20)
+target_link_libraries(rhecs_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
+target_compile_definitions(rhecs_core PRIVATE
+  RHECS_BUILD_PLUGIN_DIR="${RHECS_BUILD_PLUGIN_DIR}"
+  RHECS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${RHECS_PLUGIN_INSTALL_DIR}")
+
+install(TARGETS rhecs_core EXPORT rhecsTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/rhecs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT rhecsTargets NAMESPACE rhecs:: DESTINATION ${RHECS_CMAKE_INSTALL_DIR})
+
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/rhecsConfig.cmake.in
+  "${PROJECT_BINARY_DIR}/rhecsConfig.cmake" INSTALL_DESTINATION ${RHECS_CMAKE_INSTALL_DIR}
+  PATH_VARS RHECS_PLUGIN_INSTALL_DIR)
+write_basic_package_version_file("${PROJECT_BINARY_DIR}/rhecsConfigVersion.cmake"
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES "${PROJECT_BINARY_DIR}/rhecsConfig.cmake" "${PROJECT_BINARY_DIR}/rhecsConfigVersion.cmake"
+  cmake/RhecsPlugin.cmake DESTINATION ${RHECS_CMAKE_INSTALL_DIR})

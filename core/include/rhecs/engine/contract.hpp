@@ -1,0 +1,164 @@
+#pragma once
+// Contracts: what a stage or resource type declares about itself, in one place, readable
+// without instantiating it (MediaPipe's GetContract, gst-inspect's pad templates and
+// properties). The validator, `rhecs describe` and the engine all read the same contract.
+#include <initializer_list>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "rhecs/engine/packet.hpp"
+#include "rhecs/engine/params.hpp"
+
+namespace rhecs {
+
+struct PortSpec {
+  std::string name;
+  std::string type;  ///< PacketTraits<T>::name
+  std::string doc;
+  bool optional = false;  ///< inputs only: the stage also runs when it is absent
+};
+
+namespace detail {
+template <class T>
+constexpr ParamType paramTypeOf() {
+  if constexpr (std::is_same_v<T, bool>) return ParamType::Bool;
+  else if constexpr (std::is_integral_v<T>) return ParamType::Int;
+  else if constexpr (std::is_floating_point_v<T>) return ParamType::Double;
+  else if constexpr (std::is_same_v<T, std::vector<double>>) return ParamType::DoubleList;
+  else return ParamType::String;
+}
+template <class T>
+ParamValue toParamValue(const T& v) {
+  if constexpr (std::is_same_v<T, bool>) return ParamValue(v);
+  else if constexpr (std::is_integral_v<T>) return ParamValue(static_cast<std::int64_t>(v));
+  else if constexpr (std::is_floating_point_v<T>) return ParamValue(static_cast<double>(v));
+  else if constexpr (std::is_same_v<T, std::vector<double>>) return ParamValue(v);
+  else return ParamValue(std::string(v));
+}
+}  // namespace detail
+
+/// Parameter declarations shared by stage and resource contracts. Modifiers (range, unit,
+/// choices) apply to the parameter declared last.
+template <class Self>
+class ParamDeclarations {
+ public:
+  /// An optional parameter; its type is the default's type.
+  template <class T>
+  Self& param(std::string name, const T& default_value, std::string doc) {
+    ParamSpec p;
+    p.name = std::move(name);
+    p.type = detail::paramTypeOf<std::decay_t<T>>();
+    p.default_value = detail::toParamValue(default_value);
+    p.doc = std::move(doc);
+    params_.push_back(std::move(p));
+    return self();
+  }
+  /// A parameter the pipeline file must give.
+  template <class T>
+  Self& requiredParam(std::string name, std::string doc) {
+    ParamSpec p;
+    p.name = std::move(name);
+    p.type = detail::paramTypeOf<T>();
+    p.doc = std::move(doc);
+    params_.push_back(std::move(p));
+    return self();
+  }
+  /// A reference, by name, to a resource declared under `resources:` of the given type.
+  Self& resource(std::string name, std::string resource_type, std::string doc) {
+    ParamSpec p;
+    p.name = std::move(name);
+    p.type = ParamType::Resource;
+    p.resource_type = std::move(resource_type);
+    p.doc = std::move(doc);
+    params_.push_back(std::move(p));
+    return self();
+  }
+  Self& range(double min, double max) { last().min = min; last().max = max; return self(); }
+  Self& min(double value) { last().min = value; return self(); }
+  Self& max(double value) { last().max = value; return self(); }
+  Self& unit(std::string unit) { last().unit = std::move(unit); return self(); }
+  Self& size(std::size_t n) { last().list_size = n; return self(); }
+  Self& choices(std::initializer_list<const char*> values) {
+    for (const char* v : values) last().choices.emplace_back(v);
+    return self();
+  }
+
+  const std::vector<ParamSpec>& params() const { return params_; }
+  const ParamSpec* findParam(std::string_view name) const;
+
+ protected:
+  std::vector<ParamSpec> params_;
+
+ private:
+  Self& self() { return static_cast<Self&>(*this); }
+  ParamSpec& last();
+};
+
+template <class Self>
+const ParamSpec* ParamDeclarations<Self>::findParam(std::string_view name) const {
+  for (const ParamSpec& p : params_)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+template <class Self>
+ParamSpec& ParamDeclarations<Self>::last() {
+  if (params_.empty()) throw std::logic_error("contract: a parameter modifier needs a parameter before it");
+  return params_.back();
+}
+
+class StageContract : public ParamDeclarations<StageContract> {
+ public:
+  StageContract(std::string type, std::string doc) : type_(std::move(type)), doc_(std::move(doc)) {}
+
+  template <class T>
+  StageContract& input(std::string name, std::string doc) {
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false});
+    return *this;
+  }
+  template <class T>
+  StageContract& optionalInput(std::string name, std::string doc) {
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), true});
+    return *this;
+  }
+  template <class T>
+  StageContract& output(std::string name, std::string doc) {
+    outputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false});
+    return *this;
+  }
+  /// The stage keeps no state between frames: the engine may run several frames through it
+  /// at once. Stages are stateful (serial, in frame order) unless they say this.
+  StageContract& stateless() { stateless_ = true; return *this; }
+
+  const std::string& type() const { return type_; }
+  const std::string& doc() const { return doc_; }
+  const std::vector<PortSpec>& inputs() const { return inputs_; }
+  const std::vector<PortSpec>& outputs() const { return outputs_; }
+  bool isStateless() const { return stateless_; }
+  /// A stage without inputs is a source: it starts every frame.
+  bool isSource() const { return inputs_.empty(); }
+  const PortSpec* findInput(std::string_view name) const;
+  const PortSpec* findOutput(std::string_view name) const;
+
+ private:
+  std::string type_, doc_;
+  std::vector<PortSpec> inputs_, outputs_;
+  bool stateless_ = false;
+};
+
+class ResourceContract : public ParamDeclarations<ResourceContract> {
+ public:
+  ResourceContract(std::string type, std::string doc) : type_(std::move(type)), doc_(std::move(doc)) {}
+  const std::string& type() const { return type_; }
+  const std::string& doc() const { return doc_; }
+
+ private:
+  std::string type_, doc_;
+};
+
+/// Problems in a contract itself (a default outside its own range, duplicate port names...),
+/// found when a plugin registers it. Empty when the contract is sound.
+std::vector<std::string> checkContract(const StageContract& contract);
+std::vector<std::string> checkContract(const ResourceContract& contract);
+
+}  // namespace rhecs

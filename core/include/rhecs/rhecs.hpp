@@ -1,0 +1,9 @@
+#pragma once
+// Everything a plugin author needs.
+#include "rhecs/engine/config.hpp"
+#include "rhecs/engine/contract.hpp"
+#include "rhecs/engine/packet.hpp"
+#include "rhecs/engine/plugin.hpp"
+#include "rhecs/engine/registry.hpp"
+#include "rhecs/engine/resource.hpp"
+#include "rhecs/engine/stage.hpp"

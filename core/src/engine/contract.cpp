@@ -1,0 +1,151 @@
+#include "rhecs/engine/contract.hpp"
+
+#include <cctype>
+#include <set>
+
+#include "rhecs/engine/stage.hpp"
+#include "text.hpp"
+
+namespace rhecs {
+
+std::string toString(ParamType type) {
+  switch (type) {
+    case ParamType::Bool: return "bool";
+    case ParamType::Int: return "int";
+    case ParamType::Double: return "double";
+    case ParamType::String: return "string";
+    case ParamType::DoubleList: return "double list";
+    case ParamType::Resource: return "resource";
+  }
+  return "?";
+}
+
+std::string formatValue(const ParamValue& value) {
+  struct Visitor {
+    std::string operator()(bool b) const { return b ? "true" : "false"; }
+    std::string operator()(std::int64_t i) const { return std::to_string(i); }
+    std::string operator()(double d) const { return text::formatNumber(d); }
+    std::string operator()(const std::string& s) const { return s; }
+    std::string operator()(const std::vector<double>& l) const {
+      std::string out = "[";
+      for (std::size_t i = 0; i < l.size(); ++i) out += (i ? ", " : "") + text::formatNumber(l[i]);
+      return out + "]";
+    }
+  };
+  return std::visit(Visitor{}, value);
+}
+
+const PortSpec* StageContract::findInput(std::string_view name) const {
+  for (const PortSpec& p : inputs_)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
+const PortSpec* StageContract::findOutput(std::string_view name) const {
+  for (const PortSpec& p : outputs_)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
+namespace {
+
+bool isDottedName(const std::string& s) {
+  if (s.empty() || s.front() == '.' || s.back() == '.' || s.find('.') == std::string::npos) return false;
+  for (char c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.')) return false;
+  return true;
+}
+
+bool isIdentifier(const std::string& s) {
+  if (s.empty() || std::isdigit(static_cast<unsigned char>(s[0]))) return false;
+  for (char c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_')) return false;
+  return true;
+}
+
+void checkParams(const std::vector<ParamSpec>& params, std::vector<std::string>& problems) {
+  std::set<std::string> seen;
+  for (const ParamSpec& p : params) {
+    if (!isIdentifier(p.name)) problems.push_back("parameter name '" + p.name + "' is not an identifier");
+    if (!seen.insert(p.name).second) problems.push_back("parameter '" + p.name + "' declared twice");
+    if (p.min && p.max && *p.min > *p.max) problems.push_back("parameter '" + p.name + "': min > max");
+    if (!p.default_value) continue;
+    auto outside = [&](double v) { return (p.min && v < *p.min) || (p.max && v > *p.max); };
+    const ParamValue& d = *p.default_value;
+    bool bad = false;
+    if (auto* i = std::get_if<std::int64_t>(&d)) bad = outside(static_cast<double>(*i));
+    if (auto* x = std::get_if<double>(&d)) bad = outside(*x);
+    if (auto* l = std::get_if<std::vector<double>>(&d)) {
+      for (double v : *l) bad = bad || outside(v);
+      if (p.list_size && l->size() != *p.list_size) bad = true;
+    }
+    if (auto* s = std::get_if<std::string>(&d); s && !p.choices.empty()) {
+      bad = true;
+      for (auto& c : p.choices) bad = bad && c != *s;
+    }
+    if (bad) problems.push_back("parameter '" + p.name + "': default " + formatValue(d) + " is not valid by its own range/choices");
+  }
+}
+
+void checkPorts(const std::vector<PortSpec>& ports, const char* what, std::vector<std::string>& problems) {
+  std::set<std::string> seen;
+  for (const PortSpec& p : ports) {
+    if (!isIdentifier(p.name)) problems.push_back(std::string(what) + " port name '" + p.name + "' is not an identifier");
+    if (!seen.insert(p.name).second) problems.push_back(std::string(what) + " port '" + p.name + "' declared twice");
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> checkContract(const StageContract& c) {
+  std::vector<std::string> problems;
+  if (!isDottedName(c.type())) problems.push_back("stage type '" + c.type() + "' is not a dotted name like 'family.stage'");
+  checkPorts(c.inputs(), "input", problems);
+  checkPorts(c.outputs(), "output", problems);
+  checkParams(c.params(), problems);
+  return problems;
+}
+
+std::vector<std::string> checkContract(const ResourceContract& c) {
+  std::vector<std::string> problems;
+  if (c.type().empty() || c.type().find_first_of(" \t:") != std::string::npos)
+    problems.push_back("resource type '" + c.type() + "' is not a valid name");
+  checkParams(c.params(), problems);
+  return problems;
+}
+
+// ---- Frame ---------------------------------------------------------------------------------
+
+namespace {
+std::vector<std::string> portNames(const std::vector<PortSpec>& ports) {
+  std::vector<std::string> names;
+  for (auto& p : ports) names.push_back(p.name);
+  return names;
+}
+}  // namespace
+
+std::size_t Frame::inputIndex(std::string_view port) const {
+  const auto& ins = contract_.inputs();
+  for (std::size_t i = 0; i < ins.size(); ++i)
+    if (ins[i].name == port) return i;
+  throw std::logic_error("no input port '" + std::string(port) + "' (inputs: " + text::join(portNames(ins)) + ")");
+}
+
+std::size_t Frame::outputIndex(std::string_view port) const {
+  const auto& outs = contract_.outputs();
+  for (std::size_t i = 0; i < outs.size(); ++i)
+    if (outs[i].name == port) return i;
+  throw std::logic_error("no output port '" + std::string(port) + "' (outputs: " + text::join(portNames(outs)) + ")");
+}
+
+void Frame::checkType(std::size_t output, std::string_view type) const {
+  const PortSpec& p = contract_.outputs()[output];
+  if (p.type != type)
+    throw PacketTypeError("output '" + p.name + "' is declared '" + p.type + "', emitted '" + std::string(type) + "'");
+}
+
+void Frame::missingInput(std::string_view port) const {
+  throw std::logic_error("input '" + std::string(port) + "' is absent this frame (declare it required, or read it with tryIn)");
+}
+
+}  // namespace rhecs

@@ -1,0 +1,434 @@
+// The engine: a validated Pipeline → a oneTBB flow graph, run to the end, with clean stops.
+#include "rhecs/engine/engine.hpp"
+
+#include <oneapi/tbb/flow_graph.h>
+
+#include <array>
+#include <chrono>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <unordered_map>
+
+namespace rhecs {
+
+namespace flow = tbb::flow;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+constexpr std::size_t kMaxUpstreams = 8;   // join arity the engine instantiates
+constexpr std::size_t kMaxInputs = 32;
+
+/// What travels on a graph edge: one stage's outputs for one frame. `outputs` is null when the
+/// stage did not run on this frame (a required input was absent, or the run is failing);
+/// the message still travels so that joins downstream complete and the frame is accounted for.
+struct Msg {
+  std::uint64_t seq = 0;    // consecutive, per frame that entered the graph (join key, sequencer order)
+  std::uint64_t index = 0;  // the source's frame number (gaps where a realtime clock dropped frames)
+  double time_s = 0;
+  Clock::time_point started{};
+  std::shared_ptr<const std::vector<Packet>> outputs;
+  std::uint64_t key() const { return seq; }
+};
+
+template <std::size_t>
+using MsgAt = Msg;
+template <std::size_t... I>
+std::tuple<MsgAt<I>...> tupleOf(std::index_sequence<I...>);
+template <std::size_t N>
+using MsgTuple = decltype(tupleOf(std::make_index_sequence<N>{}));
+
+using Body = std::function<Msg(const Msg* const* upstream)>;
+
+struct GraphNode {
+  virtual ~GraphNode() = default;
+  virtual flow::receiver<Msg>& input(std::size_t slot) = 0;
+  virtual flow::sender<Msg>& output() = 0;
+};
+
+/// A stage fed by one upstream stage.
+struct SingleInputNode final : GraphNode {
+  std::optional<flow::sequencer_node<Msg>> order;
+  flow::function_node<Msg, Msg> fn;
+  SingleInputNode(flow::graph& g, bool serial, Body body)
+      : fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Msg& m) {
+          const Msg* ups[1] = {&m};
+          return body(ups);
+        }) {
+    if (serial) {
+      order.emplace(g, [](const Msg& m) { return m.seq; });
+      flow::make_edge(*order, fn);
+    }
+  }
+  flow::receiver<Msg>& input(std::size_t) override { return order ? static_cast<flow::receiver<Msg>&>(*order) : fn; }
+  flow::sender<Msg>& output() override { return fn; }
+};
+
+/// A stage fed by N upstream stages: their messages for a frame are joined on the sequence
+/// number (key matching), then, for a stateful stage, put back in frame order.
+template <std::size_t N>
+struct JoinInputNode final : GraphNode {
+  using Tuple = MsgTuple<N>;
+  flow::join_node<Tuple, flow::key_matching<std::uint64_t>> join;
+  std::optional<flow::sequencer_node<Tuple>> order;
+  flow::function_node<Tuple, Msg> fn;
+  std::array<flow::receiver<Msg>*, N> ports{};
+
+  struct KeyOf {
+    std::uint64_t operator()(const Msg& m) const { return m.seq; }
+  };
+  JoinInputNode(flow::graph& g, bool serial, Body body)
+      : JoinInputNode(g, serial, std::move(body), std::make_index_sequence<N>{}) {}
+  template <std::size_t... I>
+  JoinInputNode(flow::graph& g, bool serial, Body body, std::index_sequence<I...>)
+      : join(g, ((void)I, KeyOf{})...), fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Tuple& t) {
+          return std::apply([&](const auto&... m) {
+            const Msg* ups[N] = {&m...};
+            return body(ups);
+          }, t);
+        }) {
+    if (serial) {
+      order.emplace(g, [](const Tuple& t) { return std::get<0>(t).seq; });
+      flow::make_edge(join, *order);
+      flow::make_edge(*order, fn);
+    } else {
+      flow::make_edge(join, fn);
+    }
+    ((ports[I] = &flow::input_port<I>(join)), ...);
+  }
+  flow::receiver<Msg>& input(std::size_t slot) override { return *ports[slot]; }
+  flow::sender<Msg>& output() override { return fn; }
+};
+
+template <std::size_t... I>
+std::unique_ptr<GraphNode> makeJoin(std::size_t n, flow::graph& g, bool serial, Body body, std::index_sequence<I...>) {
+  std::unique_ptr<GraphNode> node;
+  ((n == I + 2 ? (node = std::make_unique<JoinInputNode<I + 2>>(g, serial, body), 0) : 0), ...);
+  return node;
+}
+
+std::unique_ptr<GraphNode> makeNode(std::size_t upstreams, flow::graph& g, bool serial, Body body) {
+  if (upstreams == 1) return std::make_unique<SingleInputNode>(g, serial, std::move(body));
+  return makeJoin(upstreams, g, serial, std::move(body), std::make_index_sequence<kMaxUpstreams - 1>{});
+}
+
+struct StageRuntime {
+  const PipelineStage* spec = nullptr;
+  const StageContract* contract = nullptr;
+  std::unique_ptr<Stage> stage;
+  std::vector<std::size_t> upstreams;  // distinct upstream stages; position = join port
+  struct Slot {
+    std::size_t upstream = 0, output = 0;
+  };
+  std::vector<std::optional<Slot>> input_slots;  // per contract input
+  bool has_consumers = false;
+  std::unique_ptr<GraphNode> node;
+
+  std::mutex stats_mutex;
+  std::vector<float> latency_us;
+  std::uint64_t frames = 0, skipped = 0;
+  double busy_s = 0;
+};
+
+}  // namespace
+
+struct Engine::Impl {
+  const Pipeline& pipeline;
+  std::vector<std::shared_ptr<Resource>> resources;
+  std::vector<std::unique_ptr<StageRuntime>> stages;
+
+  std::atomic<bool> failed{false};
+  std::mutex fail_mutex;
+  std::string error;
+  flow::graph* graph = nullptr;
+  const std::atomic<bool>* stop_request = nullptr;
+  std::atomic<bool> interrupted{false};
+  std::atomic<int> in_flight{0};
+  std::uint64_t entered = 0, dropped = 0;
+  std::vector<float> frame_latency_us;
+
+  explicit Impl(const Pipeline& p) : pipeline(p) {}
+
+  std::string who(const StageRuntime& rt) const {
+    return "stage '" + rt.spec->name + "' (" + rt.contract->type() + ")";
+  }
+
+  void fail(std::string message) {
+    {
+      std::lock_guard lock(fail_mutex);
+      if (failed.exchange(true)) return;  // the first failure is the one reported
+      error = std::move(message);
+    }
+    if (graph) graph->cancel();
+  }
+
+  bool stopRequested() {
+    if (failed.load(std::memory_order_relaxed)) return true;
+    if (stop_request && stop_request->load(std::memory_order_relaxed)) {
+      interrupted = true;
+      return true;
+    }
+    return false;
+  }
+
+  /// Runs a stage on one frame; never throws.
+  Msg runStage(StageRuntime& rt, const Msg& head, const Msg* const* ups, bool* end_of_stream = nullptr) {
+    Msg out{head.seq, head.index, head.time_s, head.started, nullptr};
+    if (failed.load(std::memory_order_relaxed)) return out;
+    const Packet* inputs[kMaxInputs];
+    const auto& ins = rt.contract->inputs();
+    for (std::size_t i = 0; i < ins.size(); ++i) {
+      inputs[i] = nullptr;
+      if (const auto& slot = rt.input_slots[i]) {
+        const Msg* up = ups[slot->upstream];
+        if (up->outputs) {
+          const Packet* p = &(*up->outputs)[slot->output];
+          if (!p->empty()) inputs[i] = p;
+        }
+      }
+      if (!inputs[i] && !ins[i].optional) {
+        std::lock_guard lock(rt.stats_mutex);
+        ++rt.skipped;
+        return out;
+      }
+    }
+    auto outputs = std::make_shared<std::vector<Packet>>(rt.contract->outputs().size());
+    Frame frame(*rt.contract, head.index, head.time_s, inputs, outputs->data());
+    const auto t0 = Clock::now();
+    try {
+      rt.stage->process(frame);
+    } catch (const std::exception& e) {
+      fail(who(rt) + " failed on frame " + std::to_string(head.index) + ": " + e.what());
+      return out;
+    } catch (...) {
+      fail(who(rt) + " failed on frame " + std::to_string(head.index) + ": unknown exception");
+      return out;
+    }
+    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    {
+      std::lock_guard lock(rt.stats_mutex);
+      ++rt.frames;
+      rt.busy_s += dt;
+      rt.latency_us.push_back(static_cast<float>(dt * 1e6));
+    }
+    if (end_of_stream) *end_of_stream = frame.isEndOfStream();
+    out.outputs = std::move(outputs);
+    return out;
+  }
+
+  bool createAll() {
+    RunInfo info{pipeline.run.rate_hz, pipeline.run.clock == ClockKind::Realtime};
+    std::map<std::string, std::shared_ptr<Resource>, std::less<>> by_name;
+    auto resourcesOf = [&](const std::vector<ParamSpec>& specs, const std::map<std::string, ParamValue, std::less<>>& params) {
+      std::map<std::string, std::shared_ptr<Resource>, std::less<>> out;
+      for (const ParamSpec& p : specs)
+        if (p.type == ParamType::Resource) out[p.name] = by_name.at(std::get<std::string>(params.at(p.name)));
+      return out;
+    };
+    for (const PipelineResource& r : pipeline.resources) {
+      try {
+        Config cfg(r.name, r.type->contract.type(), r.params, resourcesOf(r.type->contract.params(), r.params), info);
+        auto res = r.type->create(cfg);
+        if (!res) throw std::runtime_error("the factory returned nothing");
+        by_name[r.name] = res;
+        resources.push_back(std::move(res));
+      } catch (const std::exception& e) {
+        fail("resource '" + r.name + "' (" + r.type->contract.type() + ") failed to start: " + e.what());
+        return false;
+      }
+    }
+    for (const PipelineStage& s : pipeline.stages) {
+      auto rt = std::make_unique<StageRuntime>();
+      rt->spec = &s;
+      rt->contract = &s.type->contract;
+      try {
+        Config cfg(s.name, rt->contract->type(), s.params, resourcesOf(rt->contract->params(), s.params), info);
+        rt->stage = s.type->create(cfg);
+        if (!rt->stage) throw std::runtime_error("the factory returned nothing");
+      } catch (const std::exception& e) {
+        fail(who(*rt) + " failed to start: " + e.what());
+        return false;
+      }
+      stages.push_back(std::move(rt));
+    }
+    return true;
+  }
+
+  void wire() {
+    for (auto& rt : stages) {
+      const auto& ins = rt->contract->inputs();
+      if (ins.size() > kMaxInputs) throw std::logic_error(who(*rt) + " declares more than 32 inputs");
+      rt->input_slots.assign(ins.size(), std::nullopt);
+      for (const InputBinding& b : rt->spec->inputs) {
+        auto it = std::find(rt->upstreams.begin(), rt->upstreams.end(), b.from_stage);
+        std::size_t slot = static_cast<std::size_t>(it - rt->upstreams.begin());
+        if (it == rt->upstreams.end()) rt->upstreams.push_back(b.from_stage);
+        std::size_t port = static_cast<std::size_t>(rt->contract->findInput(b.port) - ins.data());
+        rt->input_slots[port] = StageRuntime::Slot{slot, b.from_output};
+        stages[b.from_stage]->has_consumers = true;
+      }
+      if (rt->upstreams.size() > kMaxUpstreams)
+        throw std::logic_error(who(*rt) + " joins " + std::to_string(rt->upstreams.size()) +
+                               " upstream stages; at most 8 are supported");
+    }
+  }
+
+  RunResult run(const std::atomic<bool>* stop) {
+    stop_request = stop;
+    RunResult result;
+    const auto wall0 = Clock::now();
+    bool created = createAll();
+    if (created) {
+      try {
+        wire();
+        runGraph();
+      } catch (const std::exception& e) {
+        fail(std::string("engine error: ") + e.what());
+      }
+    }
+    graph = nullptr;
+    // Safe stop after a failure or an interruption: stages downstream first (actuators are
+    // near the end of the graph), then resources.
+    if (failed || interrupted) {
+      for (auto it = stages.rbegin(); it != stages.rend(); ++it) (*it)->stage->safeStop();
+      for (auto it = resources.rbegin(); it != resources.rend(); ++it) (*it)->safeStop();
+    }
+    for (auto& rt : stages) {
+      try {
+        rt->stage->close();
+      } catch (const std::exception& e) {
+        fail(who(*rt) + " failed to close: " + e.what());
+      }
+    }
+    result.status = failed ? RunStatus::Failed : interrupted ? RunStatus::Interrupted : RunStatus::Completed;
+    result.error = error;
+    RunStats& st = result.stats;
+    st.pipeline = pipeline.name;
+    st.frames = entered;
+    st.dropped_frames = dropped;
+    st.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
+    st.frames_per_s = st.wall_s > 0 ? static_cast<double>(entered) / st.wall_s : 0;
+    LatencySummary fl = summarizeLatencies(std::move(frame_latency_us));
+    st.frame_latency_p50_us = fl.p50;
+    st.frame_latency_p99_us = fl.p99;
+    for (auto& rt : stages) {
+      StageStats ss;
+      ss.name = rt->spec->name;
+      ss.type = rt->contract->type();
+      ss.frames = rt->frames;
+      ss.skipped = rt->skipped;
+      ss.busy_s = rt->busy_s;
+      LatencySummary l = summarizeLatencies(std::move(rt->latency_us));
+      ss.mean_us = l.mean, ss.p50_us = l.p50, ss.p99_us = l.p99, ss.max_us = l.max;
+      try {
+        ss.summary = rt->stage->summary();
+      } catch (const std::exception& e) {
+        fail(who(*rt) + " failed to summarize: " + e.what());
+      }
+      st.stages.push_back(std::move(ss));
+    }
+    if (failed && result.status != RunStatus::Failed) result.status = RunStatus::Failed, result.error = error;
+    return result;
+  }
+
+  void runGraph() {
+    flow::graph g;
+    graph = &g;
+    // The stage nodes belong to this graph: they must go before it does, however we leave.
+    struct NodesBeforeGraph {
+      std::vector<std::unique_ptr<StageRuntime>>& stages;
+      ~NodesBeforeGraph() {
+        for (auto& rt : stages) rt->node.reset();
+      }
+    } nodes_before_graph{stages};
+    const RunOptions& opt = pipeline.run;
+    StageRuntime& source = *stages.front();
+    const bool realtime = opt.clock == ClockKind::Realtime;
+    const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / opt.rate_hz));
+    const auto start = Clock::now();
+    std::uint64_t next_index = 0;
+
+    flow::input_node<Msg> input(g, [&, this](tbb::flow_control& fc) -> Msg {
+      for (;;) {
+        if (stopRequested() || (opt.frames && entered >= opt.frames)) {
+          fc.stop();
+          return {};
+        }
+        const std::uint64_t index = next_index++;
+        double time_s = static_cast<double>(index) / opt.rate_hz;
+        if (realtime) {
+          const auto tick = start + period * static_cast<long>(index);
+          while (Clock::now() < tick) {  // sleep in slices so that a stop is seen promptly
+            if (stopRequested()) break;
+            std::this_thread::sleep_for(std::min<Clock::duration>(tick - Clock::now(), std::chrono::milliseconds(10)));
+          }
+          if (stopRequested()) continue;
+          if (in_flight.load() >= opt.max_in_flight) {  // the graph is behind: this frame is lost
+            ++dropped;
+            continue;
+          }
+          time_s = std::chrono::duration<double>(Clock::now() - start).count();
+        }
+        Msg head{entered, index, time_s, Clock::now(), nullptr};
+        bool end_of_stream = false;
+        Msg m = runStage(source, head, nullptr, &end_of_stream);
+        if (failed || end_of_stream) {
+          fc.stop();
+          return {};
+        }
+        ++entered;
+        in_flight.fetch_add(1);
+        return m;
+      }
+    });
+    flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(opt.max_in_flight));
+    flow::make_edge(input, limiter);
+
+    // frame_done: the frame has left every terminal stage → it is no longer in flight.
+    std::size_t terminals = 0;
+    for (auto& rt : stages) terminals += rt->has_consumers ? 0 : 1;
+    std::unordered_map<std::uint64_t, std::size_t> arrivals;
+    flow::function_node<Msg, flow::continue_msg> done(g, flow::serial, [&](const Msg& m) {
+      if (terminals > 1 && ++arrivals[m.seq] < terminals) return flow::continue_msg();
+      if (terminals > 1) arrivals.erase(m.seq);
+      frame_latency_us.push_back(static_cast<float>(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count()));
+      in_flight.fetch_sub(1);
+      limiter.decrementer().try_put(1);
+      return flow::continue_msg();
+    });
+
+    for (std::size_t i = 1; i < stages.size(); ++i) {
+      StageRuntime& rt = *stages[i];
+      rt.node = makeNode(rt.upstreams.size(), g, !rt.contract->isStateless(), [this, &rt](const Msg* const* ups) {
+        return runStage(rt, *ups[0], ups);
+      });
+    }
+    for (std::size_t i = 1; i < stages.size(); ++i) {
+      StageRuntime& rt = *stages[i];
+      for (std::size_t slot = 0; slot < rt.upstreams.size(); ++slot) {
+        std::size_t up = rt.upstreams[slot];
+        flow::sender<Msg>& from = up == 0 ? static_cast<flow::sender<Msg>&>(limiter) : stages[up]->node->output();
+        flow::make_edge(from, rt.node->input(slot));
+      }
+      if (!rt.has_consumers) flow::make_edge(rt.node->output(), done);
+    }
+    if (!source.has_consumers) flow::make_edge(limiter, done);
+
+    input.activate();
+    g.wait_for_all();
+    graph = nullptr;
+  }
+};
+
+Engine::Engine(const Pipeline& pipeline) : impl_(std::make_unique<Impl>(pipeline)) {}
+Engine::~Engine() = default;
+
+RunResult Engine::run(const std::atomic<bool>* stop_request) {
+  auto impl = std::make_unique<Impl>(impl_->pipeline);  // each run starts from fresh stages
+  std::swap(impl, impl_);
+  return impl_->run(stop_request);
+}
+
+}  // namespace rhecs

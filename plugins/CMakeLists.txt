@@ -1,0 +1,2 @@
+# One folder per plugin family; one .cpp per stage.
+add_subdirectory(signal)
