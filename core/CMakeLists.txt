@@ -11,7 +11,7 @@ add_library(rhecs_core SHARED
   src/engine/text.cpp
 )
 add_library(rhecs::core ALIAS rhecs_core)
-set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core VERSION ${PROJECT_VERSION} SOVERSION 0)
+set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION 0)
 # GCC 12 reports -Wdangling-pointer inside yaml-cpp 0.7's own headers (node/impl.h), a known
 # false positive of that compiler with that header; it is silenced for the one file that
 # builds YAML node trees, and nowhere else.

@@ -1,1 +1,49 @@
-# placeholder, filled below
+include(GoogleTest)
+
+set(RHECS_TEST_PLUGIN_DIR "${PROJECT_BINARY_DIR}/tests/plugins")
+set(RHECS_BAD_PLUGIN_DIR "${PROJECT_BINARY_DIR}/tests/bad_plugins")
+
+# The probe the test stages report to, shared by the test plugin and the test programs.
+add_library(rhecs_test_probe SHARED plugins/probe.cpp)
+target_include_directories(rhecs_test_probe PUBLIC plugins)
+
+rhecs_add_plugin(rhecs_test SOURCES plugins/test_stages.cpp LIBRARIES rhecs_test_probe
+                 OUTPUT_DIRECTORY "${RHECS_TEST_PLUGIN_DIR}")
+
+# Plugins that must fail to load, each for its own reason.
+add_library(not_a_plugin MODULE bad_plugins/not_a_plugin.cpp)
+set_target_properties(not_a_plugin PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY "${RHECS_BAD_PLUGIN_DIR}")
+rhecs_add_plugin(wrong_abi SOURCES bad_plugins/wrong_abi.cpp OUTPUT_DIRECTORY "${RHECS_BAD_PLUGIN_DIR}")
+rhecs_add_plugin(duplicate SOURCES bad_plugins/duplicate.cpp OUTPUT_DIRECTORY "${RHECS_BAD_PLUGIN_DIR}")
+configure_file(bad_plugins/garbage.so.in "${RHECS_BAD_PLUGIN_DIR}/garbage.so" COPYONLY)
+
+set(RHECS_TEST_DEFINITIONS
+  RHECS_TEST_PLUGIN_DIR="${RHECS_TEST_PLUGIN_DIR}"
+  RHECS_BAD_PLUGIN_DIR="${RHECS_BAD_PLUGIN_DIR}"
+  RHECS_PLUGIN_DIR="${RHECS_BUILD_PLUGIN_DIR}"
+  RHECS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RHECS_BINARY="$<TARGET_FILE:rhecs>")
+
+function(rhecs_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE rhecs_core rhecs_test_probe GTest::gtest_main Threads::Threads)
+  target_compile_definitions(${name} PRIVATE ${RHECS_TEST_DEFINITIONS})
+  add_dependencies(${name} rhecs_test rhecs_signal not_a_plugin wrong_abi duplicate rhecs)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endfunction()
+
+rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
+target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
+rhecs_test(test_cli integration/test_cli.cpp)
+
+# A plugin built out of tree against the installed package, run by the installed tool.
+add_test(NAME out_of_tree_plugin
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+          -DWORK_DIR=${PROJECT_BINARY_DIR}/out_of_tree -DGENERATOR=${CMAKE_GENERATOR}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/out_of_tree/run_test.cmake)
+set_tests_properties(out_of_tree_plugin PROPERTIES TIMEOUT 300)
+
+add_executable(bench_engine bench/bench_engine.cpp)
+target_link_libraries(bench_engine PRIVATE rhecs_core benchmark::benchmark)
+target_compile_definitions(bench_engine PRIVATE ${RHECS_TEST_DEFINITIONS})
+add_dependencies(bench_engine rhecs_test)

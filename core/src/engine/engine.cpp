@@ -146,7 +146,9 @@ struct Engine::Impl {
   const std::atomic<bool>* stop_request = nullptr;
   std::atomic<bool> interrupted{false};
   std::atomic<int> in_flight{0};
-  std::uint64_t entered = 0, dropped = 0;
+  std::atomic<bool> source_ended{false};
+  std::atomic<std::uint64_t> entered{0};
+  std::uint64_t dropped = 0;
   std::vector<float> frame_latency_us;
 
   explicit Impl(const Pipeline& p) : pipeline(p) {}
@@ -309,7 +311,7 @@ struct Engine::Impl {
     st.frames = entered;
     st.dropped_frames = dropped;
     st.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
-    st.frames_per_s = st.wall_s > 0 ? static_cast<double>(entered) / st.wall_s : 0;
+    st.frames_per_s = st.wall_s > 0 ? static_cast<double>(st.frames) / st.wall_s : 0;
     LatencySummary fl = summarizeLatencies(std::move(frame_latency_us));
     st.frame_latency_p50_us = fl.p50;
     st.frame_latency_p99_us = fl.p99;
@@ -350,9 +352,13 @@ struct Engine::Impl {
     const auto start = Clock::now();
     std::uint64_t next_index = 0;
 
-    flow::input_node<Msg> input(g, [&, this](tbb::flow_control& fc) -> Msg {
+    // The input node only issues ticks (frame number, time). oneTBB's input_node fetches one
+    // item ahead of what its successor accepts, so the source stage itself runs after the
+    // limiter: a camera grabs a frame only when the graph has room for it, never ahead.
+    std::uint64_t next_seq = 0;
+    flow::input_node<Msg> ticks(g, [&, this](tbb::flow_control& fc) -> Msg {
       for (;;) {
-        if (stopRequested() || (opt.frames && entered >= opt.frames)) {
+        if (stopRequested() || source_ended.load() || (opt.frames && next_seq >= opt.frames)) {
           fc.stop();
           return {};
         }
@@ -371,20 +377,26 @@ struct Engine::Impl {
           }
           time_s = std::chrono::duration<double>(Clock::now() - start).count();
         }
-        Msg head{entered, index, time_s, Clock::now(), nullptr};
-        bool end_of_stream = false;
-        Msg m = runStage(source, head, nullptr, &end_of_stream);
-        if (failed || end_of_stream) {
-          fc.stop();
-          return {};
-        }
-        ++entered;
         in_flight.fetch_add(1);
-        return m;
+        return Msg{next_seq++, index, time_s, {}, nullptr};
       }
     });
     flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(opt.max_in_flight));
-    flow::make_edge(input, limiter);
+    flow::make_edge(ticks, limiter);
+    flow::function_node<Msg, Msg> source_node(g, flow::serial, [&, this](const Msg& tick) {
+      Msg head = tick;
+      head.started = Clock::now();
+      if (source_ended.load()) return head;  // admitted before the end was known: passes empty
+      bool end_of_stream = false;
+      Msg m = runStage(source, head, nullptr, &end_of_stream);
+      if (end_of_stream) {
+        source_ended = true;
+        return head;
+      }
+      if (m.outputs) ++entered;
+      return m;
+    });
+    flow::make_edge(limiter, source_node);
 
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
     std::size_t terminals = 0;
@@ -409,14 +421,14 @@ struct Engine::Impl {
       StageRuntime& rt = *stages[i];
       for (std::size_t slot = 0; slot < rt.upstreams.size(); ++slot) {
         std::size_t up = rt.upstreams[slot];
-        flow::sender<Msg>& from = up == 0 ? static_cast<flow::sender<Msg>&>(limiter) : stages[up]->node->output();
+        flow::sender<Msg>& from = up == 0 ? static_cast<flow::sender<Msg>&>(source_node) : stages[up]->node->output();
         flow::make_edge(from, rt.node->input(slot));
       }
       if (!rt.has_consumers) flow::make_edge(rt.node->output(), done);
     }
-    if (!source.has_consumers) flow::make_edge(limiter, done);
+    if (!source.has_consumers) flow::make_edge(source_node, done);
 
-    input.activate();
+    ticks.activate();
     g.wait_for_all();
     graph = nullptr;
   }

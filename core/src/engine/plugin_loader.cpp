@@ -29,6 +29,11 @@ std::vector<std::string> pluginSearchPath(const std::vector<std::string>& explic
   std::vector<std::string> dirs;
   for (const auto& d : explicit_dirs) splitPath(d, dirs);
   if (const char* env = std::getenv("RHECS_PLUGIN_PATH")) splitPath(env, dirs);
+  // Next to this core library: the build tree's plugins for a build, the prefix's for an
+  // install, wherever the install was moved to.
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&pluginSearchPath), &info) && info.dli_fname)
+    dirs.push_back((fs::path(info.dli_fname).parent_path() / "rhecs" / "plugins").string());
   dirs.push_back(RHECS_BUILD_PLUGIN_DIR);
   dirs.push_back(RHECS_INSTALL_PLUGIN_DIR);
   // The same folder named twice is searched once, at its first place.

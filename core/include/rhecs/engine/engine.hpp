@@ -1,7 +1,7 @@
 #pragma once
 // Engine: runs a validated Pipeline on a oneTBB flow graph.
 //
-//   source ─► limiter(max_in_flight) ─► stages … ─► frame_done ─┐
+//   ticks ─► limiter(max_in_flight) ─► source stage ─► stages … ─► frame_done ─┐
 //      ▲          ▲ decrement                                    │
 //      └──────────┴──────────────────────────────────────────────┘
 // Every stage passes every frame on (empty when it was skipped), so joins on the frame

@@ -1,0 +1,28 @@
+# Installs the built rhecs into a scratch prefix, builds tests/out_of_tree against it with
+# find_package(rhecs), and runs a pipeline using the new stage with the installed tool.
+# The check: |(1.5 + 2.5) - 1.5| = 2.5 exactly, as the run summary's max_abs_error.
+file(REMOVE_RECURSE "${WORK_DIR}")
+set(prefix "${WORK_DIR}/prefix")
+function(run)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "failed (${rc}): ${ARGN}\n${out}\n${err}")
+  endif()
+  set(out "${out}" PARENT_SCOPE)
+endfunction()
+run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}")
+run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/tests/out_of_tree" -B "${WORK_DIR}/build" -G "${GENERATOR}"
+    -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release)
+run(${CMAKE_COMMAND} --build "${WORK_DIR}/build")
+if(NOT EXISTS "${WORK_DIR}/build/my_plugin.so")
+  message(FATAL_ERROR "the out-of-tree plugin was not built")
+endif()
+run("${prefix}/bin/rhecs" --plugin-path "${WORK_DIR}/build" describe my.offset)
+if(NOT out MATCHES "Stage my.offset")
+  message(FATAL_ERROR "describe did not show the stage:\n${out}")
+endif()
+run("${prefix}/bin/rhecs" --plugin-path "${WORK_DIR}/build" run "${SOURCE_DIR}/tests/out_of_tree/pipeline.yaml")
+if(NOT out MATCHES "check.max_abs_error = 2.5\n" OR NOT out MATCHES "10 frames in")
+  message(FATAL_ERROR "unexpected run output:\n${out}")
+endif()
+message(STATUS "out-of-tree plugin ran:\n${out}")

@@ -1,0 +1,309 @@
+// Engine semantics, observed from inside the stages (the Probe): order, joins, in-flight
+// bounds, failures and safe stops, interruption, the clocks.
+#include <chrono>
+#include <future>
+
+#include "helpers.hpp"
+#include "probe.hpp"
+#include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/interrupt.hpp"
+
+using rhecs::RunResult;
+using rhecs::RunStatus;
+using rhecs::test::allErrors;
+using rhecs::test::loadText;
+using rhecs::test::Probe;
+
+namespace {
+
+/// Runs a pipeline on another thread and fails the test (instead of hanging) after 30 s.
+RunResult runWithDeadline(const std::string& yaml, const std::vector<std::string>& overrides = {},
+                          const std::atomic<bool>* stop = nullptr) {
+  auto l = loadText(yaml, overrides);
+  EXPECT_TRUE(l.ok()) << allErrors(l);
+  if (!l.ok()) return {};
+  Probe::get().reset();
+  rhecs::Engine engine(*l.pipeline);
+  auto future = std::async(std::launch::async, [&] { return engine.run(stop); });
+  if (future.wait_for(std::chrono::seconds(30)) != std::future_status::ready) {
+    ADD_FAILURE() << "the run did not finish within 30 s (deadlock?)";
+    std::abort();  // cannot recover a hung graph; abort so the test fails loudly
+  }
+  return future.get();
+}
+
+bool contains(const std::vector<std::string>& v, const std::string& s) {
+  return std::find(v.begin(), v.end(), s) != v.end();
+}
+
+const rhecs::StageStats& statsOf(const RunResult& r, const std::string& name) {
+  for (auto& s : r.stats.stages)
+    if (s.name == name) return s;
+  throw std::runtime_error("no stage " + name);
+}
+
+std::vector<std::uint64_t> iota(std::uint64_t n) {
+  std::vector<std::uint64_t> v(n);
+  for (std::uint64_t i = 0; i < n; ++i) v[i] = i;
+  return v;
+}
+
+const char* kScrambleThenSerial = R"(stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value }, params: { max_delay_us: 400 } }
+  sink: { type: test.sink, in: { in: mid.out } }
+run: { frames: 300, max_in_flight: 8 }
+)";
+
+}  // namespace
+
+TEST(Engine, StatefulStageSeesFramesInOrderBehindAParallelStage) {
+  RunResult r = runWithDeadline(kScrambleThenSerial);
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(Probe::get().order("sink"), iota(300));
+  // The premise: the stateless stage really did run frames concurrently and out of order.
+  auto mid = Probe::get().order("mid");
+  ASSERT_EQ(mid.size(), 300u);
+  EXPECT_FALSE(std::is_sorted(mid.begin(), mid.end()));
+  EXPECT_GE(Probe::get().maxConcurrent(), 2);
+  EXPECT_EQ(r.stats.frames, 300u);
+  EXPECT_EQ(statsOf(r, "sink").frames, 300u);
+}
+
+TEST(Engine, InFlightNeverExceedsTheLimitAndReachesIt) {
+  // A slow sink at the end: frames queue up in front of it, as many as the limiter lets in.
+  const char* slow_sink = R"(stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value }, params: { max_delay_us: 50 } }
+  sink: { type: test.sink, in: { in: mid.out }, params: { sleep_us: 300 } }
+)";
+  for (int limit : {1, 3, 6}) {
+    RunResult r = runWithDeadline(slow_sink, {"run.max_in_flight=" + std::to_string(limit), "run.frames=100"});
+    ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+    EXPECT_LE(Probe::get().maxInFlight(), limit);
+    EXPECT_EQ(Probe::get().maxInFlight(), limit) << "a slow middle stage should fill the pipeline";
+  }
+}
+
+TEST(Engine, JoinsMatchFramesEvenWhenBranchesReorder) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  a:    { type: test.delay, in: { in: src.value }, params: { max_delay_us: 300 } }
+  b:    { type: test.delay, in: { in: src.value }, params: { max_delay_us: 50 } }
+  add:  { type: test.add, in: { a: a.out, b: b.out } }
+  sink: { type: test.sink, in: { in: add.sum, extra: src.value } }
+run: { frames: 200, max_in_flight: 8 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;  // test.add throws on a mismatched join
+  EXPECT_EQ(Probe::get().order("add").size(), 200u);
+  EXPECT_EQ(Probe::get().order("sink"), iota(200));
+}
+
+TEST(Engine, AFrameDroppedOnOneBranchIsSkippedDownstreamWithoutStallingTheJoin) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  a:    { type: test.delay, in: { in: src.value }, params: { skip_every: 5, max_delay_us: 100 } }
+  b:    { type: test.delay, in: { in: src.value } }
+  add:  { type: test.add, in: { a: a.out, b: b.out } }
+  sink: { type: test.sink, in: { in: add.sum } }
+run: { frames: 100, max_in_flight: 4 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(statsOf(r, "add").frames, 80u);
+  EXPECT_EQ(statsOf(r, "add").skipped, 20u);
+  EXPECT_EQ(statsOf(r, "sink").skipped, 20u);
+  auto seen = Probe::get().order("sink");
+  ASSERT_EQ(seen.size(), 80u);
+  for (auto i : seen) EXPECT_NE(i % 5, 0u);
+}
+
+TEST(Engine, OptionalInputIsAbsentWhenNotConnected) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 5 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  for (auto& e : Probe::get().events()) EXPECT_EQ(e.rfind("extra:", 0), std::string::npos);
+}
+
+TEST(Engine, SeveralSinksAllSeeEveryFrame) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:   { type: test.source }
+  d:     { type: test.delay, in: { in: src.value }, params: { max_delay_us: 100 } }
+  sink1: { type: test.sink, in: { in: src.value } }
+  sink2: { type: test.sink, in: { in: d.out } }
+run: { frames: 120, max_in_flight: 3 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(Probe::get().order("sink1"), iota(120));
+  EXPECT_EQ(Probe::get().order("sink2"), iota(120));
+}
+
+TEST(Engine, SourceEndOfStreamEndsTheRun) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source, params: { end_at: 25 } }
+  sink: { type: test.sink, in: { in: src.value } }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.frames, 25u);
+  EXPECT_EQ(Probe::get().order("sink"), iota(25));
+}
+
+TEST(Engine, AnExceptionStopsTheRunAndEveryStageAndResourceGetsItsSafeStop) {
+  for (int in_flight : {1, 8}) {
+    RunResult r = runWithDeadline(R"(resources:
+  dev: { type: test.device, params: { label: arm } }
+stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value }, params: { max_delay_us: 100 } }
+  sink: { type: test.sink, in: { in: mid.out }, params: { throw_at: 50 } }
+  act:  { type: test.actuator, in: { in: src.value }, params: { device: dev } }
+run: { frames: 100000 }
+)", {"run.max_in_flight=" + std::to_string(in_flight)});
+    ASSERT_EQ(r.status, RunStatus::Failed);
+    EXPECT_EQ(r.error, "stage 'sink' (test.sink) failed on frame 50: boom at frame 50");
+    auto events = Probe::get().events();
+    for (auto name : {"src", "mid", "sink", "act", "arm"}) EXPECT_TRUE(contains(events, std::string("safeStop:") + name)) << name;
+    for (auto name : {"src", "mid", "sink", "act"}) EXPECT_TRUE(contains(events, std::string("close:") + name)) << name;
+    // Stages stop after safeStop, then resources: the device is stopped last.
+    EXPECT_EQ(std::find(events.begin(), events.end(), "safeStop:arm") - events.begin(),
+              std::find(events.begin(), events.end(), "close:src") - events.begin() - 1);
+    EXPECT_LT(r.stats.frames, 50u + 10u) << "the source must stop soon after the failure";
+    EXPECT_EQ(Probe::get().order("sink").back(), 50u);
+  }
+}
+
+TEST(Engine, AnExceptionInAParallelStageIsReportedWithItsFrame) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value }, params: { throw_at: 17, max_delay_us: 50 } }
+  sink: { type: test.sink, in: { in: mid.out } }
+run: { frames: 1000, max_in_flight: 8 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Failed);
+  EXPECT_EQ(r.error, "stage 'mid' (test.delay) failed on frame 17: delay failed on purpose");
+  auto sink = Probe::get().order("sink");
+  EXPECT_TRUE(std::find(sink.begin(), sink.end(), 17u) == sink.end());
+}
+
+TEST(Engine, AStageThatFailsToStartStopsEverythingAlreadyStarted) {
+  RunResult r = runWithDeadline(R"(resources:
+  dev: { type: test.device, params: { label: arm } }
+stages:
+  src:  { type: test.source }
+  bad:  { type: test.fail_start, in: { in: src.value } }
+run: { frames: 10 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Failed);
+  EXPECT_EQ(r.error, "stage 'bad' (test.fail_start) failed to start: cannot open device /dev/nothing");
+  auto events = Probe::get().events();
+  EXPECT_TRUE(contains(events, "safeStop:arm"));
+  EXPECT_TRUE(contains(events, "safeStop:src"));
+  EXPECT_TRUE(Probe::get().order("src").empty());
+}
+
+TEST(Engine, SigintStopsCleanlyWithSafeStops) {
+  rhecs::InterruptGuard guard;
+  RunResult r = runWithDeadline(R"(resources:
+  dev: { type: test.device, params: { label: arm } }
+stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value }, params: { sigint_at: 30 } }
+  act:  { type: test.actuator, in: { in: src.value }, params: { device: dev } }
+run: { frames: 0, max_in_flight: 2 }
+)", {}, &guard.flag());
+  ASSERT_EQ(r.status, RunStatus::Interrupted) << r.error;
+  EXPECT_GE(r.stats.frames, 31u);
+  EXPECT_LE(r.stats.frames, 34u);
+  auto events = Probe::get().events();
+  EXPECT_TRUE(contains(events, "safeStop:arm"));
+  EXPECT_TRUE(contains(events, "safeStop:act"));
+  // frames already in flight were finished, not abandoned
+  EXPECT_EQ(Probe::get().order("sink").size(), r.stats.frames);
+}
+
+TEST(Engine, SimulatedClockIsDeterministic) {
+  const char* yaml = R"(stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value }, params: { max_delay_us: 50 } }
+  sink: { type: test.sink, in: { in: mid.out } }
+run: { frames: 200, max_in_flight: 4, rate_hz: 50 }
+)";
+  runWithDeadline(yaml);
+  auto times1 = Probe::get().times("sink");
+  auto order1 = Probe::get().order("sink");
+  runWithDeadline(yaml);
+  EXPECT_EQ(Probe::get().times("sink"), times1);
+  EXPECT_EQ(Probe::get().order("sink"), order1);
+  ASSERT_EQ(times1.size(), 200u);
+  for (std::size_t i = 0; i < times1.size(); ++i) EXPECT_EQ(times1[i], static_cast<double>(i) / 50.0);
+}
+
+TEST(Engine, SignalPipelineGivesBitIdenticalResultsRunToRun) {
+  std::string yaml = std::string("stages:\n") +
+                     "  sine:   { type: signal.sine }\n"
+                     "  noisy:  { type: signal.noise, in: { in: sine.value }, params: { sigma: 0.3 } }\n"
+                     "  smooth: { type: signal.lowpass, in: { in: noisy.out } }\n"
+                     "  check:  { type: signal.compare, in: { measured: smooth.out, reference: sine.value } }\n"
+                     "run: { frames: 500, max_in_flight: 8 }\n";
+  RunResult a = runWithDeadline(yaml), b = runWithDeadline(yaml);
+  ASSERT_EQ(a.status, RunStatus::Completed);
+  EXPECT_EQ(statsOf(a, "check").summary, statsOf(b, "check").summary);
+}
+
+TEST(Engine, RealtimeClockPacesFrames) {
+  auto t0 = std::chrono::steady_clock::now();
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 30, clock: realtime, rate_hz: 200 }
+)");
+  double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.dropped_frames, 0u);
+  EXPECT_GE(wall, 29.0 / 200.0);  // frame 29 is not due before 145 ms
+  auto times = Probe::get().times("sink");
+  ASSERT_EQ(times.size(), 30u);
+  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_GE(times[i], static_cast<double>(i) / 200.0);
+}
+
+TEST(Engine, RealtimeClockDropsFramesWhenTheGraphIsBehind) {
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value }, params: { sleep_us: 12000 } }
+run: { frames: 20, clock: realtime, rate_hz: 250, max_in_flight: 1 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.frames, 20u);
+  // Each frame takes >= 12 ms, the camera ticks every 4 ms: at least two of every three ticks are lost.
+  EXPECT_GE(r.stats.dropped_frames, 2u * 19u);
+  auto seen = Probe::get().order("sink");
+  ASSERT_EQ(seen.size(), 20u);
+  EXPECT_EQ(seen.back() + 1, r.stats.frames + r.stats.dropped_frames);  // frame numbers count the lost ones
+}
+
+TEST(Engine, StatsCountFramesAndLatency) {
+  RunResult r = runWithDeadline(kScrambleThenSerial, {"run.frames=50"});
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  const auto& mid = statsOf(r, "mid");
+  EXPECT_EQ(mid.frames, 50u);
+  EXPECT_GT(mid.mean_us, 0.0);
+  EXPECT_LE(mid.p50_us, mid.p99_us);
+  EXPECT_LE(mid.p99_us, mid.max_us);
+  EXPECT_LT(mid.max_us, 400.0 + 5000.0);  // a 0-400 us sleep, with scheduling slack
+  EXPECT_EQ(statsOf(r, "sink").summary.at(0).first, "frames_seen");
+  EXPECT_EQ(statsOf(r, "sink").summary.at(0).second, 50.0);
+  std::string json = r.stats.json();
+  EXPECT_NE(json.find("\"name\": \"mid\", \"type\": \"test.delay\", \"frames\": 50"), std::string::npos) << json;
+}
+
+TEST(Latency, SummaryUsesNearestRankPercentiles) {
+  std::vector<float> s;
+  for (int i = 1; i <= 100; ++i) s.push_back(static_cast<float>(i));
+  auto l = rhecs::summarizeLatencies(s);
+  EXPECT_DOUBLE_EQ(l.mean, 50.5);
+  EXPECT_DOUBLE_EQ(l.p50, 50);
+  EXPECT_DOUBLE_EQ(l.p99, 99);
+  EXPECT_DOUBLE_EQ(l.max, 100);
+}

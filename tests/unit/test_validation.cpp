@@ -1,0 +1,339 @@
+// Every kind of pipeline validation error, asserting its place (line:col) and its message.
+#include "helpers.hpp"
+
+using rhecs::test::allErrors;
+using rhecs::test::hasError;
+using rhecs::test::loadText;
+
+namespace {
+// A valid base: line numbers below refer to these lines.
+const char* kValid = R"(name: ok
+stages:
+  src:  { type: test.source }
+  mid:  { type: test.delay, in: { in: src.value } }
+  sink: { type: test.sink, in: { in: mid.out } }
+run: { frames: 10 }
+)";
+}  // namespace
+
+TEST(Validation, AValidPipelineLoadsInTopologicalOrder) {
+  auto l = loadText(kValid);
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  const auto& p = *l.pipeline;
+  EXPECT_EQ(p.name, "ok");
+  ASSERT_EQ(p.stages.size(), 3u);
+  EXPECT_EQ(p.stages[0].name, "src");
+  EXPECT_EQ(p.stages[2].name, "sink");
+  EXPECT_EQ(p.stages[2].inputs.at(0).from_stage, 1u);
+  EXPECT_EQ(p.run.frames, 10u);
+  EXPECT_EQ(p.stages[1].params.at("max_delay_us"), rhecs::ParamValue(0.0));  // default filled in
+}
+
+TEST(Validation, StagesOutOfOrderInTheFileAreSorted) {
+  auto l = loadText(R"(stages:
+  sink: { type: test.sink, in: { in: mid.out } }
+  mid:  { type: test.delay, in: { in: src.value } }
+  src:  { type: test.source }
+)");
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->stages[0].name, "src");
+  EXPECT_EQ(l.pipeline->stages[1].name, "mid");
+  EXPECT_EQ(l.pipeline->stages[2].name, "sink");
+  EXPECT_EQ(l.pipeline->name, "t");  // from the file name
+}
+
+TEST(Validation, MalformedYaml) {
+  auto l = loadText("stages:\n  src: { type: test.source\n  x: 1\n");
+  ASSERT_FALSE(l.ok());
+  ASSERT_EQ(l.errors.size(), 1u);
+  EXPECT_NE(l.errors[0].message.find("malformed YAML"), std::string::npos);
+  EXPECT_GT(l.errors[0].loc.line, 0);
+}
+
+TEST(Validation, RootMustBeAMap) {
+  auto l = loadText("- a\n- b\n");
+  EXPECT_TRUE(hasError(l, 1, 1, "must be a map with 'stages:'"));
+}
+
+TEST(Validation, UnknownTopLevelKeySuggests) {
+  auto l = loadText(std::string(kValid) + "stagse: {}\n");
+  EXPECT_TRUE(hasError(l, 7, 1, "unknown top-level key 'stagse'"));
+  EXPECT_TRUE(hasError(l, 7, 1, "did you mean 'stages'"));
+}
+
+TEST(Validation, UnknownStageTypeListsClosestNames) {
+  auto l = loadText(R"(stages:
+  src: { type: test.sorce }
+)");
+  EXPECT_TRUE(hasError(l, 2, 16, "unknown stage type 'test.sorce'"));
+  EXPECT_TRUE(hasError(l, 2, 16, "did you mean 'test.source'"));
+}
+
+TEST(Validation, AResourceTypeUnderStagesIsExplained) {
+  auto l = loadText(R"(stages:
+  dev: { type: test.device }
+)");
+  EXPECT_TRUE(hasError(l, 2, 16, "is a resource type: it belongs under resources:"));
+}
+
+TEST(Validation, UnknownStageKey) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source, parms: {} }
+)");
+  EXPECT_TRUE(hasError(l, 2, 29, "unknown key 'parms'"));
+  EXPECT_TRUE(hasError(l, 2, 29, "did you mean 'params'"));
+}
+
+TEST(Validation, MissingType) {
+  auto l = loadText(R"(stages:
+  src: { params: {} }
+)");
+  EXPECT_TRUE(hasError(l, 2, 3, "stage 'src' has no 'type:'"));
+}
+
+TEST(Validation, UnknownInputPort) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { inn: src.value, in: src.value } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 34, "has no input 'inn' (did you mean 'in'"));
+  EXPECT_TRUE(hasError(l, 3, 34, "inputs: in, extra"));
+}
+
+TEST(Validation, UnknownOutputPortInAReference) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.valeu } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 38, "stage 'src' (test.source) has no output 'valeu' (did you mean 'value'"));
+}
+
+TEST(Validation, ReferenceMustBeStageDotPort) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 38, "must name an output as 'stage.port'"));
+}
+
+TEST(Validation, ReferenceToUnknownStage) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: scr.value } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 38, "no stage named 'scr' (did you mean 'src'"));
+}
+
+TEST(Validation, UnknownParameterSuggests) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source, params: { end_ta: 3 } }
+)");
+  EXPECT_TRUE(hasError(l, 2, 39, "unknown parameter 'end_ta'"));
+  EXPECT_TRUE(hasError(l, 2, 39, "did you mean 'end_at'"));
+  EXPECT_TRUE(hasError(l, 2, 39, "parameters: end_at, spin_us"));
+}
+
+namespace {
+std::string paramsStage(const std::string& params) {
+  return "stages:\n  src: { type: test.source }\n  p: { type: test.params, in: { in: src.value }, params: { " + params +
+         " } }\n";
+}
+// Column of the first value in the params map above: "  p: { type: test.params, in: { in: src.value }, params: { "
+constexpr int kParamCol = 60;
+}  // namespace
+
+TEST(Validation, WrongValueTypes) {
+  auto l = loadText(paramsStage("label: x, count: abc"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 17, "parameter 'count' of stage 'p' (test.params) expects an integer, got 'abc'"));
+  l = loadText(paramsStage("label: x, count: 1.5"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 17, "expects an integer, got '1.5'"));
+  l = loadText(paramsStage("label: x, gain: [1]"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 16, "expects a number, got a list"));
+  l = loadText(paramsStage("label: x, flag: 3"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 16, "expects true or false, got '3'"));
+  l = loadText(paramsStage("label: x, weights: 2"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 19, "expects a list of numbers"));
+  l = loadText(paramsStage("label: [a]"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 7, "expects a string, got a list"));
+}
+
+TEST(Validation, ValuesOutOfRange) {
+  auto l = loadText(paramsStage("label: x, gain: 12.5"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 16, "12.5 is out of range [-10, 10] 1"));
+  l = loadText(paramsStage("label: x, count: -1"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 17, "-1 is out of range [0, 100]"));
+  l = loadText(paramsStage("label: x, weights: [1, 9, 2]"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 23, "list item 9 is out of range [0, 5]"));
+  l = loadText(paramsStage("label: x, weights: [1, 2]"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 19, "expects exactly 3 numbers, got 2"));
+}
+
+TEST(Validation, ChoicesAreListed) {
+  auto l = loadText(paramsStage("label: x, mode: exakt"));
+  EXPECT_TRUE(hasError(l, 3, kParamCol + 16, "'exakt' is not one of 'fast', 'exact' or 'robust' (did you mean 'exact'"));
+}
+
+TEST(Validation, MissingRequiredParameter) {
+  auto l = loadText(paramsStage("gain: 2"));
+  EXPECT_TRUE(hasError(l, 3, 3, "stage 'p' (test.params) needs parameter 'label' (string: a required name)"));
+}
+
+TEST(Validation, MissingRequiredInput) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  add:  { type: test.add, in: { a: src.value } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 3, "stage 'add' (test.add) needs input 'b'"));
+}
+
+TEST(Validation, OutputConnectedToAnInputOfAnotherType) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.double_source }
+  sink: { type: test.sink, in: { in: src.value } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 38, "input 'in' of stage 'sink' (test.sink) takes 'int', but src.value is 'double'"));
+}
+
+TEST(Validation, UnknownResourceAndWrongResourceType) {
+  auto l = loadText(R"(resources:
+  dev:  { type: test.device }
+  link: { type: test.linked, params: { base: dve } }
+stages:
+  src:  { type: test.source }
+  act:  { type: test.actuator, in: { in: src.value }, params: { device: link } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 46, "no resource named 'dve' under resources:; declared: dev, link (did you mean 'dev'"));
+  EXPECT_TRUE(hasError(l, 6, 73, "resource 'link' is a 'test.linked', this parameter needs a 'test.device'"));
+}
+
+TEST(Validation, UnknownResourceType) {
+  auto l = loadText(R"(resources:
+  dev: { type: test.devise }
+stages:
+  src: { type: test.source }
+)");
+  EXPECT_TRUE(hasError(l, 2, 16, "unknown resource type 'test.devise' (did you mean 'test.device'"));
+}
+
+TEST(Validation, ResourcesAreCreatedAfterThoseTheyName) {
+  auto l = loadText(R"(resources:
+  link: { type: test.linked, params: { base: dev } }
+  dev:  { type: test.device }
+stages:
+  src:  { type: test.source }
+  act:  { type: test.actuator, in: { in: src.value }, params: { device: dev } }
+)");
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->resources[0].name, "dev");
+  EXPECT_EQ(l.pipeline->resources[1].name, "link");
+}
+
+TEST(Validation, DuplicateNames) {
+  auto l = loadText(R"(resources:
+  src: { type: test.device }
+stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+  sink: { type: test.sink, in: { in: src.value } }
+)");
+  EXPECT_TRUE(hasError(l, 4, 3, "duplicate name 'src' (first at line 2)"));
+  EXPECT_TRUE(hasError(l, 6, 3, "duplicate name 'sink' (first at line 5)"));
+}
+
+TEST(Validation, DuplicateParameterKey) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source, params: { end_at: 1, end_at: 2 } }
+)");
+  EXPECT_TRUE(hasError(l, 2, 50, "duplicate key 'end_at'"));
+}
+
+TEST(Validation, ACycleIsReportedWithItsPath) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source }
+  a:   { type: test.add, in: { a: src.value, b: c.out } }
+  b:   { type: test.delay, in: { in: a.sum } }
+  c:   { type: test.delay, in: { in: b.out } }
+)");
+  ASSERT_FALSE(l.ok());
+  bool found = false;
+  for (auto& d : l.errors)
+    if (d.message.find("the stages form a cycle: ") != std::string::npos) {
+      found = true;
+      // the path closes on itself, whichever stage it starts at
+      EXPECT_TRUE(d.message.find("a -> b -> c -> a") != std::string::npos ||
+                  d.message.find("b -> c -> a -> b") != std::string::npos ||
+                  d.message.find("c -> a -> b -> c") != std::string::npos)
+          << d.message;
+    }
+  EXPECT_TRUE(found) << allErrors(l);
+}
+
+TEST(Validation, ExactlyOneSource) {
+  auto l = loadText(R"(stages:
+  one: { type: test.source }
+  two: { type: test.double_source }
+)");
+  EXPECT_TRUE(hasError(l, 3, 3, "exactly one source stage"));
+  EXPECT_TRUE(hasError(l, 3, 3, "found 2: one, two"));
+}
+
+TEST(Validation, RunOptions) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source }
+run: { frames: -3, max_in_flight: 0, clock: realtim, rate: 5 }
+)");
+  EXPECT_TRUE(hasError(l, 3, 16, "run.frames expects a whole number >= 0"));
+  EXPECT_TRUE(hasError(l, 3, 35, "run.max_in_flight expects a whole number in [1, 64]"));
+  EXPECT_TRUE(hasError(l, 3, 45, "run.clock expects 'simulated' or 'realtime', got 'realtim' (did you mean 'realtime'"));
+  EXPECT_TRUE(hasError(l, 3, 54, "unknown run option 'rate'"));
+}
+
+TEST(Validation, EveryProblemIsReportedNotJustTheFirst) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source, params: { end_at: x } }
+  mid:  { type: test.delya, in: { in: src.value } }
+  sink: { type: test.sink, in: { in: src.nothing }, params: { throw_at: 1.5 } }
+run: { clock: fast }
+)");
+  ASSERT_FALSE(l.ok());
+  EXPECT_EQ(l.errors.size(), 5u) << allErrors(l);
+}
+
+TEST(Validation, OverridesChangeParametersAndRunOptions) {
+  auto l = loadText(kValid, {"stages.mid.params.max_delay_us=25", "run.frames=99", "run.clock=realtime"});
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->stages[1].params.at("max_delay_us"), rhecs::ParamValue(25.0));
+  EXPECT_EQ(l.pipeline->run.frames, 99u);
+  EXPECT_EQ(l.pipeline->run.clock, rhecs::ClockKind::Realtime);
+}
+
+TEST(Validation, OverridesAreValidatedLikeTheFile) {
+  auto l = loadText(kValid, {"stages.mid.params.max_delay_us=-1"});
+  ASSERT_FALSE(l.ok());
+  EXPECT_EQ(l.errors[0].loc.str(), "--set stages.mid.params.max_delay_us=-1");
+  EXPECT_NE(l.errors[0].message.find("out of range [0, inf]"), std::string::npos);
+
+  l = loadText(kValid, {"stages.mdi.params.x=1"});
+  EXPECT_NE(allErrors(l).find("no stage named 'mdi' in the pipeline; stages: src, mid, sink (did you mean 'mid'"),
+            std::string::npos)
+      << allErrors(l);
+  l = loadText(kValid, {"stages.mid.parameters.x=1"});
+  EXPECT_NE(allErrors(l).find("cannot override 'stages.mid.parameters.x'"), std::string::npos) << allErrors(l);
+  l = loadText(kValid, {"novalue"});
+  EXPECT_NE(allErrors(l).find("expected path=value"), std::string::npos);
+  l = loadText(kValid, {"stages.mid.params.max_delay_us=[1,"});
+  EXPECT_NE(allErrors(l).find("value is not valid YAML"), std::string::npos);
+}
+
+TEST(Validation, OverrideCanSwapAStageType) {
+  auto l = loadText(kValid, {"stages.mid.type=test.pass"});
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->stages[1].type->contract.type(), "test.pass");
+}
+
+TEST(Validation, DotGraphShowsPortTypes) {
+  auto l = loadText(kValid);
+  ASSERT_TRUE(l.ok());
+  std::string dot = rhecs::toDot(*l.pipeline);
+  EXPECT_NE(dot.find("\"src\" -> \"mid\" [label=\"value → in\\nint\"]"), std::string::npos) << dot;
+}
