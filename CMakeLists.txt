@@ -20,7 +20,7 @@ endif()
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(RHECS_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -12,10 +12,6 @@ add_library(rhecs_core SHARED
 )
 add_library(rhecs::core ALIAS rhecs_core)
 set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION 0)
-# GCC 12 reports -Wdangling-pointer inside yaml-cpp 0.7's own headers (node/impl.h), a known
-# false positive of that compiler with that header; it is silenced for the one file that
-# builds YAML node trees, and nowhere else.
-set_source_files_properties(src/engine/pipeline_spec.cpp PROPERTIES COMPILE_OPTIONS "-Wno-dangling-pointer")
 target_include_directories(rhecs_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -208,6 +208,18 @@ class Spin : public Stage {
   double spin_us_;
 };
 
+/// Ten optional inputs, for the join-arity limit.
+class Many : public Stage {
+ public:
+  static StageContract contract() {
+    StageContract c("test.many", "Sink with ten optional inputs in0..in9.");
+    for (int i = 0; i < 10; ++i) c.optionalInput<std::int64_t>("in" + std::to_string(i), "value");
+    return c;
+  }
+  explicit Many(const Config&) {}
+  void process(Frame&) override {}
+};
+
 class FailStart : public Stage {
  public:
   static StageContract contract() {
@@ -264,6 +276,7 @@ RHECS_PLUGIN(test_stages) {
   registry.addStage<PassSerial>();
   registry.addStage<Spin>();
   registry.addStage<FailStart>();
+  registry.addStage<Many>();
   registry.addStage<Actuator>();
   registry.addResource<Device>();
   registry.addResource<Linked>();

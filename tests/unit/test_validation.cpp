@@ -337,3 +337,19 @@ TEST(Validation, DotGraphShowsPortTypes) {
   std::string dot = rhecs::toDot(*l.pipeline);
   EXPECT_NE(dot.find("\"src\" -> \"mid\" [label=\"value → in\\nint\"]"), std::string::npos) << dot;
 }
+
+TEST(Validation, AtMostEightUpstreamStagesPerJoin) {
+  auto pipeline = [](int branches) {
+    std::string yaml = "stages:\n  src: { type: test.source }\n";
+    std::string ins;
+    for (int i = 0; i < branches; ++i) {
+      yaml += "  d" + std::to_string(i) + ": { type: test.delay, in: { in: src.value } }\n";
+      ins += (i ? ", in" : "in") + std::to_string(i) + ": d" + std::to_string(i) + ".out";
+    }
+    return yaml + "  m: { type: test.many, in: { " + ins + " } }\n";
+  };
+  auto l = loadText(pipeline(8));
+  EXPECT_TRUE(l.ok()) << allErrors(l);
+  l = loadText(pipeline(9));
+  EXPECT_TRUE(hasError(l, 12, 3, "takes inputs from 9 different stages; the engine joins at most 8"));
+}

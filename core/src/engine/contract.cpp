@@ -101,6 +101,7 @@ std::vector<std::string> checkContract(const StageContract& c) {
   std::vector<std::string> problems;
   if (!isDottedName(c.type())) problems.push_back("stage type '" + c.type() + "' is not a dotted name like 'family.stage'");
   checkPorts(c.inputs(), "input", problems);
+  if (c.inputs().size() > 32) problems.push_back("more than 32 inputs");
   checkPorts(c.outputs(), "output", problems);
   checkParams(c.params(), problems);
   return problems;

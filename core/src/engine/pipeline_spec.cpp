@@ -44,7 +44,7 @@ struct Parser {
   void forEachKey(const YAML::Node& map, const std::string& what, Fn&& fn) {
     std::map<std::string, int> first_line;
     for (auto it = map.begin(); it != map.end(); ++it) {
-      const YAML::Node& key = it->first;
+      const YAML::Node key = it->first;  // a copy: it-> yields a temporary proxy
       if (!key.IsScalar()) {
         error(loc(key), what + ": keys must be plain names, got " + kindOf(key));
         continue;
@@ -55,7 +55,8 @@ struct Parser {
         error(loc(key), "duplicate key '" + k + "' in " + what + " (first at line " + std::to_string(pos->second) + ")");
         continue;
       }
-      fn(k, key, it->second);
+      const YAML::Node value = it->second;
+      fn(k, key, value);
     }
   }
 
@@ -78,8 +79,8 @@ struct Parser {
       return;
     }
     for (auto it = map.begin(); it != map.end(); ++it) {
-      const YAML::Node& key = it->first;
-      const YAML::Node& body = it->second;
+      const YAML::Node key = it->first;  // a copy: it-> yields a temporary proxy
+      const YAML::Node body = it->second;
       if (!key.IsScalar()) {
         error(loc(key), std::string(section) + ": names must be plain identifiers");
         continue;

@@ -395,6 +395,10 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
     if (!contract.isSource() && ps.inputs.empty() && std::none_of(contract.inputs().begin(), contract.inputs().end(),
                                                                   [](auto& p) { return !p.optional; }))
       c.error(st.loc, owner + " has no connected input; only a source stage (one without inputs) runs on its own");
+    std::set<std::size_t> upstream(sdeps[i].begin(), sdeps[i].end());
+    if (upstream.size() > 8)
+      c.error(st.loc, owner + " takes inputs from " + std::to_string(upstream.size()) +
+                          " different stages; the engine joins at most 8 (merge some upstream first)");
     // inputs in contract order, whatever the order in the file
     std::sort(ps.inputs.begin(), ps.inputs.end(), [&](const InputBinding& a, const InputBinding& b) {
       auto pos = [&](const std::string& n) { return contract.findInput(n) - contract.inputs().data(); };
