@@ -9,6 +9,9 @@ add_library(rhecs_core SHARED
   src/engine/stats.cpp
   src/engine/interrupt.cpp
   src/engine/text.cpp
+  src/domain/camera_model.cpp
+  src/domain/finger_kinematics.cpp
+  src/domain/stereo_rig.cpp
 )
 add_library(rhecs::core ALIAS rhecs_core)
 set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION 0)

@@ -1,0 +1,115 @@
+#pragma once
+// The camera model of the paper (§5, Tsai's model), with the physical pan-tilt head of SPEC §2.
+//
+// Conventions, kept here and nowhere else:
+//  * world → camera, paper eq. 4 (row vectors): [xc yc zc] = [xw yw zw] R + T, i.e. with
+//    column vectors x_c = Rᵀ x_w + T; R = Rx(θx)·Ry(θy)·Rz(θz) with the matrices as printed.
+//  * camera frame: z along the optical axis (forward), x right in the image, y down.
+//  * sensor plane: undistorted Xu = f xc/zc, Yu = f yc/zc (metres); Tsai radial distortion
+//    Xu = Xd (1 + q ρ²), ρ² = Xd² + Yd² (eqs. 5–7); pixels u = sx Xd/dx + cx, v = Yd/dy + cy.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <optional>
+
+namespace rhecs {
+
+/// Tsai's intrinsic parameters. Defaults: 640×480, 8 mm lens on a 1/3" CCD (SPEC §2).
+struct TsaiIntrinsics {
+  double focal_m = 0.008;           ///< f, effective focal length
+  double scale_x = 1.0;             ///< sx, horizontal scale factor
+  double pitch_x_m = 7.5e-6;        ///< dx, pixel pitch along x
+  double pitch_y_m = 7.5e-6;        ///< dy
+  double centre_x_px = 320.0;       ///< cx, image centre
+  double centre_y_px = 240.0;       ///< cy
+  double kappa_per_m2 = 0.0;        ///< q, radial distortion coefficient (1/m² of sensor)
+  int width_px = 640;
+  int height_px = 480;
+
+  double focalX_px() const { return scale_x * focal_m / pitch_x_m; }
+  double focalY_px() const { return focal_m / pitch_y_m; }
+};
+
+/// Paper eq. 4's rotation: R = Rx(θx)·Ry(θy)·Rz(θz), matrices exactly as printed.
+Eigen::Matrix3d paperRotation(double theta_x_rad, double theta_y_rad, double theta_z_rad);
+/// Inverse of paperRotation for |θy| < 90°: (θx, θy, θz).
+Eigen::Vector3d paperAngles(const Eigen::Matrix3d& R);
+
+/// World → camera in the paper's convention: x_c = Rᵀ x_w + T.
+struct CameraPose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d T = Eigen::Vector3d::Zero();
+
+  /// From the camera's pose in the world (camera → world: rotation of the camera axes and the
+  /// optical centre).
+  static CameraPose fromCameraToWorld(const Eigen::Isometry3d& camera_to_world);
+  /// A camera at `centre` looking at `target`, image "up" towards `up` (world).
+  static CameraPose lookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
+                           const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ());
+  Eigen::Isometry3d cameraToWorld() const;
+  Eigen::Vector3d centre() const { return -R * T; }  ///< optical centre in the world
+};
+
+/// Radial distortion on the sensor plane (metres).
+Eigen::Vector2d undistortSensor(const Eigen::Vector2d& distorted_m, double kappa_per_m2);  ///< eqs. 5–6, closed form
+/// The inverse: the distorted point whose undistortion is `undistorted_m` (Newton on the radial
+/// cubic q r³ + r − ru = 0). nullopt where no distorted point maps there (q < 0, far out).
+std::optional<Eigen::Vector2d> distortSensor(const Eigen::Vector2d& undistorted_m, double kappa_per_m2);
+
+struct Ray {
+  Eigen::Vector3d origin;     ///< the optical centre, world
+  Eigen::Vector3d direction;  ///< unit, world
+};
+
+class CameraModel {
+ public:
+  CameraModel() = default;
+  CameraModel(const TsaiIntrinsics& intrinsics, const CameraPose& pose) : k_(intrinsics), pose_(pose) {}
+
+  const TsaiIntrinsics& intrinsics() const { return k_; }
+  const CameraPose& pose() const { return pose_; }
+  void setPose(const CameraPose& pose) { pose_ = pose; }
+
+  Eigen::Vector3d toCamera(const Eigen::Vector3d& world) const { return pose_.R.transpose() * world + pose_.T; }
+  Eigen::Vector2d sensorToPixel(const Eigen::Vector2d& distorted_m) const;
+  Eigen::Vector2d pixelToSensor(const Eigen::Vector2d& pixel) const;
+
+  /// World point → distorted pixel. nullopt behind the camera (zc ≤ 0) or where distortion has no inverse.
+  std::optional<Eigen::Vector2d> projectPoint(const Eigen::Vector3d& world) const;
+  /// World point → undistorted sensor coordinates (Xu, Yu), metres. nullopt behind the camera.
+  std::optional<Eigen::Vector2d> projectUndistorted(const Eigen::Vector3d& world) const;
+  /// Distorted pixel → the world ray through it (undistortion, then through (Xu, Yu, f)).
+  Ray backProject(const Eigen::Vector2d& pixel) const;
+  /// Undistorted sensor point → the world ray through it.
+  Ray rayThroughSensor(const Eigen::Vector2d& undistorted_m) const;
+  /// ∂(u, v)/∂(x_w, y_w, z_w) of projectPoint, analytic. Requires the point in front of the camera.
+  Eigen::Matrix<double, 2, 3> imageJacobian(const Eigen::Vector3d& world) const;
+  bool inImage(const Eigen::Vector2d& pixel) const {
+    return pixel.x() >= 0 && pixel.y() >= 0 && pixel.x() <= k_.width_px && pixel.y() <= k_.height_px;
+  }
+
+ private:
+  TsaiIntrinsics k_;
+  CameraPose pose_;
+};
+
+/// A pan-tilt head (SPEC §2): pan α about the head's vertical axis, then tilt β about its
+/// horizontal axis after the pan, both through the head's centre; the camera sits in the tilted
+/// frame at `camera_in_head`. Head frame: x forward (the camera's optical axis at α = β = 0),
+/// y left, z up. Positive tilt looks down.
+struct PanTiltHead {
+  Eigen::Isometry3d head_to_world = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d camera_offset_m = Eigen::Vector3d::Zero();  ///< optical centre in the tilted frame
+
+  /// The tilted frame (head_to_world · pan(α) · tilt(β)) → world.
+  Eigen::Isometry3d tiltedToWorld(double pan_rad, double tilt_rad) const;
+  /// The camera's pose for the given angles.
+  CameraPose cameraPose(double pan_rad, double tilt_rad) const;
+  /// A head at `centre` whose camera, at α = β = 0, looks at `target` (camera at the head centre).
+  static PanTiltHead facing(const Eigen::Vector3d& centre, const Eigen::Vector3d& target);
+};
+
+/// The fixed rotation from the head's tilted frame (x forward, y left, z up) to the camera
+/// frame's axes (z forward, x right, y down).
+Eigen::Matrix3d cameraAxesInHead();
+
+}  // namespace rhecs

@@ -1,0 +1,75 @@
+#pragma once
+// Domain packet types shared by the plugins: images, joint states and commands, ground truth.
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rhecs/engine/packet.hpp"
+
+namespace rhecs {
+
+/// An 8-bit image, grey (1 channel) or BGR (3 channels), rows contiguous. Vision plugins wrap
+/// it in a cv::Mat header without copying; core itself does not depend on OpenCV.
+struct Image {
+  int width = 0, height = 0, channels = 1;
+  std::vector<std::uint8_t> pixels;  ///< height * width * channels bytes, row-major
+
+  Image() = default;
+  Image(int w, int h, int c, std::uint8_t fill = 0)
+      : width(w), height(h), channels(c), pixels(static_cast<std::size_t>(w) * h * c, fill) {}
+  std::uint8_t* row(int y) { return pixels.data() + static_cast<std::size_t>(y) * width * channels; }
+  const std::uint8_t* row(int y) const { return pixels.data() + static_cast<std::size_t>(y) * width * channels; }
+  std::uint8_t& at(int x, int y, int c = 0) { return row(y)[x * channels + c]; }
+  std::uint8_t at(int x, int y, int c = 0) const { return row(y)[x * channels + c]; }
+};
+
+/// The two views of one frame: index 0 is camera 1 (left), 1 is camera 2 (right).
+struct StereoImages {
+  Image view[2];
+};
+
+/// The paper's three finger joints (SPEC §1): θ1 about the vertical, θ2 lift of the first link,
+/// θ3 absolute angle of the last link from the horizontal.
+struct JointState {
+  Eigen::Vector3d position_rad = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity_rad_s = Eigen::Vector3d::Zero();
+  bool grasping = false;  ///< an object is attached to the fingertip
+};
+
+enum class JointCommandMode { Position, Velocity };
+enum class GripAction { None, Grasp, Release };
+
+struct JointCommand {
+  JointCommandMode mode = JointCommandMode::Position;
+  Eigen::Vector3d value = Eigen::Vector3d::Zero();  ///< rad (Position) or rad/s (Velocity)
+  GripAction grip = GripAction::None;
+};
+
+/// Where a named feature truly is: the simulator's side channel, for evaluation stages only.
+struct FeatureTruth {
+  std::string name;
+  Eigen::Vector3d world_m = Eigen::Vector3d::Zero();
+  Eigen::Vector2d pixel[2] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};  ///< distorted pixels, per camera
+  bool visible[2] = {false, false};  ///< inside the image and not occluded
+};
+
+struct GroundTruth {
+  double time_s = 0;
+  Eigen::Vector3d joints_rad = Eigen::Vector3d::Zero();  ///< the true joint angles
+  std::vector<FeatureTruth> features;
+  const FeatureTruth* find(const std::string& name) const {
+    for (const auto& f : features)
+      if (f.name == name) return &f;
+    return nullptr;
+  }
+};
+
+}  // namespace rhecs
+
+RHECS_PACKET_TYPE(rhecs::Image, "image");
+RHECS_PACKET_TYPE(rhecs::StereoImages, "stereo_images");
+RHECS_PACKET_TYPE(rhecs::JointState, "joint_state");
+RHECS_PACKET_TYPE(rhecs::JointCommand, "joint_command");
+// Type names starting "truth." may only feed stages that declare .evaluation().
+RHECS_PACKET_TYPE(rhecs::GroundTruth, "truth.ground_truth");
