@@ -261,11 +261,15 @@ run: { frames: 30, clock: realtime, rate_hz: 200 }
 )");
   double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(r.status, RunStatus::Completed);
-  EXPECT_EQ(r.stats.dropped_frames, 0u);
-  EXPECT_GE(wall, 29.0 / 200.0);  // frame 29 is not due before 145 ms
-  auto times = Probe::get().times("sink");
+  EXPECT_EQ(r.stats.frames, 30u);
+  // On a loaded machine (sanitizers, a parallel build) a tick may find the graph busy and be
+  // dropped; that is the clock working. What must hold: no frame is stamped before its tick,
+  // and the run lasts at least until the last frame's tick.
+  auto times = Probe::get().times("src"), order = Probe::get().order("src");
   ASSERT_EQ(times.size(), 30u);
-  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_GE(times[i], static_cast<double>(i) / 200.0);
+  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_GE(times[i], static_cast<double>(order[i]) / 200.0);
+  EXPECT_EQ(order.back() + 1, r.stats.frames + r.stats.dropped_frames);
+  EXPECT_GE(wall, static_cast<double>(order.back()) / 200.0);
 }
 
 TEST(Engine, RealtimeClockDropsFramesWhenTheGraphIsBehind) {
