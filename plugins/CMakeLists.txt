@@ -1,2 +1,4 @@
 # One folder per plugin family; one .cpp per stage.
 add_subdirectory(signal)
+add_subdirectory(sim)
+add_subdirectory(io)

@@ -265,7 +265,8 @@ run: { frames: 30, clock: realtime, rate_hz: 200 }
   // On a loaded machine (sanitizers, a parallel build) a tick may find the graph busy and be
   // dropped; that is the clock working. What must hold: no frame is stamped before its tick,
   // and the run lasts at least until the last frame's tick.
-  auto times = Probe::get().times("src"), order = Probe::get().order("src");
+  const auto times = Probe::get().times("src");
+  const auto order = Probe::get().order("src");
   ASSERT_EQ(times.size(), 30u);
   for (std::size_t i = 0; i < times.size(); ++i) EXPECT_GE(times[i], static_cast<double>(order[i]) / 200.0);
   EXPECT_EQ(order.back() + 1, r.stats.frames + r.stats.dropped_frames);

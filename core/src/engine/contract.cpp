@@ -102,6 +102,9 @@ std::vector<std::string> checkContract(const StageContract& c) {
   if (!isDottedName(c.type())) problems.push_back("stage type '" + c.type() + "' is not a dotted name like 'family.stage'");
   checkPorts(c.inputs(), "input", problems);
   if (c.inputs().size() > 32) problems.push_back("more than 32 inputs");
+  for (const PortSpec& p : c.inputs())
+    if (isTruthType(p.type) && !c.isEvaluation())
+      problems.push_back("input '" + p.name + "' takes ground truth ('" + p.type + "'): declare the stage .evaluation()");
   checkPorts(c.outputs(), "output", problems);
   checkParams(c.params(), problems);
   return problems;

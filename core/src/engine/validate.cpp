@@ -385,6 +385,11 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
                                  " is '" + out_it->type + "'");
         continue;
       }
+      if (isTruthType(port->type) && !contract.isEvaluation()) {
+        c.error(e.value.loc, "input '" + e.key + "' of " + owner + " reads ground truth ('" + port->type +
+                                 "'); only evaluation stages may");
+        continue;
+      }
       ps.inputs.push_back({e.key, it->second, from_port, static_cast<std::size_t>(out_it - outs.begin())});
       sdeps[i].push_back(it->second);
     }

@@ -129,12 +129,16 @@ class StageContract : public ParamDeclarations<StageContract> {
   /// The stage keeps no state between frames: the engine may run several frames through it
   /// at once. Stages are stateful (serial, in frame order) unless they say this.
   StageContract& stateless() { stateless_ = true; return *this; }
+  /// The stage evaluates or records: it may read ground-truth ports (packet types named
+  /// "truth.*"), which every other stage is refused, so that no controller can cheat.
+  StageContract& evaluation() { evaluation_ = true; return *this; }
 
   const std::string& type() const { return type_; }
   const std::string& doc() const { return doc_; }
   const std::vector<PortSpec>& inputs() const { return inputs_; }
   const std::vector<PortSpec>& outputs() const { return outputs_; }
   bool isStateless() const { return stateless_; }
+  bool isEvaluation() const { return evaluation_; }
   /// A stage without inputs is a source: it starts every frame.
   bool isSource() const { return inputs_.empty(); }
   const PortSpec* findInput(std::string_view name) const;
@@ -144,7 +148,11 @@ class StageContract : public ParamDeclarations<StageContract> {
   std::string type_, doc_;
   std::vector<PortSpec> inputs_, outputs_;
   bool stateless_ = false;
+  bool evaluation_ = false;
 };
+
+/// Packet types on the ground-truth side channel.
+inline bool isTruthType(std::string_view type) { return type.substr(0, 6) == "truth."; }
 
 class ResourceContract : public ParamDeclarations<ResourceContract> {
  public:

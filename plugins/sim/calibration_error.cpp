@@ -1,0 +1,51 @@
+#include "calibration_error.hpp"
+
+#include <numbers>
+#include <random>
+#include <stdexcept>
+
+namespace rhecs::sim {
+
+CalibrationErrorBounds CalibrationErrorBounds::level(const std::string& name) {
+  const double deg = std::numbers::pi / 180;
+  const CalibrationErrorBounds moderate{0.01, 4.0, 0.10, 0.005, 0.5 * deg, 0.0005, 0.5 * deg};
+  if (name == "none") return {};
+  if (name == "moderate") return moderate;
+  if (name == "large") {
+    CalibrationErrorBounds b = moderate;
+    for (double* v : {&b.focal_rel, &b.centre_px, &b.kappa_rel, &b.position_m, &b.orientation_rad, &b.link_m, &b.joint_offset_rad})
+      *v *= 2;
+    return b;
+  }
+  throw std::invalid_argument("calibration error level '" + name + "' is not one of none, moderate, large");
+}
+
+Nominal drawNominal(const StereoRig& true_rig, const FingerKinematics& true_finger, const CalibrationErrorBounds& b,
+                    std::uint64_t seed) {
+  std::mt19937_64 rng(seed * 0x9e3779b97f4a7c15ULL + 0x243f6a8885a308d3ULL);
+  auto err = [&](double bound) { return bound > 0 ? std::uniform_real_distribution<double>(-bound, bound)(rng) : 0.0; };
+  Nominal n;
+  for (int i = 0; i < 2; ++i) {
+    TsaiIntrinsics k = true_rig.camera[i].intrinsics();
+    k.focal_m *= 1 + err(b.focal_rel);
+    k.centre_x_px += err(b.centre_px);
+    k.centre_y_px += err(b.centre_px);
+    k.kappa_per_m2 *= 1 + err(b.kappa_rel);
+    Eigen::Isometry3d c2w = true_rig.camera[i].pose().cameraToWorld();
+    const Eigen::Vector3d dtheta(err(b.orientation_rad), err(b.orientation_rad), err(b.orientation_rad));
+    const Eigen::Vector3d dpos(err(b.position_m), err(b.position_m), err(b.position_m));
+    if (dtheta.norm() > 0) c2w.linear() = c2w.linear() * Eigen::AngleAxisd(dtheta.norm(), dtheta.normalized()).toRotationMatrix();
+    c2w.translation() += dpos;
+    n.rig.camera[i] = CameraModel(k, CameraPose::fromCameraToWorld(c2w));
+  }
+  FingerGeometry g = true_finger.geometry();
+  g.l1_m += err(b.link_m);
+  g.l2_m += err(b.link_m);
+  g.l3_m += err(b.link_m);
+  g.l4_m += err(b.link_m);
+  for (int j = 0; j < 3; ++j) g.joint_offset_rad[j] += err(b.joint_offset_rad);
+  n.finger = FingerKinematics(g, true_finger.limits());
+  return n;
+}
+
+}  // namespace rhecs::sim

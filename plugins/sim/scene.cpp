@@ -1,0 +1,312 @@
+#include "scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+namespace rhecs::sim {
+
+FeaturePoints featurePoints(const FingerKinematics& finger, const SceneState& s) {
+  const double h = s.object_size_m / 2;
+  FeaturePoints f;
+  f.fingertip = finger.forward(s.joints_rad);
+  f.object_marker = s.object_centre_m + Eigen::Vector3d(h, 0, 0);      // centre of the face towards the cameras
+  f.object_corner = s.object_centre_m + Eigen::Vector3d(h, -h, h);     // top front corner, camera-1 side
+  f.pad = s.pad_centre_m;
+  return f;
+}
+
+namespace {
+
+constexpr double kNoHit = std::numeric_limits<double>::infinity();
+
+struct Hit {
+  double t = kNoHit;
+  int id = -1;  // -1: nothing (the background shows)
+  const Shade* shade = nullptr;
+};
+
+double hitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
+  const Eigen::Vector3d oc = o - c;
+  const double b = oc.dot(d), cc = oc.squaredNorm() - r * r, h = b * b - cc;
+  if (h < 0) return kNoHit;
+  const double t = -b - std::sqrt(h);
+  return t > 0 ? t : kNoHit;
+}
+
+// Ray against a capsule (segment a–b, radius r); d is unit. After Inigo Quilez's formulation.
+double hitCapsule(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                  double r) {
+  const Eigen::Vector3d ba = b - a, oa = o - a;
+  const double baba = ba.dot(ba), bard = ba.dot(d), baoa = ba.dot(oa), rdoa = d.dot(oa), oaoa = oa.dot(oa);
+  const double A = baba - bard * bard, B = baba * rdoa - baoa * bard, C = baba * oaoa - baoa * baoa - r * r * baba;
+  double h = B * B - A * C;
+  if (h < 0) return kNoHit;
+  if (A > 1e-18) {
+    const double t = (-B - std::sqrt(h)) / A, y = baoa + t * bard;
+    if (y > 0 && y < baba) return t > 0 ? t : kNoHit;
+  }
+  const double y = baoa + ((A > 1e-18) ? (-B - std::sqrt(h)) / A : 0) * bard;
+  const Eigen::Vector3d oc = (y <= 0) ? oa : Eigen::Vector3d(o - b);
+  const double bb = d.dot(oc), cc = oc.dot(oc) - r * r;
+  h = bb * bb - cc;
+  if (h < 0) return kNoHit;
+  const double t = -bb - std::sqrt(h);
+  return t > 0 ? t : kNoHit;
+}
+
+// Ray against an axis-aligned box; `face` gets 0..5 = −x, +x, −y, +y, −z, +z.
+double hitBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+              int& face) {
+  double tmin = -kNoHit, tmax = kNoHit;
+  int enter = -1;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(d[i]) < 1e-15) {
+      if (o[i] < lo[i] || o[i] > hi[i]) return kNoHit;
+      continue;
+    }
+    double t0 = (lo[i] - o[i]) / d[i], t1 = (hi[i] - o[i]) / d[i];
+    int f = 2 * i;  // entering through the low face
+    if (t0 > t1) std::swap(t0, t1), f = 2 * i + 1;
+    if (t0 > tmin) tmin = t0, enter = f;
+    tmax = std::min(tmax, t1);
+    if (tmin > tmax) return kNoHit;
+  }
+  if (tmin <= 0) return kNoHit;
+  face = enter;
+  return tmin;
+}
+
+struct Rect {
+  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // inclusive
+  bool empty() const { return x1 < x0 || y1 < y0; }
+  bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+};
+
+/// Pixel rectangle covering the projection of an axis-aligned box (with a margin for distortion).
+Rect screenBox(const CameraModel& cam, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  double u0 = kNoHit, v0 = kNoHit, u1 = -kNoHit, v1 = -kNoHit;
+  for (int i = 0; i < 8; ++i) {
+    const Eigen::Vector3d p((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z());
+    auto px = cam.projectPoint(p);
+    if (!px) return {0, 0, cam.intrinsics().width_px - 1, cam.intrinsics().height_px - 1};  // straddles the camera
+    u0 = std::min(u0, px->x()), u1 = std::max(u1, px->x()), v0 = std::min(v0, px->y()), v1 = std::max(v1, px->y());
+  }
+  const int w = cam.intrinsics().width_px, h = cam.intrinsics().height_px;
+  Rect r{static_cast<int>(std::floor(u0)) - 2, static_cast<int>(std::floor(v0)) - 2, static_cast<int>(std::ceil(u1)) + 2,
+         static_cast<int>(std::ceil(v1)) + 2};
+  r.x0 = std::max(r.x0, 0), r.y0 = std::max(r.y0, 0), r.x1 = std::min(r.x1, w - 1), r.y1 = std::min(r.y1, h - 1);
+  return r;
+}
+
+}  // namespace
+
+/// The dynamic objects of one frame.
+struct CameraRenderer::Primitives {
+  const SceneLayout& L;
+  Eigen::Vector3d tip, joint2, elbow;
+  Eigen::Vector3d box_lo, box_hi, marker_centre;
+  bool links;
+  Rect rect[4];  // tip, link 1, link 2, box
+
+  Primitives(const SceneLayout& layout, const FingerKinematics& finger, const SceneState& s, bool render_links)
+      : L(layout), links(render_links) {
+    const FingerGeometry& g = finger.geometry();
+    const Eigen::Vector3d th = s.joints_rad + g.joint_offset_rad;
+    const Eigen::Vector3d radial(std::cos(th[0]), std::sin(th[0]), 0);
+    joint2 = g.base_m + g.l2_m * radial + Eigen::Vector3d(0, 0, g.l1_m);
+    elbow = joint2 + g.l3_m * (std::cos(th[1]) * radial + Eigen::Vector3d(0, 0, std::sin(th[1])));
+    tip = elbow + g.l4_m * (std::cos(th[2]) * radial + Eigen::Vector3d(0, 0, std::sin(th[2])));
+    const Eigen::Vector3d half = Eigen::Vector3d::Constant(s.object_size_m / 2);
+    box_lo = s.object_centre_m - half;
+    box_hi = s.object_centre_m + half;
+    marker_centre = s.object_centre_m + Eigen::Vector3d(half.x(), 0, 0);
+  }
+  void bound(const CameraModel& cam) {
+    const Eigen::Vector3d m = Eigen::Vector3d::Constant(L.marker_radius_m), r = Eigen::Vector3d::Constant(L.link_radius_m);
+    rect[0] = screenBox(cam, tip - m, tip + m);
+    rect[1] = links ? screenBox(cam, joint2.cwiseMin(elbow) - r, joint2.cwiseMax(elbow) + r) : Rect{};
+    rect[2] = links ? screenBox(cam, elbow.cwiseMin(tip) - r, elbow.cwiseMax(tip) + r) : Rect{};
+    rect[3] = screenBox(cam, box_lo, box_hi);
+  }
+  /// Nearest hit among the primitives in `mask` (bit i: rect i).
+  Hit cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned mask) const {
+    Hit best;
+    auto consider = [&](double t, int id, const Shade* shade) {
+      if (t < best.t) best = {t, id, shade};
+    };
+    if (mask & 1) consider(hitSphere(o, d, tip, L.marker_radius_m), 0, &L.tip_marker);
+    if (mask & 2) consider(hitCapsule(o, d, joint2, elbow, L.link_radius_m), 1, &L.finger);
+    if (mask & 4) consider(hitCapsule(o, d, elbow, tip, L.link_radius_m), 1, &L.finger);
+    if (mask & 8) {
+      int face = -1;
+      const double t = hitBox(o, d, box_lo, box_hi, face);
+      if (t < best.t) {
+        const Shade* shade = face == 1 ? &L.box_front : face == 5 ? &L.box_top : &L.box_side;
+        int id = 2 + face;
+        if (face == 1 && ((o + t * d) - marker_centre).norm() <= L.object_marker_radius_m) shade = &L.object_marker, id = 9;
+        best = {t, id, shade};
+      }
+    }
+    return best;
+  }
+  unsigned maskAt(int x, int y) const {
+    unsigned m = 0;
+    for (int i = 0; i < 4; ++i)
+      if (rect[i].contains(x, y)) m |= 1u << i;
+    return m;
+  }
+};
+
+namespace {
+
+/// World ray direction through a (continuous) pixel; pixel centres are at integer coordinates.
+inline Eigen::Vector3d rayDirection(const CameraModel& cam, double u, double v) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  const double xd = (u - k.centre_x_px) * k.pitch_x_m / k.scale_x, yd = (v - k.centre_y_px) * k.pitch_y_m;
+  const double s = 1 + k.kappa_per_m2 * (xd * xd + yd * yd);
+  return (cam.pose().R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
+}
+
+/// Table, pad or far background along a ray; id distinguishes them for edge detection.
+const Shade& backgroundShade(const SceneLayout& L, const SceneState& s, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                             int& id) {
+  if (d.z() >= 0) return id = 0, L.far;
+  const Eigen::Vector3d p = o - (o.z() / d.z()) * d;
+  if (std::abs(p.x() - L.table_centre_m.x()) > L.table_half_x_m || std::abs(p.y() - L.table_centre_m.y()) > L.table_half_y_m)
+    return id = 0, L.far;
+  if (std::abs(p.x() - s.pad_centre_m.x()) <= L.pad_half_m && std::abs(p.y() - s.pad_centre_m.y()) <= L.pad_half_m)
+    return id = 2, L.pad;
+  return id = 1, L.table;
+}
+
+inline std::uint8_t toByte(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
+
+}  // namespace
+
+CameraRenderer::CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed) : layout_(layout), noise_seed_(noise_seed) {
+  std::mt19937_64 rng(noise_seed ^ 0x5eedf00dULL);
+  std::normal_distribution<double> n(0, 1);
+  noise_.resize(1 << 20);
+  for (auto& v : noise_) v = static_cast<std::int16_t>(std::lround(std::clamp(n(rng), -8.0, 8.0) * 256));
+}
+
+void CameraRenderer::renderBackground(const CameraModel& cam, bool colour) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  const int w = k.width_px, h = k.height_px, ch = colour ? 3 : 1;
+  background_ = Image(w, h, ch);
+  SceneState pad_only;  // the background holds the static pad (its position is fixed per run)
+  pad_only.pad_centre_m = background_state_pad_;
+  const Eigen::Vector3d o = cam.pose().centre();
+  std::vector<int> ids(static_cast<std::size_t>(w) * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) backgroundShade(layout_, pad_only, o, rayDirection(cam, x, y), ids[y * w + x]);
+  const int n = 4;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int id = ids[y * w + x];
+      const bool edge = (x > 0 && ids[y * w + x - 1] != id) || (x + 1 < w && ids[y * w + x + 1] != id) ||
+                        (y > 0 && ids[(y - 1) * w + x] != id) || (y + 1 < h && ids[(y + 1) * w + x] != id);
+      double acc[3] = {0, 0, 0};
+      const int samples = edge ? n : 1;
+      for (int sy = 0; sy < samples; ++sy)
+        for (int sx = 0; sx < samples; ++sx) {
+          const double u = edge ? x - 0.5 + (sx + 0.5) / n : x, v = edge ? y - 0.5 + (sy + 0.5) / n : y;
+          int sid;
+          const Shade& s = backgroundShade(layout_, pad_only, o, rayDirection(cam, u, v), sid);
+          if (colour) for (int c = 0; c < 3; ++c) acc[c] += s.bgr[c];
+          else acc[0] += s.grey;
+        }
+      const double inv = 1.0 / (samples * samples);
+      for (int c = 0; c < ch; ++c) background_.at(x, y, c) = toByte(acc[c] * inv);
+    }
+  background_pose_ = cam.pose();
+  background_intrinsics_ = k;
+  background_colour_ = colour;
+  background_valid_ = true;
+}
+
+void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
+                            const RenderOptions& opt, std::uint64_t frame, Image& out) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  const bool same_camera = background_valid_ && background_colour_ == opt.colour &&
+                           background_pose_.R == cam.pose().R && background_pose_.T == cam.pose().T &&
+                           background_intrinsics_.centre_x_px == k.centre_x_px &&
+                           background_intrinsics_.kappa_per_m2 == k.kappa_per_m2 && background_intrinsics_.focal_m == k.focal_m &&
+                           background_state_pad_ == state.pad_centre_m;
+  if (!same_camera) {
+    background_state_pad_ = state.pad_centre_m;
+    renderBackground(cam, opt.colour);
+  }
+  out = background_;
+  const int ch = out.channels, w = out.width;
+  Primitives prims(layout_, finger, state, opt.render_finger);
+  prims.bound(cam);
+  Rect u{k.width_px, k.height_px, -1, -1};
+  for (const Rect& r : prims.rect)
+    if (!r.empty()) u = {std::min(u.x0, r.x0), std::min(u.y0, r.y0), std::max(u.x1, r.x1), std::max(u.y1, r.y1)};
+  const Eigen::Vector3d o = cam.pose().centre();
+  if (!u.empty()) {
+    const int uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
+    std::vector<signed char> ids(static_cast<std::size_t>(uw) * uh, -1);
+    std::vector<const Shade*> shades(ids.size(), nullptr);
+    for (int y = u.y0; y <= u.y1; ++y)
+      for (int x = u.x0; x <= u.x1; ++x) {
+        const unsigned mask = prims.maskAt(x, y);
+        if (!mask) continue;
+        const Hit hit = prims.cast(o, rayDirection(cam, x, y), mask);
+        const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
+        ids[i] = static_cast<signed char>(hit.id);
+        shades[i] = hit.shade;
+      }
+    const int n = std::max(1, opt.antialias);
+    for (int y = u.y0; y <= u.y1; ++y)
+      for (int x = u.x0; x <= u.x1; ++x) {
+        const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
+        const int id = ids[i];
+        const int lx = x - u.x0, ly = y - u.y0;
+        const bool edge = (lx > 0 && ids[i - 1] != id) || (lx + 1 < uw && ids[i + 1] != id) ||
+                          (ly > 0 && ids[i - uw] != id) || (ly + 1 < uh && ids[i + uw] != id);
+        if (!edge) {
+          if (id < 0) continue;  // background, already there
+          for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = opt.colour ? shades[i]->bgr[c] : toByte(shades[i]->grey);
+          continue;
+        }
+        const unsigned mask = prims.maskAt(x, y);
+        double acc[3] = {0, 0, 0};
+        for (int sy = 0; sy < n; ++sy)
+          for (int sx = 0; sx < n; ++sx) {
+            const Hit hit = prims.cast(o, rayDirection(cam, x - 0.5 + (sx + 0.5) / n, y - 0.5 + (sy + 0.5) / n), mask);
+            for (int c = 0; c < ch; ++c)
+              acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : background_.row(y)[x * ch + c];
+          }
+        for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = toByte(acc[c] / (n * n));
+      }
+  }
+  if (opt.noise_sigma > 0) {
+    // Gaussian noise: the N(0,1) table, scaled, read from a per-frame (seeded) offset.
+    const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
+    const std::size_t mask = noise_.size() - 1, offset = static_cast<std::size_t>(key >> 20) & mask;
+    const int scale = static_cast<int>(std::lround(opt.noise_sigma * 256));
+    std::uint8_t* p = out.pixels.data();
+    const std::size_t count = out.pixels.size();
+    for (std::size_t i = 0; i < count; ++i) {
+      const int noise = (noise_[(offset + i) & mask] * scale + (1 << 15)) >> 16;
+      p[i] = static_cast<std::uint8_t>(std::clamp(p[i] + noise, 0, 255));
+    }
+  }
+  (void)w;
+}
+
+bool CameraRenderer::visible(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
+                             const Eigen::Vector3d& point, double tolerance_m) const {
+  auto px = cam.projectPoint(point);
+  if (!px || !cam.inImage(*px)) return false;
+  Primitives prims(layout_, finger, state, true);
+  const Eigen::Vector3d o = cam.pose().centre(), d = (point - o).normalized();
+  const Hit hit = prims.cast(o, d, 0xF);
+  return hit.t >= (point - o).norm() - tolerance_m;
+}
+
+}  // namespace rhecs::sim

@@ -1,0 +1,83 @@
+#pragma once
+// The simulated scene and its renderer: what the two cameras see, ray-cast through the true
+// camera model (lens distortion included), with anti-aliased edges and Gaussian pixel noise.
+//
+// The scene is high-contrast, as in the paper (§6): a light table, a dark box with a bright
+// marker on its face towards the cameras, a mid-grey place pad, a dark finger with a bright
+// spherical marker at its tip.
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "rhecs/domain/camera_model.hpp"
+#include "rhecs/domain/finger_kinematics.hpp"
+#include "rhecs/domain/types.hpp"
+
+namespace rhecs::sim {
+
+struct Shade {
+  float grey;
+  std::array<std::uint8_t, 3> bgr;
+};
+
+/// Geometry and appearance of everything but the cameras.
+struct SceneLayout {
+  double table_half_x_m = 0.35, table_half_y_m = 0.35;  ///< table centred under the workspace
+  Eigen::Vector2d table_centre_m{0.10, 0.0};
+  double marker_radius_m = 0.006;   ///< fingertip sphere
+  double link_radius_m = 0.005;     ///< finger links (capsules)
+  double object_marker_radius_m = 0.005;  ///< disc on the box's +x face
+  double pad_half_m = 0.02;
+  Shade table{200, {200, 200, 200}}, far{50, {60, 50, 50}}, pad{120, {200, 90, 40}},
+      finger{35, {40, 40, 40}}, tip_marker{250, {40, 40, 240}}, box_top{95, {95, 95, 95}},
+      box_front{40, {40, 40, 40}}, box_side{65, {65, 65, 65}}, object_marker{230, {60, 220, 60}};
+};
+
+/// The moving parts at one instant.
+struct SceneState {
+  Eigen::Vector3d joints_rad = Eigen::Vector3d::Zero();  ///< true joint readings
+  Eigen::Vector3d object_centre_m{0.10, -0.03, 0.01};    ///< centre of the box
+  double object_size_m = 0.02;
+  Eigen::Vector3d pad_centre_m{0.10, 0.04, 0.0};
+};
+
+/// World points of the features the simulator reports truth for.
+struct FeaturePoints {
+  Eigen::Vector3d fingertip, object_marker, object_corner, pad;
+};
+FeaturePoints featurePoints(const FingerKinematics& finger, const SceneState& s);
+
+struct RenderOptions {
+  bool colour = false;        ///< BGR instead of grey
+  double noise_sigma = 2.0;   ///< grey levels
+  int antialias = 4;          ///< N×N samples on edge pixels
+  bool render_finger = true;  ///< the links (the tip marker is always drawn)
+};
+
+/// Renders one camera. Keeps a cache of the static background (table, pad) per camera pose.
+class CameraRenderer {
+ public:
+  CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed);
+  void render(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
+              const RenderOptions& options, std::uint64_t frame, Image& out);
+  /// True if the first surface along the ray to `point` is within `tolerance_m` of it.
+  bool visible(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
+               const Eigen::Vector3d& point, double tolerance_m) const;
+
+ private:
+  struct Primitives;
+  void renderBackground(const CameraModel& camera, bool colour);
+  SceneLayout layout_;
+  std::uint64_t noise_seed_;
+  std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
+  // background cache
+  Image background_;
+  CameraPose background_pose_;
+  TsaiIntrinsics background_intrinsics_;
+  bool background_colour_ = false;
+  bool background_valid_ = false;
+  Eigen::Vector3d background_state_pad_ = Eigen::Vector3d::Zero();
+};
+
+}  // namespace rhecs::sim

@@ -1,0 +1,79 @@
+// sim.stereo_camera: renders both views of the simulated world each frame, through the true
+// camera model (lens distortion included), and reports where every feature truly is.
+#include <array>
+
+#include "rhecs/domain/types.hpp"
+#include "rhecs/rhecs.hpp"
+#include "scene.hpp"
+#include "world.hpp"
+
+namespace rhecs::sim {
+
+class StereoCamera : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("sim.stereo_camera",
+                         "Source: renders the two views of a sim.world at run.rate_hz (anti-aliased, Gaussian pixel noise), "
+                         "with the true feature positions on a side channel for evaluation stages.")
+        .output<StereoImages>("images", "views of camera 1 and camera 2, 8-bit grey or BGR")
+        .output<GroundTruth>("truth", "true 3-D and pixel positions of fingertip, object_marker, object_corner, pad")
+        .resource("world", "sim.world", "the world to render")
+        .param("mode", std::string("grey"), "pixel format").choices({"grey", "bgr"})
+        .param("noise_sigma", 2.0, "standard deviation of the pixel noise").range(0, 50).unit("grey levels")
+        .param("antialias", 4, "N: edge pixels are averaged over N×N rays").range(1, 16)
+        .param("render_finger", true, "draw the finger's links (they can occlude the box); the tip marker is always drawn");
+  }
+
+  explicit StereoCamera(const Config& c)
+      : world_(c.resource<SimWorld>("world")),
+        renderers_{CameraRenderer(world_->layout(), world_->seed() * 2 + 1), CameraRenderer(world_->layout(), world_->seed() * 2 + 2)} {
+    options_.colour = c.param<std::string>("mode") == "bgr";
+    options_.noise_sigma = c.param<double>("noise_sigma");
+    options_.antialias = c.param<int>("antialias");
+    options_.render_finger = c.param<bool>("render_finger");
+  }
+
+  void process(Frame& f) override {
+    const SimWorld::Snapshot s = world_->snapshot();
+    StereoImages images;
+    for (int i = 0; i < 2; ++i)
+      renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, f.index(), images.view[i]);
+    f.out("images", std::move(images));
+    f.out("truth", truth(s, f.time_s()));
+  }
+
+ private:
+  GroundTruth truth(const SimWorld::Snapshot& s, double time_s) const {
+    GroundTruth t;
+    t.time_s = time_s;
+    t.joints_rad = s.scene.joints_rad;
+    const FeaturePoints p = featurePoints(s.finger, s.scene);
+    const std::pair<const char*, Eigen::Vector3d> named[] = {
+        {"fingertip", p.fingertip}, {"object_marker", p.object_marker}, {"object_corner", p.object_corner}, {"pad", p.pad}};
+    // The tip marker's centre is inside its sphere: it counts as visible if the sphere is what
+    // the ray meets first.
+    const double tolerance[] = {world_->layout().marker_radius_m + 1e-3, 1e-3, 1e-3, 1e-3};
+    for (int n = 0; n < 4; ++n) {
+      FeatureTruth ft;
+      ft.name = named[n].first;
+      ft.world_m = named[n].second;
+      for (int i = 0; i < 2; ++i) {
+        auto px = s.rig.camera[i].projectPoint(ft.world_m);
+        ft.pixel[i] = px.value_or(Eigen::Vector2d(-1, -1));
+        ft.visible[i] = px && renderers_[i].visible(s.rig.camera[i], s.finger, s.scene, ft.world_m, tolerance[n]);
+      }
+      t.features.push_back(std::move(ft));
+    }
+    return t;
+  }
+
+  std::shared_ptr<SimWorld> world_;
+  std::array<CameraRenderer, 2> renderers_;
+  RenderOptions options_;
+};
+
+RHECS_REGISTER_STAGE(StereoCamera);
+RHECS_REGISTER_RESOURCE(SimWorld);
+RHECS_PLUGIN(sim) {}
+
+}  // namespace rhecs::sim

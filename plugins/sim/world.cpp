@@ -1,0 +1,107 @@
+#include "world.hpp"
+
+namespace rhecs::sim {
+
+ResourceContract SimWorld::contract() {
+  return ResourceContract("sim.world", "The simulated rig, finger, object and pad: truth for the simulated devices, "
+                                       "and the nominal (calibrated) models the pipeline believes.")
+      .param("seed", 1, "seeds the calibration error, the pixel noise and the encoder noise")
+      .param("calibration_error", std::string("none"), "error of the nominal models (SPEC §7)")
+      .choices({"none", "moderate", "large"})
+      .param("kappa_per_m2", 1200.0, "true lens distortion q of both cameras").range(-5000, 5000).unit("1/m^2")
+      .param("pan_rad", std::vector<double>{0.0, 0.0}, "pan of heads 1 and 2").size(2).range(-1.5, 1.5).unit("rad")
+      .param("tilt_rad", std::vector<double>{0.0, 0.0}, "tilt of heads 1 and 2").size(2).range(-1.0, 1.0).unit("rad")
+      .param("object_xy_m", std::vector<double>{0.10, -0.03}, "where the box stands on the table").size(2).range(-0.3, 0.5).unit("m")
+      .param("object_size_m", 0.02, "edge of the (cubic) box").range(0.005, 0.06).unit("m")
+      .param("pad_xy_m", std::vector<double>{0.10, 0.04}, "centre of the place pad").size(2).range(-0.3, 0.5).unit("m")
+      .param("initial_joints_rad", std::vector<double>{0.0, 0.6, -0.9}, "joint readings at the start").size(3).unit("rad")
+      .param("joint_rate_hz", 140.0, "the joint servo loop rate (paper: 140 Hz)").range(1, 10000).unit("Hz")
+      .param("max_speed_rad_s", 3.0, "maximum speed of every joint").range(0.01, 50).unit("rad/s")
+      .param("backlash_rad", 0.0, "dead band between motor and link, every joint").range(0, 0.1).unit("rad")
+      .param("encoder_noise_rad", 0.0, "standard deviation of the joint readings").range(0, 0.1).unit("rad")
+      .param("grasp_radius_m", 0.012, "a grasp attaches the box if the tip is this close to it").range(0, 0.1).unit("m");
+}
+
+namespace {
+Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+}  // namespace
+
+SimWorld::SimWorld(const Config& c)
+    : seed_(c.param<std::uint64_t>("seed")),
+      hand_(HandModelParams{}, Eigen::Vector3d::Zero()),
+      grasp_radius_m_(c.param<double>("grasp_radius_m")) {
+  const auto pan = c.param<std::vector<double>>("pan_rad"), tilt = c.param<std::vector<double>>("tilt_rad");
+  TsaiIntrinsics k = DefaultRig::intrinsics();
+  k.kappa_per_m2 = c.param<double>("kappa_per_m2");
+  for (int i = 0; i < 2; ++i) true_rig_.camera[i] = CameraModel(k, DefaultRig::head(i).cameraPose(pan[i], tilt[i]));
+
+  JointLimits limits;
+  limits.max_speed_rad_s.setConstant(c.param<double>("max_speed_rad_s"));
+  true_finger_ = FingerKinematics(FingerGeometry{}, limits);
+  nominal_ = drawNominal(true_rig_, true_finger_, CalibrationErrorBounds::level(c.param<std::string>("calibration_error")), seed_);
+
+  HandModelParams hp;
+  hp.limits = limits;
+  hp.loop_rate_hz = c.param<double>("joint_rate_hz");
+  hp.backlash_rad.setConstant(c.param<double>("backlash_rad"));
+  hp.encoder_noise_rad = c.param<double>("encoder_noise_rad");
+  hp.seed = seed_;
+  const Eigen::Vector3d q0 = vec3(c.param<std::vector<double>>("initial_joints_rad"));
+  if (!limits.contains(q0))
+    throw ConfigError("initial_joints_rad is outside the joint limits [" + std::to_string(limits.min_rad[0]) + ".." +
+                      std::to_string(limits.max_rad[0]) + "], [" + std::to_string(limits.min_rad[1]) + ".." +
+                      std::to_string(limits.max_rad[1]) + "], [" + std::to_string(limits.min_rad[2]) + ".." +
+                      std::to_string(limits.max_rad[2]) + "] rad");
+  hand_ = HandModel(hp, q0);
+
+  const auto object_xy = c.param<std::vector<double>>("object_xy_m"), pad_xy = c.param<std::vector<double>>("pad_xy_m");
+  scene_.object_size_m = c.param<double>("object_size_m");
+  scene_.object_centre_m = {object_xy[0], object_xy[1], scene_.object_size_m / 2};
+  scene_.pad_centre_m = {pad_xy[0], pad_xy[1], 0.0};
+  scene_.joints_rad = hand_.link();
+}
+
+SimWorld::Snapshot SimWorld::snapshot() const {
+  std::lock_guard lock(mutex_);
+  return {true_rig_, true_finger_, scene_, hand_.time_s()};
+}
+
+void SimWorld::followHand() {
+  scene_.joints_rad = hand_.link();
+  if (attached_) scene_.object_centre_m = true_finger_.forward(hand_.link()) + attach_offset_;
+}
+
+JointState SimWorld::drive(const JointCommand& command, double until_s) {
+  std::lock_guard lock(mutex_);
+  hand_.command(command);
+  // Run the loop step by step so that a carried object follows every step.
+  const double dt = 1.0 / hand_.params().loop_rate_hz;
+  while (hand_.time_s() + dt <= until_s + 1e-9) {
+    hand_.advanceTo(hand_.time_s() + dt);
+    followHand();
+  }
+  const Eigen::Vector3d tip = true_finger_.forward(hand_.link());
+  if (command.grip == GripAction::Grasp && !attached_) {
+    const Eigen::Vector3d half = Eigen::Vector3d::Constant(scene_.object_size_m / 2);
+    const Eigen::Vector3d closest = tip.cwiseMax(scene_.object_centre_m - half).cwiseMin(scene_.object_centre_m + half);
+    if ((closest - tip).norm() <= grasp_radius_m_) {
+      attached_ = true;
+      attach_offset_ = scene_.object_centre_m - tip;
+    }
+  } else if (command.grip == GripAction::Release && attached_) {
+    attached_ = false;
+    scene_.object_centre_m.z() = scene_.object_size_m / 2;  // it drops onto the table
+  }
+  JointState s;
+  s.position_rad = hand_.measured();
+  s.velocity_rad_s = hand_.velocity();
+  s.grasping = attached_;
+  return s;
+}
+
+void SimWorld::safeStop() noexcept {
+  std::lock_guard lock(mutex_);
+  hand_.hold();
+}
+
+}  // namespace rhecs::sim

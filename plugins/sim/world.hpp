@@ -1,0 +1,54 @@
+#pragma once
+// sim.world: the simulated room. It holds the truth (two cameras on pan-tilt heads, the
+// finger and its servo loop, the object, the pad) and what the pipeline believes (the nominal
+// rig and finger: truth + calibration error). The simulated cameras and hand share it, as a real
+// camera and a real hand share the room.
+#include <mutex>
+
+#include "calibration_error.hpp"
+#include "hand_model.hpp"
+#include "rhecs/rhecs.hpp"
+#include "scene.hpp"
+
+namespace rhecs::sim {
+
+class SimWorld : public Resource {
+ public:
+  static ResourceContract contract();
+  explicit SimWorld(const Config& config);
+
+  /// Ground truth and scene state at the current time (a consistent snapshot).
+  struct Snapshot {
+    StereoRig rig;
+    FingerKinematics finger;
+    SceneState scene;
+    double time_s = 0;
+  };
+  Snapshot snapshot() const;
+
+  /// Sends a command to the joint loop and runs it up to `until_s`; handles grasp and release.
+  /// Returns the measured joint state.
+  JointState drive(const JointCommand& command, double until_s);
+
+  const Nominal& nominal() const { return nominal_; }
+  const SceneLayout& layout() const { return layout_; }
+  std::uint64_t seed() const { return seed_; }
+  double graspRadius() const { return grasp_radius_m_; }
+  void safeStop() noexcept override;
+
+ private:
+  void followHand();  // attached object moves with the tip; requires the lock
+  mutable std::mutex mutex_;
+  std::uint64_t seed_;
+  SceneLayout layout_;
+  StereoRig true_rig_;
+  FingerKinematics true_finger_;
+  Nominal nominal_;
+  HandModel hand_;
+  SceneState scene_;
+  double grasp_radius_m_;
+  bool attached_ = false;
+  Eigen::Vector3d attach_offset_ = Eigen::Vector3d::Zero();
+};
+
+}  // namespace rhecs::sim
