@@ -24,7 +24,10 @@ Nominal drawNominal(const StereoRig& true_rig, const FingerKinematics& true_fing
                     std::uint64_t seed) {
   std::mt19937_64 rng(seed * 0x9e3779b97f4a7c15ULL + 0x243f6a8885a308d3ULL);
   auto err = [&](double bound) { return bound > 0 ? std::uniform_real_distribution<double>(-bound, bound)(rng) : 0.0; };
-  Nominal n;
+  Nominal n{true_rig, true_finger};
+  if (b.focal_rel == 0 && b.centre_px == 0 && b.kappa_rel == 0 && b.position_m == 0 && b.orientation_rad == 0 &&
+      b.link_m == 0 && b.joint_offset_rad == 0)
+    return n;  // no error: the belief is the truth, exactly
   for (int i = 0; i < 2; ++i) {
     TsaiIntrinsics k = true_rig.camera[i].intrinsics();
     k.focal_m *= 1 + err(b.focal_rel);

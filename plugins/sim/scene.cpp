@@ -4,6 +4,9 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace rhecs::sim {
 
@@ -26,6 +29,13 @@ struct Hit {
   int id = -1;  // -1: nothing (the background shows)
   const Shade* shade = nullptr;
 };
+
+/// Cheap rejection: does the ray (d unit) pass within r of c, ahead of o?
+inline bool nearSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
+  const Eigen::Vector3d oc = c - o;
+  const double along = oc.dot(d);
+  return along > -r && oc.squaredNorm() - along * along <= r * r;
+}
 
 double hitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
   const Eigen::Vector3d oc = o - c;
@@ -105,8 +115,10 @@ Rect screenBox(const CameraModel& cam, const Eigen::Vector3d& lo, const Eigen::V
 /// The dynamic objects of one frame.
 struct CameraRenderer::Primitives {
   const SceneLayout& L;
-  Eigen::Vector3d tip, joint2, elbow;
+  Eigen::Vector3d tip, joint2, elbow, link_end;
   Eigen::Vector3d box_lo, box_hi, marker_centre;
+  Eigen::Vector3d link1_centre, link2_centre, box_centre;  // bounding spheres, for quick rejection
+  double link1_reach, link2_reach, box_reach;
   bool links;
   Rect rect[4];  // tip, link 1, link 2, box
 
@@ -117,17 +129,49 @@ struct CameraRenderer::Primitives {
     const Eigen::Vector3d radial(std::cos(th[0]), std::sin(th[0]), 0);
     joint2 = g.base_m + g.l2_m * radial + Eigen::Vector3d(0, 0, g.l1_m);
     elbow = joint2 + g.l3_m * (std::cos(th[1]) * radial + Eigen::Vector3d(0, 0, std::sin(th[1])));
-    tip = elbow + g.l4_m * (std::cos(th[2]) * radial + Eigen::Vector3d(0, 0, std::sin(th[2])));
+    const Eigen::Vector3d distal = std::cos(th[2]) * radial + Eigen::Vector3d(0, 0, std::sin(th[2]));
+    tip = elbow + g.l4_m * distal;
+    // The distal link stops short of the marker ball, so that the finger's own link never
+    // covers the marker's rim: the marker's image is the whole ball.
+    link_end = tip - std::min(g.l4_m, 1.5 * L.marker_radius_m) * distal;
     const Eigen::Vector3d half = Eigen::Vector3d::Constant(s.object_size_m / 2);
     box_lo = s.object_centre_m - half;
     box_hi = s.object_centre_m + half;
     marker_centre = s.object_centre_m + Eigen::Vector3d(half.x(), 0, 0);
+    link1_centre = (joint2 + elbow) / 2, link2_centre = (elbow + link_end) / 2, box_centre = s.object_centre_m;
+    link1_reach = (elbow - joint2).norm() / 2 + L.link_radius_m;
+    link2_reach = (link_end - elbow).norm() / 2 + L.link_radius_m;
+    box_reach = half.norm();
+  }
+  /// Image of a link: its end points (pixels) and a radius that covers it, for a 2-D cull.
+  struct Segment2d {
+    Eigen::Vector2d a, b;
+    double radius_px = 0;
+    bool valid = false;
+    bool near(double x, double y) const {
+      if (!valid) return true;
+      const Eigen::Vector2d p(x, y), ab = b - a;
+      const double t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+      return (p - (a + t * ab)).squaredNorm() <= radius_px * radius_px;
+    }
+  } seg[2];
+  static Segment2d projectSegment(const CameraModel& cam, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r_m) {
+    Segment2d s;
+    auto pa = cam.projectPoint(a), pb = cam.projectPoint(b);
+    const double za = cam.toCamera(a).z(), zb = cam.toCamera(b).z();
+    if (!pa || !pb || za <= 0 || zb <= 0) return s;  // straddles the camera: no cull
+    s.a = *pa, s.b = *pb;
+    // The link's half-width in pixels at its nearest end, plus 2 px for distortion and edges.
+    s.radius_px = r_m * cam.intrinsics().focalY_px() * std::max(cam.intrinsics().scale_x, 1.0) / std::min(za, zb) + 2.5;
+    s.valid = true;
+    return s;
   }
   void bound(const CameraModel& cam) {
     const Eigen::Vector3d m = Eigen::Vector3d::Constant(L.marker_radius_m), r = Eigen::Vector3d::Constant(L.link_radius_m);
+    if (links) seg[0] = projectSegment(cam, joint2, elbow, L.link_radius_m), seg[1] = projectSegment(cam, elbow, link_end, L.link_radius_m);
     rect[0] = screenBox(cam, tip - m, tip + m);
     rect[1] = links ? screenBox(cam, joint2.cwiseMin(elbow) - r, joint2.cwiseMax(elbow) + r) : Rect{};
-    rect[2] = links ? screenBox(cam, elbow.cwiseMin(tip) - r, elbow.cwiseMax(tip) + r) : Rect{};
+    rect[2] = links ? screenBox(cam, elbow.cwiseMin(link_end) - r, elbow.cwiseMax(link_end) + r) : Rect{};
     rect[3] = screenBox(cam, box_lo, box_hi);
   }
   /// Nearest hit among the primitives in `mask` (bit i: rect i).
@@ -137,9 +181,11 @@ struct CameraRenderer::Primitives {
       if (t < best.t) best = {t, id, shade};
     };
     if (mask & 1) consider(hitSphere(o, d, tip, L.marker_radius_m), 0, &L.tip_marker);
-    if (mask & 2) consider(hitCapsule(o, d, joint2, elbow, L.link_radius_m), 1, &L.finger);
-    if (mask & 4) consider(hitCapsule(o, d, elbow, tip, L.link_radius_m), 1, &L.finger);
-    if (mask & 8) {
+    if ((mask & 2) && nearSphere(o, d, link1_centre, link1_reach))
+      consider(hitCapsule(o, d, joint2, elbow, L.link_radius_m), 1, &L.finger);
+    if ((mask & 4) && nearSphere(o, d, link2_centre, link2_reach))
+      consider(hitCapsule(o, d, elbow, link_end, L.link_radius_m), 1, &L.finger);
+    if ((mask & 8) && nearSphere(o, d, box_centre, box_reach)) {
       int face = -1;
       const double t = hitBox(o, d, box_lo, box_hi, face);
       if (t < best.t) {
@@ -155,6 +201,8 @@ struct CameraRenderer::Primitives {
     unsigned m = 0;
     for (int i = 0; i < 4; ++i)
       if (rect[i].contains(x, y)) m |= 1u << i;
+    if ((m & 2) && !seg[0].near(x, y)) m &= ~2u;
+    if ((m & 4) && !seg[1].near(x, y)) m &= ~4u;
     return m;
   }
 };
@@ -284,19 +332,42 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
         for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = toByte(acc[c] / (n * n));
       }
   }
-  if (opt.noise_sigma > 0) {
-    // Gaussian noise: the N(0,1) table, scaled, read from a per-frame (seeded) offset.
-    const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
-    const std::size_t mask = noise_.size() - 1, offset = static_cast<std::size_t>(key >> 20) & mask;
-    const int scale = static_cast<int>(std::lround(opt.noise_sigma * 256));
-    std::uint8_t* p = out.pixels.data();
-    const std::size_t count = out.pixels.size();
-    for (std::size_t i = 0; i < count; ++i) {
-      const int noise = (noise_[(offset + i) & mask] * scale + (1 << 15)) >> 16;
-      p[i] = static_cast<std::uint8_t>(std::clamp(p[i] + noise, 0, 255));
-    }
-  }
+  if (opt.noise_sigma > 0) addNoise(out, opt.noise_sigma, frame);
   (void)w;
+}
+
+void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
+  if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ
+    scaled_noise_.resize(noise_.size());
+    for (std::size_t i = 0; i < noise_.size(); ++i)
+      scaled_noise_[i] = static_cast<std::int16_t>(std::lround(sigma * noise_[i] / 256.0));
+    scaled_sigma_ = sigma;
+  }
+  // Gaussian noise: the table read from a per-frame (seeded) offset, as two contiguous spans so
+  // that the saturating add vectorises.
+  const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
+  const std::size_t n = scaled_noise_.size(), offset = static_cast<std::size_t>(key >> 20) % n;
+  std::uint8_t* p = out.pixels.data();
+  std::size_t remaining = out.pixels.size(), at = offset;
+  while (remaining > 0) {
+    const std::size_t span = std::min(remaining, n - at);
+    const std::int16_t* t = scaled_noise_.data() + at;
+    std::size_t i = 0;
+#if defined(__SSE2__)
+    // 16 pixels at a time: widen to 16 bits, saturating add, saturating pack back to bytes.
+    const __m128i zero = _mm_setzero_si128();
+    for (; i + 16 <= span; i += 16) {
+      const __m128i px = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + i));
+      const __m128i lo = _mm_adds_epi16(_mm_unpacklo_epi8(px, zero), _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i)));
+      const __m128i hi = _mm_adds_epi16(_mm_unpackhi_epi8(px, zero), _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i + 8)));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(p + i), _mm_packus_epi16(lo, hi));
+    }
+#endif
+    for (; i < span; ++i) p[i] = static_cast<std::uint8_t>(std::clamp(p[i] + t[i], 0, 255));
+    p += span;
+    remaining -= span;
+    at = 0;
+  }
 }
 
 bool CameraRenderer::visible(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,

@@ -26,7 +26,7 @@ struct SceneLayout {
   double table_half_x_m = 0.35, table_half_y_m = 0.35;  ///< table centred under the workspace
   Eigen::Vector2d table_centre_m{0.10, 0.0};
   double marker_radius_m = 0.006;   ///< fingertip sphere
-  double link_radius_m = 0.005;     ///< finger links (capsules)
+  double link_radius_m = 0.004;     ///< finger links (capsules), thinner than the marker
   double object_marker_radius_m = 0.005;  ///< disc on the box's +x face
   double pad_half_m = 0.02;
   Shade table{200, {200, 200, 200}}, far{50, {60, 50, 50}}, pad{120, {200, 90, 40}},
@@ -51,7 +51,7 @@ FeaturePoints featurePoints(const FingerKinematics& finger, const SceneState& s)
 struct RenderOptions {
   bool colour = false;        ///< BGR instead of grey
   double noise_sigma = 2.0;   ///< grey levels
-  int antialias = 4;          ///< N×N samples on edge pixels
+  int antialias = 3;          ///< N×N samples on edge pixels
   bool render_finger = true;  ///< the links (the tip marker is always drawn)
 };
 
@@ -68,9 +68,12 @@ class CameraRenderer {
  private:
   struct Primitives;
   void renderBackground(const CameraModel& camera, bool colour);
+  void addNoise(Image& out, double sigma, std::uint64_t frame);
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
+  std::vector<std::int16_t> scaled_noise_;  // the same in grey levels for scaled_sigma_
+  double scaled_sigma_ = -1;
   // background cache
   Image background_;
   CameraPose background_pose_;

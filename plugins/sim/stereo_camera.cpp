@@ -20,7 +20,7 @@ class StereoCamera : public Stage {
         .resource("world", "sim.world", "the world to render")
         .param("mode", std::string("grey"), "pixel format").choices({"grey", "bgr"})
         .param("noise_sigma", 2.0, "standard deviation of the pixel noise").range(0, 50).unit("grey levels")
-        .param("antialias", 4, "N: edge pixels are averaged over N×N rays").range(1, 16)
+        .param("antialias", 3, "N: edge pixels are averaged over N×N rays").range(1, 16)
         .param("render_finger", true, "draw the finger's links (they can occlude the box); the tip marker is always drawn");
   }
 

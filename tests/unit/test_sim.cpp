@@ -1,0 +1,268 @@
+// The simulator against its own ground truth and against analytic expectations.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "calibration_error.hpp"
+#include "hand_model.hpp"
+#include "rhecs/domain/stereo_rig.hpp"
+#include "scene.hpp"
+#include "world.hpp"
+
+using namespace rhecs;
+using namespace rhecs::sim;
+
+namespace {
+
+std::shared_ptr<SimWorld> makeWorld(std::map<std::string, ParamValue, std::less<>> overrides = {}) {
+  std::map<std::string, ParamValue, std::less<>> params;
+  const ResourceContract contract = SimWorld::contract();
+  for (const ParamSpec& p : contract.params()) params[p.name] = *p.default_value;
+  for (auto& [k, v] : overrides) params[k] = v;
+  return std::make_shared<SimWorld>(Config("world", "sim.world", params, {}, RunInfo{}));
+}
+
+}  // namespace
+
+TEST(CalibrationError, LevelsBoundEveryParameterAndTheSeedReproduces) {
+  const StereoRig truth = DefaultRig::rig();
+  const FingerKinematics finger;
+  const Nominal none = drawNominal(truth, finger, CalibrationErrorBounds::level("none"), 3);
+  EXPECT_EQ(none.rig.camera[0].pose().T, truth.camera[0].pose().T);
+  EXPECT_EQ(none.finger.geometry().l3_m, finger.geometry().l3_m);
+  for (const char* level : {"moderate", "large"}) {
+    const CalibrationErrorBounds b = CalibrationErrorBounds::level(level);
+    double worst_focal = 0, worst_centre = 0, worst_pos = 0, worst_link = 0;
+    for (std::uint64_t seed = 1; seed <= 200; ++seed) {
+      const Nominal n = drawNominal(truth, finger, b, seed);
+      for (int i = 0; i < 2; ++i) {
+        const auto &t = truth.camera[i].intrinsics(), &k = n.rig.camera[i].intrinsics();
+        worst_focal = std::max(worst_focal, std::abs(k.focal_m / t.focal_m - 1));
+        worst_centre = std::max(worst_centre, std::abs(k.centre_x_px - t.centre_x_px));
+        EXPECT_LE(std::abs(k.kappa_per_m2 / t.kappa_per_m2 - 1), b.kappa_rel + 1e-12);
+        const Eigen::Vector3d dc = n.rig.camera[i].pose().centre() - truth.camera[i].pose().centre();
+        worst_pos = std::max(worst_pos, dc.cwiseAbs().maxCoeff());
+        const Eigen::AngleAxisd dr(truth.camera[i].pose().R.transpose() * n.rig.camera[i].pose().R);
+        EXPECT_LE(dr.angle(), std::sqrt(3.0) * b.orientation_rad + 1e-12);  // three axes, each within the bound
+      }
+      worst_link = std::max(worst_link, std::abs(n.finger.geometry().l3_m - finger.geometry().l3_m));
+    }
+    // Within the bounds, and using most of them (uniform draws over 200 seeds).
+    EXPECT_LE(worst_focal, b.focal_rel + 1e-12);
+    EXPECT_GT(worst_focal, 0.9 * b.focal_rel);
+    EXPECT_LE(worst_centre, b.centre_px + 1e-12);
+    EXPECT_GT(worst_centre, 0.9 * b.centre_px);
+    EXPECT_LE(worst_pos, b.position_m + 1e-12);
+    EXPECT_GT(worst_pos, 0.9 * b.position_m);
+    EXPECT_LE(worst_link, b.link_m + 1e-12);
+    EXPECT_GT(worst_link, 0.9 * b.link_m);
+  }
+  const CalibrationErrorBounds m = CalibrationErrorBounds::level("moderate"), l = CalibrationErrorBounds::level("large");
+  EXPECT_DOUBLE_EQ(l.centre_px, 2 * m.centre_px);
+  EXPECT_DOUBLE_EQ(m.focal_rel, 0.01);
+  const Nominal a = drawNominal(truth, finger, m, 5), b = drawNominal(truth, finger, m, 5), c = drawNominal(truth, finger, m, 6);
+  EXPECT_EQ(a.rig.camera[1].pose().T, b.rig.camera[1].pose().T);
+  EXPECT_NE(a.rig.camera[1].pose().T, c.rig.camera[1].pose().T);
+  EXPECT_THROW(CalibrationErrorBounds::level("huge"), std::invalid_argument);
+}
+
+TEST(HandModel, NeverExceedsJointOrSpeedLimitsWhateverItIsSent) {
+  HandModelParams p;
+  p.backlash_rad.setConstant(0.01);
+  HandModel hand(p, {0, 0.6, -0.9});
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> wild(-20, 20);
+  const double dt = 1.0 / p.loop_rate_hz;
+  Eigen::Vector3d previous = hand.motor();
+  for (int k = 0; k < 20000; ++k) {
+    if (k % 37 == 0) {
+      JointCommand cmd;
+      cmd.mode = (k / 37) % 2 ? JointCommandMode::Velocity : JointCommandMode::Position;
+      cmd.value = {wild(rng), wild(rng), wild(rng)};
+      hand.command(cmd);
+    }
+    hand.advanceTo((k + 1) * dt);  // one 140 Hz step at a time: every step is checked
+    ASSERT_TRUE(p.limits.contains(hand.motor(), 0.0)) << hand.motor().transpose();
+    ASSERT_TRUE(p.limits.contains(hand.link(), 0.0));
+    const Eigen::Vector3d speed = (hand.motor() - previous).cwiseAbs() / dt;
+    ASSERT_TRUE((speed.array() <= p.limits.max_speed_rad_s.array() * (1 + 1e-9)).all()) << speed.transpose();
+    previous = hand.motor();
+  }
+  JointCommand bad;
+  bad.value = {0, NAN, 0};
+  EXPECT_THROW(hand.command(bad), std::invalid_argument);
+}
+
+TEST(HandModel, ReachesAPositionTargetAtMaximumSpeed) {
+  HandModelParams p;
+  HandModel hand(p, {0, 0.6, -0.9});
+  JointCommand cmd;
+  cmd.value = {0.6, 0.6, -0.9};  // 0.6 rad on joint 1 at 3 rad/s: 0.2 s, 28 steps
+  hand.command(cmd);
+  hand.advanceTo(27.0 / 140);
+  EXPECT_LT(hand.motor()[0], 0.6 - 1e-9);
+  hand.advanceTo(28.0 / 140);
+  EXPECT_NEAR(hand.motor()[0], 0.6, 1e-12);
+  EXPECT_EQ(hand.steps(), 28u);
+}
+
+TEST(HandModel, BacklashAndEncoderNoise) {
+  HandModelParams p;
+  p.backlash_rad = {0.02, 0, 0};
+  p.encoder_noise_rad = 0.001;
+  HandModel hand(p, {0, 0.6, -0.9});
+  JointCommand up;
+  up.value = {0.2, 0.6, -0.9};
+  hand.command(up);
+  hand.advanceTo(1.0);
+  EXPECT_NEAR(hand.link()[0], 0.2 - 0.01, 1e-12);  // the link trails the motor by half the dead band
+  JointCommand down = up;
+  down.value[0] = 0.195;  // reversing by less than the dead band does not move the link
+  hand.command(down);
+  hand.advanceTo(2.0);
+  EXPECT_NEAR(hand.link()[0], 0.19, 1e-12);
+  double sum = 0, sum_sq = 0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    hand.advanceTo(2.0 + (i + 1) / 140.0);
+    const double e = hand.measured()[1] - hand.motor()[1];
+    sum += e, sum_sq += e * e;
+  }
+  const double mean = sum / n, sd = std::sqrt(sum_sq / n - mean * mean);
+  EXPECT_NEAR(mean, 0, 4 * 0.001 / std::sqrt(n));
+  EXPECT_NEAR(sd, 0.001, 0.001 * 0.03);  // the sample sd's relative error is 1/sqrt(2n) = 0.5 %
+}
+
+TEST(Renderer, TheSameFrameIsBitIdenticalAndNoiseChangesFrameToFrame) {
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  SceneState s;
+  s.joints_rad = {0.1, 0.6, -0.9};
+  RenderOptions opt;
+  CameraRenderer a(SceneLayout{}, 7), b(SceneLayout{}, 7);
+  Image x, y, z;
+  a.render(rig.camera[0], finger, s, opt, 12, x);
+  b.render(rig.camera[0], finger, s, opt, 12, y);
+  a.render(rig.camera[0], finger, s, opt, 13, z);
+  EXPECT_EQ(x.pixels, y.pixels);
+  EXPECT_NE(x.pixels, z.pixels);
+}
+
+TEST(Renderer, PixelNoiseHasTheRequestedSigma) {
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  SceneState s;
+  RenderOptions clean, noisy;
+  clean.noise_sigma = 0;
+  noisy.noise_sigma = 2.0;
+  CameraRenderer r(SceneLayout{}, 3);
+  Image a, b;
+  r.render(rig.camera[0], finger, s, clean, 0, a);
+  r.render(rig.camera[0], finger, s, noisy, 0, b);
+  double sum = 0, sum_sq = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i) {
+    if (a.pixels[i] < 20 || a.pixels[i] > 235) continue;  // away from saturation
+    const double d = static_cast<double>(b.pixels[i]) - a.pixels[i];
+    sum += d, sum_sq += d * d, ++n;
+  }
+  const double mean = sum / n, sd = std::sqrt(sum_sq / n - mean * mean);
+  // The noise is round(σ·N(0,1)) added to integer pixels: variance σ² + 1/12.
+  EXPECT_NEAR(mean, 0, 0.02);
+  EXPECT_NEAR(sd, std::sqrt(4.0 + 1.0 / 12), 0.03);
+}
+
+TEST(Renderer, TheTipMarkerIsImagedWhereTheModelProjectsIt) {
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  RenderOptions opt;
+  opt.noise_sigma = 0;
+  opt.antialias = 8;
+  opt.render_finger = false;  // the marker alone, so that its coverage can be read off exactly
+  CameraRenderer r(SceneLayout{}, 1);
+  const double marker = SceneLayout{}.tip_marker.grey;
+  double worst = 0;
+  for (double th1 : {-0.3, 0.0, 0.25})
+    for (double th2 : {0.3, 0.7}) {
+      SceneState with, without;
+      with.joints_rad = {th1, th2, -1.2};
+      with.object_centre_m = without.object_centre_m = {0.3, 0.3, 0.01};  // out of the way
+      without.joints_rad = {1.2, 0.0, 0.0};                               // the marker far from the window
+      for (int i = 0; i < 2; ++i) {
+        Image a, b;
+        r.render(rig.camera[i], finger, with, opt, 0, a);
+        r.render(rig.camera[i], finger, without, opt, 0, b);
+        const Eigen::Vector2d truth = *rig.camera[i].projectPoint(finger.forward(with.joints_rad));
+        // A pixel of value v over background g is covered c = (v − g) / (marker − g).
+        double sx = 0, sy = 0, sc = 0;
+        for (int y = static_cast<int>(truth.y()) - 12; y <= static_cast<int>(truth.y()) + 12; ++y)
+          for (int x = static_cast<int>(truth.x()) - 12; x <= static_cast<int>(truth.x()) + 12; ++x) {
+            const double g = b.at(x, y), c = (a.at(x, y) - g) / (marker - g);
+            sx += c * x, sy += c * y, sc += c;
+          }
+        worst = std::max(worst, (Eigen::Vector2d(sx / sc, sy / sc) - truth).norm());
+      }
+    }
+  // The ball's image centroid lies within ~0.01 px of its projected centre (perspective: the
+  // image of a sphere is an ellipse displaced by ~x (r/Z)²); coverage is sampled 8×8 on edge
+  // pixels and rounded to grey levels. 0.05 px bounds the sum with margin.
+  EXPECT_LT(worst, 0.05);
+}
+
+TEST(Renderer, AFeatureHiddenBehindTheFingerIsReportedInvisible) {
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  SceneState s;
+  s.object_centre_m = {0.07, -0.03, 0.01};  // near the hand, so that the tip can get in front of it
+  const FeaturePoints f = featurePoints(finger, s);
+  // Put the tip on the line from camera 1 to the box marker, 15 mm in front of the marker.
+  const Eigen::Vector3d eye = rig.camera[0].pose().centre();
+  const Eigen::Vector3d blocker = f.object_marker + 0.015 * (eye - f.object_marker).normalized();
+  IkSolution q = finger.inverse(blocker, Elbow::Up);
+  ASSERT_TRUE(q.ok()) << q.reason;
+  s.joints_rad = *q.joints_rad;
+  ASSERT_LT((finger.forward(s.joints_rad) - blocker).norm(), 1e-9);
+  CameraRenderer r(SceneLayout{}, 1);
+  EXPECT_FALSE(r.visible(rig.camera[0], finger, s, f.object_marker, 1e-3));
+  EXPECT_TRUE(r.visible(rig.camera[0], finger, s, finger.forward(s.joints_rad), SceneLayout{}.marker_radius_m + 1e-3));
+}
+
+TEST(SimWorld, GraspCarriesTheBoxAndReleaseDropsIt) {
+  auto world = makeWorld();
+  const SimWorld::Snapshot s0 = world->snapshot();
+  const FingerKinematics& finger = s0.finger;
+  // Reach the top of the box, grasp, lift 3 cm, release.
+  const Eigen::Vector3d top = s0.scene.object_centre_m + Eigen::Vector3d(0, 0, s0.scene.object_size_m / 2 + 0.005);
+  IkSolution reach = finger.inverseNearest(top, s0.scene.joints_rad);
+  ASSERT_TRUE(reach.ok()) << reach.reason;
+  JointCommand cmd;
+  cmd.value = *reach.joints_rad;
+  world->drive(cmd, 2.0);
+  cmd.grip = GripAction::Grasp;
+  JointState js = world->drive(cmd, 2.1);
+  EXPECT_TRUE(js.grasping);
+  IkSolution lift = finger.inverseNearest(top + Eigen::Vector3d(0, 0, 0.03), *reach.joints_rad);
+  ASSERT_TRUE(lift.ok());
+  cmd.value = *lift.joints_rad;
+  cmd.grip = GripAction::None;
+  world->drive(cmd, 4.0);
+  const SimWorld::Snapshot s1 = world->snapshot();
+  EXPECT_NEAR(s1.scene.object_centre_m.z() - s0.scene.object_centre_m.z(), 0.03, 1e-6);
+  cmd.grip = GripAction::Release;
+  js = world->drive(cmd, 4.1);
+  EXPECT_FALSE(js.grasping);
+  EXPECT_NEAR(world->snapshot().scene.object_centre_m.z(), s0.scene.object_size_m / 2, 1e-12);
+}
+
+TEST(SimWorld, AGraspOutOfReachAttachesNothing) {
+  auto world = makeWorld();
+  JointCommand cmd;
+  cmd.value = world->snapshot().scene.joints_rad;
+  cmd.grip = GripAction::Grasp;
+  EXPECT_FALSE(world->drive(cmd, 0.1).grasping);
+}
+
+TEST(SimWorld, InitialJointsOutsideTheLimitsAreRefused) {
+  EXPECT_THROW(makeWorld({{"initial_joints_rad", std::vector<double>{3.0, 0, 0}}}), ConfigError);
+}
