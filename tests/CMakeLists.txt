@@ -55,3 +55,7 @@ target_link_libraries(bench_sim PRIVATE rhecs_sim_model benchmark::benchmark)
 
 rhecs_test(test_sim unit/test_sim.cpp)
 target_link_libraries(test_sim PRIVATE rhecs_sim_model)
+
+rhecs_test(test_sim_pipelines integration/test_sim_pipelines.cpp)
+target_link_libraries(test_sim_pipelines PRIVATE opencv_core opencv_imgcodecs)
+add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)

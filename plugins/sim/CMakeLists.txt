@@ -9,4 +9,5 @@ rhecs_add_plugin(rhecs_sim LIBRARIES rhecs_sim_model SOURCES
   stereo_camera.cpp
   hand.cpp
   joint_script.cpp
+  pan_tilt.cpp
 )

@@ -14,6 +14,7 @@ class Hand : public Stage {
                          "backlash, encoder noise); grasp attaches a box within reach. Safe stop holds position.")
         .input<JointCommand>("command", "position targets (rad) or velocities (rad/s), and grasp/release")
         .output<JointState>("joints", "the measured joint state after the loop has run to the next frame")
+        .output<TrueJointState>("true_joints", "the true joint state then (ground truth, for evaluation stages)")
         .resource("world", "sim.world", "the world whose finger this is");
   }
   explicit Hand(const Config& c) : world_(c.resource<SimWorld>("world")), period_s_(1.0 / c.run().rate_hz) {}
@@ -21,6 +22,7 @@ class Hand : public Stage {
   void process(Frame& f) override {
     // The command of frame k acts until frame k+1 is grabbed.
     f.out("joints", world_->drive(f.in<JointCommand>("command"), f.time_s() + period_s_));
+    f.out("true_joints", world_->trueJoints());
   }
   void safeStop() noexcept override { world_->safeStop(); }
 

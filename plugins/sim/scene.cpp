@@ -332,11 +332,12 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
         for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = toByte(acc[c] / (n * n));
       }
   }
-  if (opt.noise_sigma > 0) addNoise(out, opt.noise_sigma, frame);
+  addNoise(out, opt.noise_sigma, frame);
   (void)w;
 }
 
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
+  if (sigma <= 0) return;
   if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ
     scaled_noise_.resize(noise_.size());
     for (std::size_t i = 0; i < noise_.size(); ++i)

@@ -61,6 +61,8 @@ class CameraRenderer {
   CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed);
   void render(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
               const RenderOptions& options, std::uint64_t frame, Image& out);
+  /// Adds the frame's Gaussian noise (seeded by the frame number) to an image.
+  void addNoise(Image& out, double sigma, std::uint64_t frame);
   /// True if the first surface along the ray to `point` is within `tolerance_m` of it.
   bool visible(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
                const Eigen::Vector3d& point, double tolerance_m) const;
@@ -68,7 +70,6 @@ class CameraRenderer {
  private:
   struct Primitives;
   void renderBackground(const CameraModel& camera, bool colour);
-  void addNoise(Image& out, double sigma, std::uint64_t frame);
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame

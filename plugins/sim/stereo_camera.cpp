@@ -1,6 +1,7 @@
 // sim.stereo_camera: renders both views of the simulated world each frame, through the true
 // camera model (lens distortion included), and reports where every feature truly is.
 #include <array>
+#include <cmath>
 
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
@@ -21,7 +22,8 @@ class StereoCamera : public Stage {
         .param("mode", std::string("grey"), "pixel format").choices({"grey", "bgr"})
         .param("noise_sigma", 2.0, "standard deviation of the pixel noise").range(0, 50).unit("grey levels")
         .param("antialias", 3, "N: edge pixels are averaged over N×N rays").range(1, 16)
-        .param("render_finger", true, "draw the finger's links (they can occlude the box); the tip marker is always drawn");
+        .param("render_finger", true, "draw the finger's links (they can occlude the box); the tip marker is always drawn")
+        .param("motion_blur_samples", 1, "K > 1: the exposure spans the last frame interval, K renders averaged").range(1, 32);
   }
 
   explicit StereoCamera(const Config& c)
@@ -31,13 +33,35 @@ class StereoCamera : public Stage {
     options_.noise_sigma = c.param<double>("noise_sigma");
     options_.antialias = c.param<int>("antialias");
     options_.render_finger = c.param<bool>("render_finger");
+    blur_samples_ = c.param<int>("motion_blur_samples");
   }
 
   void process(Frame& f) override {
     const SimWorld::Snapshot s = world_->snapshot();
     StereoImages images;
-    for (int i = 0; i < 2; ++i)
-      renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, f.index(), images.view[i]);
+    for (int i = 0; i < 2; ++i) {
+      if (blur_samples_ <= 1) {
+        renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, f.index(), images.view[i]);
+        continue;
+      }
+      // Motion blur: the shutter is open while the finger moved from its previous joints to now.
+      RenderOptions sharp = options_;
+      sharp.noise_sigma = 0;
+      std::vector<float> sum;
+      Image sample;
+      for (int k = 0; k < blur_samples_; ++k) {
+        SceneState at = s.scene;
+        const double a = (k + 0.5) / blur_samples_;
+        at.joints_rad = (1 - a) * s.joints_before_rad + a * s.scene.joints_rad;
+        renderers_[i].render(s.rig.camera[i], s.finger, at, sharp, f.index(), sample);
+        if (sum.empty()) sum.assign(sample.pixels.size(), 0.0f);
+        for (std::size_t p = 0; p < sum.size(); ++p) sum[p] += sample.pixels[p];
+      }
+      for (std::size_t p = 0; p < sum.size(); ++p)
+        sample.pixels[p] = static_cast<std::uint8_t>(std::lround(sum[p] / static_cast<float>(blur_samples_)));
+      renderers_[i].addNoise(sample, options_.noise_sigma, f.index());
+      images.view[i] = std::move(sample);
+    }
     f.out("images", std::move(images));
     f.out("truth", truth(s, f.time_s()));
   }
@@ -70,6 +94,7 @@ class StereoCamera : public Stage {
   std::shared_ptr<SimWorld> world_;
   std::array<CameraRenderer, 2> renderers_;
   RenderOptions options_;
+  int blur_samples_ = 1;
 };
 
 RHECS_REGISTER_STAGE(StereoCamera);

@@ -1,5 +1,8 @@
 #include "world.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 namespace rhecs::sim {
 
 ResourceContract SimWorld::contract() {
@@ -19,7 +22,8 @@ ResourceContract SimWorld::contract() {
       .param("max_speed_rad_s", 3.0, "maximum speed of every joint").range(0.01, 50).unit("rad/s")
       .param("backlash_rad", 0.0, "dead band between motor and link, every joint").range(0, 0.1).unit("rad")
       .param("encoder_noise_rad", 0.0, "standard deviation of the joint readings").range(0, 0.1).unit("rad")
-      .param("grasp_radius_m", 0.012, "a grasp attaches the box if the tip is this close to it").range(0, 0.1).unit("m");
+      .param("grasp_radius_m", 0.012, "a grasp attaches the box if the tip is this close to it").range(0, 0.1).unit("m")
+      .param("max_head_speed_rad_s", 1.0, "pan and tilt speed limit of the heads").range(0.001, 20).unit("rad/s");
 }
 
 namespace {
@@ -33,7 +37,12 @@ SimWorld::SimWorld(const Config& c)
   const auto pan = c.param<std::vector<double>>("pan_rad"), tilt = c.param<std::vector<double>>("tilt_rad");
   TsaiIntrinsics k = DefaultRig::intrinsics();
   k.kappa_per_m2 = c.param<double>("kappa_per_m2");
-  for (int i = 0; i < 2; ++i) true_rig_.camera[i] = CameraModel(k, DefaultRig::head(i).cameraPose(pan[i], tilt[i]));
+  for (int i = 0; i < 2; ++i) {
+    heads_[i] = DefaultRig::head(i);
+    pan_[i] = pan[i], tilt_[i] = tilt[i];
+    true_rig_.camera[i] = CameraModel(k, heads_[i].cameraPose(pan[i], tilt[i]));
+  }
+  max_head_speed_rad_s_ = c.param<double>("max_head_speed_rad_s");
 
   JointLimits limits;
   limits.max_speed_rad_s.setConstant(c.param<double>("max_speed_rad_s"));
@@ -59,11 +68,34 @@ SimWorld::SimWorld(const Config& c)
   scene_.object_centre_m = {object_xy[0], object_xy[1], scene_.object_size_m / 2};
   scene_.pad_centre_m = {pad_xy[0], pad_xy[1], 0.0};
   scene_.joints_rad = hand_.link();
+  joints_before_ = hand_.link();
 }
 
 SimWorld::Snapshot SimWorld::snapshot() const {
   std::lock_guard lock(mutex_);
-  return {true_rig_, true_finger_, scene_, hand_.time_s()};
+  return {true_rig_, true_finger_, scene_, joints_before_, hand_.time_s()};
+}
+
+TrueJointState SimWorld::trueJoints() const {
+  std::lock_guard lock(mutex_);
+  TrueJointState s;
+  s.position_rad = hand_.link();
+  s.velocity_rad_s = hand_.velocity();
+  s.grasping = attached_;
+  return s;
+}
+
+void SimWorld::movePanTilt(const PanTiltCommand& target, double until_s) {
+  std::lock_guard lock(mutex_);
+  const double dt = std::max(0.0, until_s - head_time_s_), step = max_head_speed_rad_s_ * dt;
+  for (int i = 0; i < 2; ++i) {
+    if (!std::isfinite(target.pan_rad[i]) || !std::isfinite(target.tilt_rad[i]))
+      throw std::invalid_argument("pan-tilt command is not finite");
+    pan_[i] += std::clamp(std::clamp(target.pan_rad[i], -1.5, 1.5) - pan_[i], -step, step);
+    tilt_[i] += std::clamp(std::clamp(target.tilt_rad[i], -1.0, 1.0) - tilt_[i], -step, step);
+    true_rig_.camera[i].setPose(heads_[i].cameraPose(pan_[i], tilt_[i]));
+  }
+  head_time_s_ = std::max(head_time_s_, until_s);
 }
 
 void SimWorld::followHand() {
@@ -74,6 +106,7 @@ void SimWorld::followHand() {
 JointState SimWorld::drive(const JointCommand& command, double until_s) {
   std::lock_guard lock(mutex_);
   hand_.command(command);
+  joints_before_ = hand_.link();
   // Run the loop step by step so that a carried object follows every step.
   const double dt = 1.0 / hand_.params().loop_rate_hz;
   while (hand_.time_s() + dt <= until_s + 1e-9) {

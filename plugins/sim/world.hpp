@@ -22,6 +22,7 @@ class SimWorld : public Resource {
     StereoRig rig;
     FingerKinematics finger;
     SceneState scene;
+    Eigen::Vector3d joints_before_rad = Eigen::Vector3d::Zero();  ///< at the start of the last drive (motion blur)
     double time_s = 0;
   };
   Snapshot snapshot() const;
@@ -29,6 +30,10 @@ class SimWorld : public Resource {
   /// Sends a command to the joint loop and runs it up to `until_s`; handles grasp and release.
   /// Returns the measured joint state.
   JointState drive(const JointCommand& command, double until_s);
+  /// The true joint state now.
+  TrueJointState trueJoints() const;
+  /// Moves the camera heads towards the targets, at most max_head_speed_rad_s, until `until_s`.
+  void movePanTilt(const PanTiltCommand& target, double until_s);
 
   const Nominal& nominal() const { return nominal_; }
   const SceneLayout& layout() const { return layout_; }
@@ -48,6 +53,10 @@ class SimWorld : public Resource {
   SceneState scene_;
   double grasp_radius_m_;
   bool attached_ = false;
+  Eigen::Vector3d joints_before_ = Eigen::Vector3d::Zero();
+  PanTiltHead heads_[2];
+  double pan_[2] = {0, 0}, tilt_[2] = {0, 0};
+  double head_time_s_ = 0, max_head_speed_rad_s_ = 1.0;
   Eigen::Vector3d attach_offset_ = Eigen::Vector3d::Zero();
 };
 

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "rhecs/domain/types.hpp"
 #include "rhecs/engine/registry.hpp"
 
 namespace fs = std::filesystem;
@@ -101,4 +102,21 @@ TEST(Plugins, SearchPathOrderIsExplicitThenEnvironmentThenBuildThenInstall) {
 TEST(Plugins, RegisteringOutsideAPluginLoadWithABadContractThrows) {
   rhecs::Registry r;
   EXPECT_THROW(r.addStage(rhecs::StageContract("nodot", "bad name"), nullptr), std::logic_error);
+}
+
+TEST(Plugins, OnlyEvaluationStagesMayTakeGroundTruth) {
+  rhecs::Registry r;
+  rhecs::StageContract cheat("ctl.cheat", "a controller that reads the truth");
+  cheat.input<rhecs::GroundTruth>("truth", "the answer");
+  try {
+    r.addStage(cheat, nullptr);
+    ADD_FAILURE() << "a non-evaluation stage reading ground truth was registered";
+  } catch (const std::logic_error& e) {
+    EXPECT_NE(std::string(e.what()).find("takes ground truth ('truth.ground_truth'): declare the stage .evaluation()"),
+              std::string::npos) << e.what();
+  }
+  rhecs::StageContract judge("eval.judge", "compares with the truth");
+  judge.input<rhecs::GroundTruth>("truth", "the answer").evaluation();
+  EXPECT_NO_THROW(r.addStage(judge, nullptr));
+  EXPECT_NE(r.findStage("eval.judge"), nullptr);
 }

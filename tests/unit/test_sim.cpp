@@ -266,3 +266,34 @@ TEST(SimWorld, AGraspOutOfReachAttachesNothing) {
 TEST(SimWorld, InitialJointsOutsideTheLimitsAreRefused) {
   EXPECT_THROW(makeWorld({{"initial_joints_rad", std::vector<double>{3.0, 0, 0}}}), ConfigError);
 }
+
+TEST(HandModel, SafeStopHoldsPosition) {
+  HandModel hand(HandModelParams{}, {0, 0.6, -0.9});
+  JointCommand far;
+  far.value = {1.0, 1.0, -2.0};
+  hand.command(far);
+  hand.advanceTo(0.05);
+  const Eigen::Vector3d at_stop = hand.motor();
+  hand.hold();
+  hand.advanceTo(1.0);
+  EXPECT_EQ(hand.motor(), at_stop);
+}
+
+TEST(SimWorld, PanTiltMovesTheTrueHeadsAtTheirSpeedLimit) {
+  auto world = makeWorld({{"max_head_speed_rad_s", 1.0}});
+  PanTiltCommand cmd;
+  cmd.pan_rad[0] = 0.2;
+  cmd.tilt_rad[1] = -0.3;
+  world->movePanTilt(cmd, 0.1);  // 0.1 s at 1 rad/s: 0.1 rad of the way
+  const SimWorld::Snapshot s = world->snapshot();
+  const CameraPose expected0 = DefaultRig::head(0).cameraPose(0.1, 0.0), expected1 = DefaultRig::head(1).cameraPose(0.0, -0.1);
+  EXPECT_LT((s.rig.camera[0].pose().R - expected0.R).norm(), 1e-12);
+  EXPECT_LT((s.rig.camera[1].pose().R - expected1.R).norm(), 1e-12);
+  world->movePanTilt(cmd, 1.0);  // then all the way
+  EXPECT_LT((world->snapshot().rig.camera[0].pose().R - DefaultRig::head(0).cameraPose(0.2, 0).R).norm(), 1e-12);
+  // The nominal rig is the pipeline's belief: a moving head does not update it.
+  EXPECT_LT((world->nominal().rig.camera[0].pose().R - DefaultRig::head(0).cameraPose(0, 0).R).norm(), 1e-12);
+  PanTiltCommand bad;
+  bad.pan_rad[1] = NAN;
+  EXPECT_THROW(world->movePanTilt(bad, 2.0), std::invalid_argument);
+}

@@ -37,6 +37,15 @@ struct JointState {
   bool grasping = false;  ///< an object is attached to the fingertip
 };
 
+/// The true joint state (simulation): the same fields, on the ground-truth side channel.
+struct TrueJointState : JointState {};
+
+/// Pan and tilt targets for the two camera heads.
+struct PanTiltCommand {
+  double pan_rad[2] = {0, 0};
+  double tilt_rad[2] = {0, 0};
+};
+
 enum class JointCommandMode { Position, Velocity };
 enum class GripAction { None, Grasp, Release };
 
@@ -71,5 +80,7 @@ RHECS_PACKET_TYPE(rhecs::Image, "image");
 RHECS_PACKET_TYPE(rhecs::StereoImages, "stereo_images");
 RHECS_PACKET_TYPE(rhecs::JointState, "joint_state");
 RHECS_PACKET_TYPE(rhecs::JointCommand, "joint_command");
+RHECS_PACKET_TYPE(rhecs::PanTiltCommand, "pan_tilt_command");
+RHECS_PACKET_TYPE(rhecs::TrueJointState, "truth.joint_state");
 // Type names starting "truth." may only feed stages that declare .evaluation().
 RHECS_PACKET_TYPE(rhecs::GroundTruth, "truth.ground_truth");

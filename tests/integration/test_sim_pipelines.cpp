@@ -1,0 +1,97 @@
+// Simulator pipelines run by the engine: determinism, motion blur, the recorder's output.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/registry.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+rhecs::Registry& registry() {
+  static rhecs::Registry r;
+  static bool loaded = [] {
+    auto report = r.loadPlugins({RHECS_PLUGIN_DIR});
+    EXPECT_EQ(report.problemCount(), 0u);
+    return true;
+  }();
+  (void)loaded;
+  return r;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// Runs pipelines/sim_view.yaml with overrides, recording into `dir`.
+rhecs::RunResult runSimView(const fs::path& dir, std::vector<std::string> overrides) {
+  fs::remove_all(dir);
+  overrides.push_back("stages.record.params.directory=" + dir.string());
+  auto l = rhecs::loadPipelineFile(std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_view.yaml", registry(), overrides);
+  EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
+  if (!l.ok()) return {};
+  rhecs::Engine engine(*l.pipeline);
+  return engine.run();
+}
+
+const fs::path kScratch = fs::temp_directory_path() / ("rhecs_sim_" + std::to_string(::getpid()));
+
+}  // namespace
+
+TEST(SimPipelines, SimViewIsBitIdenticalRunToRun) {
+  const std::vector<std::string> o = {"run.frames=24", "stages.record.params.every_n=4"};
+  ASSERT_EQ(runSimView(kScratch / "a", o).status, rhecs::RunStatus::Completed);
+  ASSERT_EQ(runSimView(kScratch / "b", o).status, rhecs::RunStatus::Completed);
+  int images = 0;
+  for (const auto& e : fs::directory_iterator(kScratch / "a")) {
+    const fs::path other = kScratch / "b" / e.path().filename();
+    ASSERT_TRUE(fs::exists(other)) << other;
+    EXPECT_EQ(slurp(e.path()), slurp(other)) << e.path().filename();
+    images += e.path().extension() == ".png";
+  }
+  EXPECT_EQ(images, 6);  // frames 0, 4, ..., 20
+  // The truth log has 4 features per frame, and the finger moved along the script.
+  std::ifstream csv(kScratch / "a" / "truth.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("frame,time_s,feature,x_m", 0), 0u);
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 24 * 4);
+  // A different seed gives different noise.
+  ASSERT_EQ(runSimView(kScratch / "c", {"run.frames=1", "resources.world.params.seed=2"}).status, rhecs::RunStatus::Completed);
+  EXPECT_NE(slurp(kScratch / "a" / "frame_000000.png"), slurp(kScratch / "c" / "frame_000000.png"));
+}
+
+TEST(SimPipelines, MotionBlurSmearsTheMovingTipMarker) {
+  // A fast script: the finger moves ~5 px per frame, more than the blur-free edge width.
+  const std::vector<std::string> fast = {"run.frames=13", "stages.record.params.every_n=12", "stages.script.params.segment_s=0.1",
+                                         "stages.cameras.params.noise_sigma=0"};
+  std::vector<std::string> blurred = fast;
+  blurred.push_back("stages.cameras.params.motion_blur_samples=8");
+  ASSERT_EQ(runSimView(kScratch / "sharp", fast).status, rhecs::RunStatus::Completed);
+  ASSERT_EQ(runSimView(kScratch / "blur", blurred).status, rhecs::RunStatus::Completed);
+  const cv::Mat sharp = cv::imread((kScratch / "sharp" / "frame_000012.png").string(), cv::IMREAD_GRAYSCALE);
+  const cv::Mat blur = cv::imread((kScratch / "blur" / "frame_000012.png").string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(sharp.empty());
+  ASSERT_EQ(sharp.size(), blur.size());
+  // The sharp image has the marker's full brightness (250) somewhere; smeared over ~5 px, the
+  // blurred marker (about 14 px across) keeps fewer such pixels, and the images differ only
+  // where the finger was.
+  auto brightPixels = [](const cv::Mat& m) { return cv::countNonZero(m >= 245); };
+  EXPECT_GT(brightPixels(sharp), 0);
+  EXPECT_LT(brightPixels(blur), brightPixels(sharp));
+  cv::Mat diff;
+  cv::absdiff(sharp, blur, diff);
+  EXPECT_GT(cv::countNonZero(diff > 10), 20);
+  EXPECT_LT(cv::countNonZero(diff > 10), sharp.total() / 50);
+}
