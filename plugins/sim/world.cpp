@@ -11,6 +11,13 @@ ResourceContract SimWorld::contract() {
       .param("seed", 1, "seeds the calibration error, the pixel noise and the encoder noise")
       .param("calibration_error", std::string("none"), "error of the nominal models (SPEC §7)")
       .choices({"none", "moderate", "large"})
+      .param("error_focal_rel", -1.0, "explicit bound of the focal length error, relative (-1: the level's)").range(-1, 1)
+      .param("error_centre_px", -1.0, "explicit bound of the image centre error (-1: the level's)").range(-1, 100).unit("px")
+      .param("error_kappa_rel", -1.0, "explicit bound of the distortion error, relative (-1: the level's)").range(-1, 10)
+      .param("error_position_m", -1.0, "explicit bound of the camera position error, per axis (-1: the level's)").range(-1, 1).unit("m")
+      .param("error_orientation_rad", -1.0, "explicit bound of the camera orientation error, per axis (-1: the level's)").range(-1, 1).unit("rad")
+      .param("error_link_m", -1.0, "explicit bound of the link length error (-1: the level's)").range(-1, 0.1).unit("m")
+      .param("error_joint_offset_rad", -1.0, "explicit bound of the joint offset error (-1: the level's)").range(-1, 1).unit("rad")
       .param("kappa_per_m2", 1200.0, "true lens distortion q of both cameras").range(-5000, 5000).unit("1/m^2")
       .param("pan_rad", std::vector<double>{0.0, 0.0}, "pan of heads 1 and 2").size(2).range(-1.5, 1.5).unit("rad")
       .param("tilt_rad", std::vector<double>{0.0, 0.0}, "tilt of heads 1 and 2").size(2).range(-1.0, 1.0).unit("rad")
@@ -47,7 +54,15 @@ SimWorld::SimWorld(const Config& c)
   JointLimits limits;
   limits.max_speed_rad_s.setConstant(c.param<double>("max_speed_rad_s"));
   true_finger_ = FingerKinematics(FingerGeometry{}, limits);
-  nominal_ = drawNominal(true_rig_, true_finger_, CalibrationErrorBounds::level(c.param<std::string>("calibration_error")), seed_);
+  CalibrationErrorBounds bounds = CalibrationErrorBounds::level(c.param<std::string>("calibration_error"));
+  const std::pair<const char*, double*> explicit_bounds[] = {
+      {"error_focal_rel", &bounds.focal_rel},       {"error_centre_px", &bounds.centre_px},
+      {"error_kappa_rel", &bounds.kappa_rel},       {"error_position_m", &bounds.position_m},
+      {"error_orientation_rad", &bounds.orientation_rad}, {"error_link_m", &bounds.link_m},
+      {"error_joint_offset_rad", &bounds.joint_offset_rad}};
+  for (auto [name, bound] : explicit_bounds)
+    if (const double v = c.param<double>(name); v >= 0) *bound = v;
+  nominal_ = drawNominal(true_rig_, true_finger_, bounds, seed_);
 
   HandModelParams hp;
   hp.limits = limits;

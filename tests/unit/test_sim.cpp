@@ -297,3 +297,16 @@ TEST(SimWorld, PanTiltMovesTheTrueHeadsAtTheirSpeedLimit) {
   bad.pan_rad[1] = NAN;
   EXPECT_THROW(world->movePanTilt(bad, 2.0), std::invalid_argument);
 }
+
+TEST(SimWorld, ExplicitErrorBoundsOverrideTheLevel) {
+  auto exact = makeWorld({{"calibration_error", std::string("large")}, {"error_focal_rel", 0.0}, {"error_centre_px", 0.0},
+                          {"error_kappa_rel", 0.0}, {"error_position_m", 0.0}, {"error_orientation_rad", 0.0},
+                          {"error_link_m", 0.0}, {"error_joint_offset_rad", 0.0}});
+  const SimWorld::Snapshot truth = exact->snapshot();
+  EXPECT_EQ(exact->nominal().rig.camera[0].pose().T, truth.rig.camera[0].pose().T);
+  auto only_centre = makeWorld({{"error_centre_px", 3.0}});  // level none, one explicit bound
+  const double dc = only_centre->nominal().rig.camera[0].intrinsics().centre_x_px - truth.rig.camera[0].intrinsics().centre_x_px;
+  EXPECT_GT(std::abs(dc), 0.0);
+  EXPECT_LE(std::abs(dc), 3.0);
+  EXPECT_EQ(only_centre->nominal().rig.camera[0].intrinsics().focal_m, truth.rig.camera[0].intrinsics().focal_m);
+}
