@@ -51,7 +51,7 @@ target_compile_definitions(bench_engine PRIVATE ${RHECS_TEST_DEFINITIONS})
 add_dependencies(bench_engine rhecs_test)
 
 add_executable(bench_sim bench/bench_sim.cpp)
-target_link_libraries(bench_sim PRIVATE rhecs_sim_model benchmark::benchmark)
+target_link_libraries(bench_sim PRIVATE rhecs_sim_model TBB::tbb benchmark::benchmark)
 
 rhecs_test(test_sim unit/test_sim.cpp)
 target_link_libraries(test_sim PRIVATE rhecs_sim_model)

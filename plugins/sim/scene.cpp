@@ -321,7 +321,16 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
           for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = opt.colour ? shades[i]->bgr[c] : toByte(shades[i]->grey);
           continue;
         }
-        const unsigned mask = prims.maskAt(x, y);
+        // Only what the neighbouring centre rays met can show in this pixel: test just those.
+        unsigned near = 0;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = lx + dx, ny = ly + dy;
+            if (nx < 0 || ny < 0 || nx >= uw || ny >= uh) continue;
+            const int nid = ids[static_cast<std::size_t>(ny) * uw + nx];
+            near |= nid < 0 ? 0u : nid == 0 ? 1u : nid == 1 ? 6u : 8u;  // sphere, links, box
+          }
+        const unsigned mask = prims.maskAt(x, y) & near;
         double acc[3] = {0, 0, 0};
         for (int sy = 0; sy < n; ++sy)
           for (int sx = 0; sx < n; ++sx) {

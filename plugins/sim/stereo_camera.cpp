@@ -1,5 +1,7 @@
 // sim.stereo_camera: renders both views of the simulated world each frame, through the true
 // camera model (lens distortion included), and reports where every feature truly is.
+#include <oneapi/tbb/parallel_invoke.h>
+
 #include <array>
 #include <cmath>
 
@@ -39,10 +41,19 @@ class StereoCamera : public Stage {
   void process(Frame& f) override {
     const SimWorld::Snapshot s = world_->snapshot();
     StereoImages images;
-    for (int i = 0; i < 2; ++i) {
+    // The two views are independent: render them on two cores.
+    tbb::parallel_invoke([&] { renderView(s, 0, f.index(), images.view[0]); },
+                         [&] { renderView(s, 1, f.index(), images.view[1]); });
+    f.out("images", std::move(images));
+    f.out("truth", truth(s, f.time_s()));
+  }
+
+ private:
+  void renderView(const SimWorld::Snapshot& s, int i, std::uint64_t frame, Image& out) {
+    {
       if (blur_samples_ <= 1) {
-        renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, f.index(), images.view[i]);
-        continue;
+        renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, frame, out);
+        return;
       }
       // Motion blur: the shutter is open while the finger moved from its previous joints to now.
       RenderOptions sharp = options_;
@@ -53,20 +64,17 @@ class StereoCamera : public Stage {
         SceneState at = s.scene;
         const double a = (k + 0.5) / blur_samples_;
         at.joints_rad = (1 - a) * s.joints_before_rad + a * s.scene.joints_rad;
-        renderers_[i].render(s.rig.camera[i], s.finger, at, sharp, f.index(), sample);
+        renderers_[i].render(s.rig.camera[i], s.finger, at, sharp, frame, sample);
         if (sum.empty()) sum.assign(sample.pixels.size(), 0.0f);
         for (std::size_t p = 0; p < sum.size(); ++p) sum[p] += sample.pixels[p];
       }
       for (std::size_t p = 0; p < sum.size(); ++p)
         sample.pixels[p] = static_cast<std::uint8_t>(std::lround(sum[p] / static_cast<float>(blur_samples_)));
-      renderers_[i].addNoise(sample, options_.noise_sigma, f.index());
-      images.view[i] = std::move(sample);
+      renderers_[i].addNoise(sample, options_.noise_sigma, frame);
+      out = std::move(sample);
     }
-    f.out("images", std::move(images));
-    f.out("truth", truth(s, f.time_s()));
   }
 
- private:
   GroundTruth truth(const SimWorld::Snapshot& s, double time_s) const {
     GroundTruth t;
     t.time_s = time_s;

@@ -3,7 +3,8 @@
 //   build/bin/bench_sim
 #include <benchmark/benchmark.h>
 
-#include <cstdlib>
+#include <oneapi/tbb/parallel_invoke.h>
+#include <string>
 
 #include "hand_model.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
@@ -19,7 +20,6 @@ void RenderStereoPair(benchmark::State& state) {
   sim::SceneState scene;
   scene.joints_rad = {0.1, 0.6, -0.9};
   sim::RenderOptions opt;
-  if (const char* aa = std::getenv("AA")) opt.antialias = std::atoi(aa);
   opt.colour = state.range(0) != 0;
   opt.noise_sigma = 2.0;
   sim::CameraRenderer r0(sim::SceneLayout{}, 1), r1(sim::SceneLayout{}, 2);
@@ -27,15 +27,20 @@ void RenderStereoPair(benchmark::State& state) {
   std::uint64_t frame = 0;
   for (auto _ : state) {
     scene.joints_rad[0] = 0.1 + 0.001 * static_cast<double>(frame % 100);  // the finger moves every frame
-    r0.render(rig.camera[0], finger, scene, opt, frame, a);
-    r1.render(rig.camera[1], finger, scene, opt, frame, b);
+    if (state.range(1)) {  // as sim.stereo_camera does: the two views on two cores
+      tbb::parallel_invoke([&] { r0.render(rig.camera[0], finger, scene, opt, frame, a); },
+                           [&] { r1.render(rig.camera[1], finger, scene, opt, frame, b); });
+    } else {
+      r0.render(rig.camera[0], finger, scene, opt, frame, a);
+      r1.render(rig.camera[1], finger, scene, opt, frame, b);
+    }
     benchmark::DoNotOptimize(a.pixels.data());
     benchmark::DoNotOptimize(b.pixels.data());
     ++frame;
   }
-  state.SetLabel(opt.colour ? "bgr, noise 2" : "grey, noise 2");
+  state.SetLabel(std::string(opt.colour ? "bgr" : "grey") + ", noise 2, " + (state.range(1) ? "views in parallel" : "one thread"));
 }
-BENCHMARK(RenderStereoPair)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+BENCHMARK(RenderStereoPair)->ArgsProduct({{0, 1}, {0, 1}})->ArgNames({"bgr", "parallel"})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 void HandStep(benchmark::State& state) {
   sim::HandModelParams p;
