@@ -152,16 +152,15 @@ int cmdRun(const Args& args) {
   if (wantsHelp(args.rest)) return std::cout << kRunHelp, kOk;
   PipelineArgs p = parsePipelineArgs(args.rest, true, kRunHelp);
   if (!p.ok) return kBadInput;
+  // From here on Ctrl-C stops cleanly, even while plugins load: the run then ends at once.
+  rhecs::InterruptGuard guard;
   rhecs::Registry registry;
   loadPlugins(registry, args, true);
   auto pipeline = load(p, registry);
   if (!pipeline) return kBadInput;
   rhecs::Engine engine(*pipeline);
-  rhecs::RunResult result;
-  {
-    rhecs::InterruptGuard guard;
-    result = engine.run(&guard.flag());
-  }
+  std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly" << std::endl;
+  rhecs::RunResult result = engine.run(&guard.flag());
   std::cout << result.stats.table();
   if (!p.stats_file.empty()) {
     std::ofstream out(p.stats_file);
@@ -183,13 +182,20 @@ int cmdRun(const Args& args) {
   return kRunFailed;
 }
 
+/// The common part of commands that take a pipeline file: arguments, plugins, validation.
+std::optional<rhecs::Pipeline> loadForCommand(const Args& args, const char* help, rhecs::Registry& registry,
+                                              PipelineArgs& p) {
+  p = parsePipelineArgs(args.rest, false, help);
+  if (!p.ok) return std::nullopt;
+  loadPlugins(registry, args, true);
+  return load(p, registry);
+}
+
 int cmdValidate(const Args& args) {
   if (wantsHelp(args.rest)) return std::cout << kValidateHelp, kOk;
-  PipelineArgs p = parsePipelineArgs(args.rest, false, kValidateHelp);
-  if (!p.ok) return kBadInput;
   rhecs::Registry registry;
-  loadPlugins(registry, args, true);
-  auto pipeline = load(p, registry);
+  PipelineArgs p;
+  auto pipeline = loadForCommand(args, kValidateHelp, registry, p);
   if (!pipeline) return kBadInput;
   std::cout << p.file << ": ok (" << pipeline->stages.size() << " stages, " << pipeline->resources.size()
             << " resources)\n";
@@ -198,11 +204,9 @@ int cmdValidate(const Args& args) {
 
 int cmdGraph(const Args& args) {
   if (wantsHelp(args.rest)) return std::cout << kGraphHelp, kOk;
-  PipelineArgs p = parsePipelineArgs(args.rest, false, kGraphHelp);
-  if (!p.ok) return kBadInput;
   rhecs::Registry registry;
-  loadPlugins(registry, args, true);
-  auto pipeline = load(p, registry);
+  PipelineArgs p;
+  auto pipeline = loadForCommand(args, kGraphHelp, registry, p);
   if (!pipeline) return kBadInput;
   std::cout << rhecs::toDot(*pipeline);
   return kOk;

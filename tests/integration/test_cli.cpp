@@ -69,7 +69,9 @@ Result rhecs(std::vector<std::string> args, int interrupt_after_ms = 0) {
     pid_t done = waitpid(pid, &status, WNOHANG);
     if (done == pid) break;
     auto elapsed = std::chrono::steady_clock::now() - start;
-    if (interrupt_after_ms > 0 && !interrupted && elapsed > std::chrono::milliseconds(interrupt_after_ms)) {
+    // Interrupt once the run has started (it says so on stderr), and the given time later.
+    if (interrupt_after_ms > 0 && !interrupted && elapsed > std::chrono::milliseconds(interrupt_after_ms) &&
+        slurp(err).find("rhecs: running ") != std::string::npos) {
       kill(pid, SIGINT);
       interrupted = true;
     }
@@ -81,7 +83,7 @@ Result rhecs(std::vector<std::string> args, int interrupt_after_ms = 0) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);  // killed: negative
   r.out = slurp(out);
   r.err = slurp(err);
   return r;
@@ -157,7 +159,7 @@ stages:
   act: { type: test.actuator, in: { in: src.value }, params: { device: dev } }
 run: { frames: 0, clock: realtime, rate_hz: 100 }
 )");
-  Result r = rhecs({"run", p.string(), kTestPlugins}, 400);
+  Result r = rhecs({"run", p.string(), kTestPlugins}, 200);
   EXPECT_EQ(r.exit_code, 130) << r.err;
   EXPECT_NE(r.err.find("interrupted after"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("frames in"), std::string::npos) << "the statistics are still printed";

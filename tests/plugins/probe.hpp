@@ -24,6 +24,7 @@ class Probe {
   std::vector<double> times(const std::string& stage);
   std::vector<std::string> events();
   int maxInFlight() const { return max_in_flight_.load(); }
+  int inFlight() const { return in_flight_.load(); }
   int maxConcurrent() const { return max_concurrent_.load(); }
   void beginWork();  // concurrency inside stateless stages
   void endWork();

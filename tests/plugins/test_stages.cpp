@@ -127,13 +127,19 @@ class Sink : public Recorded {
         .optionalInput<std::int64_t>("extra", "optional second value")
         .param("throw_at", -1, "throw on this frame (-1: never)")
         .param("sigint_at", -1, "raise SIGINT on this frame (-1: never)")
-        .param("sleep_us", 0.0, "sleep per frame").min(0).unit("us");
+        .param("sleep_us", 0.0, "sleep per frame").min(0).unit("us")
+        .param("hold_first_until_in_flight", 0, "on frame 0, wait (up to 5 s) until this many frames are in flight").min(0);
   }
   explicit Sink(const Config& c)
       : Recorded(c), throw_at_(c.param<std::int64_t>("throw_at")), sigint_at_(c.param<std::int64_t>("sigint_at")),
-        sleep_us_(c.param<double>("sleep_us")) {}
+        sleep_us_(c.param<double>("sleep_us")), hold_(c.param<int>("hold_first_until_in_flight")) {}
   void process(Frame& f) override {
     Probe::get().seen(name_, f.index(), f.time_s());
+    if (f.index() == 0 && hold_ > 0) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+      while (Probe::get().inFlight() < hold_ && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+    }
     if (f.tryIn<std::int64_t>("extra")) Probe::get().event("extra:" + std::to_string(f.index()));
     if (sleep_us_ > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::micro>(sleep_us_));
     Probe::get().leave();
@@ -147,6 +153,7 @@ class Sink : public Recorded {
  private:
   std::int64_t throw_at_, sigint_at_;
   double sleep_us_;
+  int hold_;
   std::uint64_t count_ = 0;
 };
 

@@ -21,6 +21,16 @@ CameraModel defaultCamera(double kappa = 1200.0) {
   return CameraModel(k, DefaultRig::head(0).cameraPose(0.05, -0.03));
 }
 
+/// The camera's pose in OpenCV's convention, x_c = R_cv x_w + t: R_cv = Rᵀ, t = T.
+std::pair<cv::Vec3d, cv::Vec3d> openCvPose(const CameraModel& cam) {
+  cv::Matx33d Rcv;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) Rcv(r, c) = cam.pose().R(c, r);
+  cv::Vec3d rvec, tvec(cam.pose().T.x(), cam.pose().T.y(), cam.pose().T.z());
+  cv::Rodrigues(Rcv, rvec);
+  return {rvec, tvec};
+}
+
 /// A world point that images inside the frame of `cam`, 0.5–1.2 m in front.
 Eigen::Vector3d pointInView(const CameraModel& cam) {
   const Eigen::Vector2d px(uniform(5, 635), uniform(5, 475));
@@ -59,12 +69,7 @@ TEST(CameraModel, ProjectionMatchesOpenCvWithoutDistortion) {
   const CameraModel cam = defaultCamera(0.0);
   const TsaiIntrinsics& k = cam.intrinsics();
   cv::Matx33d K(k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1);
-  // OpenCV maps x_c = R_cv x_w + t: R_cv = Rᵀ, t = T.
-  cv::Matx33d Rcv;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) Rcv(r, c) = cam.pose().R(c, r);
-  cv::Vec3d rvec, tvec(cam.pose().T.x(), cam.pose().T.y(), cam.pose().T.z());
-  cv::Rodrigues(Rcv, rvec);
+  const auto [rvec, tvec] = openCvPose(cam);
   std::vector<cv::Point3d> world;
   std::vector<Eigen::Vector2d> ours;
   for (int i = 0; i < 500; ++i) {
@@ -90,11 +95,7 @@ TEST(CameraModel, ProjectionMatchesOpenCvWithTheSeriesEquivalentDistortion) {
   const double q = k.kappa_per_m2, f = k.focal_m;
   cv::Matx33d K(k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1);
   std::vector<double> dist = {-q * f * f, 3 * q * q * std::pow(f, 4), 0, 0, -12 * q * q * q * std::pow(f, 6)};
-  cv::Matx33d Rcv;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) Rcv(r, c) = cam.pose().R(c, r);
-  cv::Vec3d rvec, tvec(cam.pose().T.x(), cam.pose().T.y(), cam.pose().T.z());
-  cv::Rodrigues(Rcv, rvec);
+  const auto [rvec, tvec] = openCvPose(cam);
   std::vector<cv::Point3d> world;
   for (int i = 0; i < 500; ++i) {
     Eigen::Vector3d p = pointInView(cam);

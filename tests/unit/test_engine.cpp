@@ -71,17 +71,19 @@ TEST(Engine, StatefulStageSeesFramesInOrderBehindAParallelStage) {
 }
 
 TEST(Engine, InFlightNeverExceedsTheLimitAndReachesIt) {
-  // A slow sink at the end: frames queue up in front of it, as many as the limiter lets in.
-  const char* slow_sink = R"(stages:
+  // The sink holds frame 0 until the limit's worth of frames is in flight (or 5 s pass): the
+  // limiter must let exactly that many in, and never more, however long the sink waits.
+  const char* held_sink = R"(stages:
   src:  { type: test.source }
   mid:  { type: test.delay, in: { in: src.value }, params: { max_delay_us: 50 } }
-  sink: { type: test.sink, in: { in: mid.out }, params: { sleep_us: 300 } }
+  sink: { type: test.sink, in: { in: mid.out }, params: { sleep_us: 100 } }
 )";
   for (int limit : {1, 3, 6}) {
-    RunResult r = runWithDeadline(slow_sink, {"run.max_in_flight=" + std::to_string(limit), "run.frames=100"});
+    RunResult r = runWithDeadline(held_sink, {"run.max_in_flight=" + std::to_string(limit), "run.frames=60",
+                                              "stages.sink.params.hold_first_until_in_flight=" + std::to_string(limit)});
     ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
-    EXPECT_LE(Probe::get().maxInFlight(), limit);
-    EXPECT_EQ(Probe::get().maxInFlight(), limit) << "a slow middle stage should fill the pipeline";
+    EXPECT_EQ(Probe::get().maxInFlight(), limit);
+    EXPECT_EQ(Probe::get().order("sink"), iota(60));
   }
 }
 

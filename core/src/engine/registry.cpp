@@ -26,27 +26,35 @@ void Registry::refuse(std::string message) {
   else throw std::logic_error(message);
 }
 
+namespace {
+/// Registers one type in `own`, refusing a contract that contradicts itself and a name taken
+/// in either map. Returns the refusal, or "" when registered.
+template <class Type, class Contract, class Create, class Other>
+std::string addType(std::map<std::string, Type, std::less<>>& own, const Other& other, const char* kind, Contract contract,
+                    Create create, const std::string& origin) {
+  const std::string type = contract.type();
+  for (auto& p : checkContract(contract)) return std::string(kind) + " '" + type + "' refused: " + p;
+  if (auto it = own.find(type); it != own.end())
+    return "duplicate " + std::string(kind) + " type '" + type + "': already registered by " + it->second.origin + "; refused";
+  if (other.count(type)) return std::string(kind) + " type '" + type + "' is already the name of another kind of type; refused";
+  own.emplace(type, Type{std::move(contract), std::move(create), origin});
+  return "";
+}
+}  // namespace
+
 void Registry::addStage(StageContract contract, std::function<std::unique_ptr<Stage>(const Config&)> create) {
-  std::string type = contract.type();
-  for (auto& p : checkContract(contract)) return refuse("stage '" + type + "' refused: " + p);
-  if (auto it = stages_.find(type); it != stages_.end())
-    return refuse("duplicate stage type '" + type + "': already registered by " + it->second.origin + "; refused");
-  if (resources_.count(type))
-    return refuse("stage type '" + type + "' has the name of a resource type; refused");
-  std::string origin = loading_ ? loading_->path : "(built in)";
-  stages_.emplace(type, StageType{std::move(contract), std::move(create), origin});
+  const std::string type = contract.type();
+  std::string refusal = addType(stages_, resources_, "stage", std::move(contract), std::move(create),
+                                loading_ ? loading_->path : "(built in)");
+  if (!refusal.empty()) return refuse(std::move(refusal));
   if (loading_) loading_->types.push_back("stage " + type);
 }
 
 void Registry::addResource(ResourceContract contract, std::function<std::shared_ptr<Resource>(const Config&)> create) {
-  std::string type = contract.type();
-  for (auto& p : checkContract(contract)) return refuse("resource '" + type + "' refused: " + p);
-  if (auto it = resources_.find(type); it != resources_.end())
-    return refuse("duplicate resource type '" + type + "': already registered by " + it->second.origin + "; refused");
-  if (stages_.count(type))
-    return refuse("resource type '" + type + "' has the name of a stage type; refused");
-  std::string origin = loading_ ? loading_->path : "(built in)";
-  resources_.emplace(type, ResourceType{std::move(contract), std::move(create), origin});
+  const std::string type = contract.type();
+  std::string refusal = addType(resources_, stages_, "resource", std::move(contract), std::move(create),
+                                loading_ ? loading_->path : "(built in)");
+  if (!refusal.empty()) return refuse(std::move(refusal));
   if (loading_) loading_->types.push_back("resource " + type);
 }
 
