@@ -11,6 +11,7 @@ add_library(rhecs_core SHARED
   src/engine/text.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp
+  src/domain/finger_kinematics_io.cpp
   src/domain/stereo_rig.cpp
 )
 add_library(rhecs::core ALIAS rhecs_core)

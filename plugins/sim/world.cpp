@@ -18,6 +18,7 @@ ResourceContract SimWorld::contract() {
       .param("error_orientation_rad", -1.0, "explicit bound of the camera orientation error, per axis (-1: the level's)").range(-1, 1).unit("rad")
       .param("error_link_m", -1.0, "explicit bound of the link length error (-1: the level's)").range(-1, 0.1).unit("m")
       .param("error_joint_offset_rad", -1.0, "explicit bound of the joint offset error (-1: the level's)").range(-1, 1).unit("rad")
+      .param("finger_file", std::string(), "finger geometry, limits and speeds (YAML); empty: the paper's Table 2")
       .param("kappa_per_m2", 1200.0, "true lens distortion q of both cameras").range(-5000, 5000).unit("1/m^2")
       .param("pan_rad", std::vector<double>{0.0, 0.0}, "pan of heads 1 and 2").size(2).range(-1.5, 1.5).unit("rad")
       .param("tilt_rad", std::vector<double>{0.0, 0.0}, "tilt of heads 1 and 2").size(2).range(-1.0, 1.0).unit("rad")
@@ -26,7 +27,7 @@ ResourceContract SimWorld::contract() {
       .param("pad_xy_m", std::vector<double>{0.10, 0.04}, "centre of the place pad").size(2).range(-0.3, 0.5).unit("m")
       .param("initial_joints_rad", std::vector<double>{0.0, 0.6, -0.9}, "joint readings at the start").size(3).unit("rad")
       .param("joint_rate_hz", 140.0, "the joint servo loop rate (paper: 140 Hz)").range(1, 10000).unit("Hz")
-      .param("max_speed_rad_s", 3.0, "maximum speed of every joint").range(0.01, 50).unit("rad/s")
+      .param("max_speed_rad_s", 3.0, "maximum speed of every joint (without a finger_file)").range(0.01, 50).unit("rad/s")
       .param("backlash_rad", 0.0, "dead band between motor and link, every joint").range(0, 0.1).unit("rad")
       .param("encoder_noise_rad", 0.0, "standard deviation of the joint readings").range(0, 0.1).unit("rad")
       .param("grasp_radius_m", 0.012, "a grasp attaches the box if the tip is this close to it").range(0, 0.1).unit("m")
@@ -51,9 +52,11 @@ SimWorld::SimWorld(const Config& c)
   }
   max_head_speed_rad_s_ = c.param<double>("max_head_speed_rad_s");
 
-  JointLimits limits;
-  limits.max_speed_rad_s.setConstant(c.param<double>("max_speed_rad_s"));
-  true_finger_ = FingerKinematics(FingerGeometry{}, limits);
+  const std::string finger_file = c.param<std::string>("finger_file");
+  true_finger_ = finger_file.empty() ? FingerKinematics() : loadFingerKinematics(finger_file);
+  JointLimits limits = true_finger_.limits();
+  if (finger_file.empty()) limits.max_speed_rad_s.setConstant(c.param<double>("max_speed_rad_s"));
+  true_finger_ = FingerKinematics(true_finger_.geometry(), limits);
   CalibrationErrorBounds bounds = CalibrationErrorBounds::level(c.param<std::string>("calibration_error"));
   const std::pair<const char*, double*> explicit_bounds[] = {
       {"error_focal_rel", &bounds.focal_rel},       {"error_centre_px", &bounds.centre_px},

@@ -155,3 +155,32 @@ TEST(JointLimits, ClampKeepsEveryValueWithinLimits) {
     EXPECT_TRUE((v.cwiseAbs().array() <= l.max_speed_rad_s.array()).all());
   }
 }
+
+TEST(FingerKinematics, GeometryFileRoundTripAndErrors) {
+  FingerGeometry g;
+  g.l1_m = 0.061;
+  g.l3_m = 0.05;
+  g.joint_offset_rad = {0.01, -0.02, 0.003};
+  JointLimits l;
+  l.max_speed_rad_s = {1, 2, 3};
+  const FingerKinematics f(g, l);
+  const FingerKinematics back = fingerKinematicsFromYaml(fingerKinematicsToYaml(f), "f.yaml");
+  const Eigen::Vector3d q(0.2, 0.4, -0.8);
+  EXPECT_LT((back.forward(q) - f.forward(q)).norm(), 1e-15);
+  EXPECT_EQ(back.limits().max_speed_rad_s, l.max_speed_rad_s);
+  // An empty file is the paper's Table 2.
+  EXPECT_DOUBLE_EQ(fingerKinematicsFromYaml("", "f.yaml").geometry().l3_m, 0.056);
+  auto expectError = [](const std::string& text, const std::string& fragment) {
+    try {
+      fingerKinematicsFromYaml(text, "f.yaml");
+      ADD_FAILURE() << "no error for " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expectError("l3_m: 0.05\nl4: 0.02\n", "f.yaml:2:1: l4: unknown key");
+  expectError("l3_m: long\n", "f.yaml:1:7: l3_m: expected a number");
+  expectError("base_m: [0, 0]\n", "base_m: expected a list of 3 numbers");
+  expectError("l4_m: -0.01\n", "link lengths must be positive");
+  expectError("joint_min_rad: [2, 0, 0]\n", "joint_min_rad must be below joint_max_rad");
+}

@@ -65,3 +65,20 @@ class FingerKinematics {
 };
 
 }  // namespace rhecs
+
+namespace rhecs {
+/// Finger geometry files (units in the keys; every key optional, defaults are Table 2's):
+///   l1_m: 0.05            # height of the θ2 joint above the base plane
+///   l2_m: 0.040           # palm to proximal joint (L0)
+///   l3_m: 0.056           # proximal + intermediate (L1 + L2)
+///   l4_m: 0.028           # distal (L3)
+///   base_m: [0, 0, 0]
+///   joint_offset_rad: [0, 0, 0]
+///   joint_min_rad: [-1.3, -1.0, -2.6]
+///   joint_max_rad: [1.3, 1.5, 1.0]
+///   max_speed_rad_s: [3, 3, 3]
+/// Throws std::runtime_error naming the file, line and key on any problem.
+FingerKinematics fingerKinematicsFromYaml(const std::string& text, const std::string& display_name);
+FingerKinematics loadFingerKinematics(const std::string& path);
+std::string fingerKinematicsToYaml(const FingerKinematics& finger);
+}  // namespace rhecs
