@@ -7,38 +7,27 @@
 #include <stdexcept>
 
 #include "rhecs/domain/finger_kinematics.hpp"
+#include "yaml_errors.hpp"
 
 namespace rhecs {
 
 namespace {
-[[noreturn]] void fail(const std::string& file, const YAML::Node& n, const std::string& key, const std::string& what) {
-  const YAML::Mark m = n.Mark();
-  std::string where = file;
-  if (m.line >= 0) where += ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
-  where.append(": ").append(key).append(": ").append(what);  // appends: GCC 12 misreads a + chain (PR 105329)
-  throw std::runtime_error(where);
-}
+using detail::failAt;
 double number(const std::string& file, const YAML::Node& n, const std::string& key) {
   try {
     return n.as<double>();
   } catch (const YAML::Exception&) {
-    fail(file, n, key, "expected a number");
+    failAt(file, n, key, "expected a number");
   }
 }
 Eigen::Vector3d vec3(const std::string& file, const YAML::Node& n, const std::string& key) {
-  if (!n.IsSequence() || n.size() != 3) fail(file, n, key, "expected a list of 3 numbers");
+  if (!n.IsSequence() || n.size() != 3) failAt(file, n, key, "expected a list of 3 numbers");
   return {number(file, n[0], key), number(file, n[1], key), number(file, n[2], key)};
 }
 }  // namespace
 
 FingerKinematics fingerKinematicsFromYaml(const std::string& text, const std::string& file) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(file + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                             ": malformed YAML: " + e.msg);
-  }
+  const YAML::Node root = detail::parseYaml(text, file);
   FingerGeometry g;
   JointLimits l;
   if (root.IsNull()) return FingerKinematics(g, l);
@@ -48,7 +37,7 @@ FingerKinematics fingerKinematicsFromYaml(const std::string& text, const std::st
   for (auto it = root.begin(); it != root.end(); ++it) {
     const YAML::Node key = it->first, value = it->second;  // copies: it-> yields a temporary
     const std::string k = key.Scalar();
-    if (!known.count(k)) fail(file, key, k, "unknown key; valid: l1_m l2_m l3_m l4_m base_m joint_offset_rad joint_min_rad joint_max_rad max_speed_rad_s");
+    if (!known.count(k)) failAt(file, key, k, "unknown key; valid: l1_m l2_m l3_m l4_m base_m joint_offset_rad joint_min_rad joint_max_rad max_speed_rad_s");
     if (k == "l1_m") g.l1_m = number(file, value, k);
     else if (k == "l2_m") g.l2_m = number(file, value, k);
     else if (k == "l3_m") g.l3_m = number(file, value, k);

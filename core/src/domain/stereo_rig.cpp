@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "yaml_errors.hpp"
+
 namespace rhecs {
 
 std::optional<Eigen::Vector4d> StereoRig::observe(const Eigen::Vector3d& world) const {
@@ -27,10 +29,7 @@ namespace {
 struct Reader {
   std::string file;
   [[noreturn]] void fail(const YAML::Node& n, const std::string& key, const std::string& what) const {
-    YAML::Mark m = n.Mark();
-    std::string where = file;
-    if (m.line >= 0) where += ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
-    throw std::runtime_error(where + ": " + key + ": " + what);
+    detail::failAt(file, n, key, what);
   }
   YAML::Node child(const YAML::Node& parent, const std::string& key, const std::string& path) const {
     YAML::Node n = parent[key];
@@ -65,13 +64,7 @@ struct Reader {
 
 StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_name) {
   Reader r{display_name};
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(display_name + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                             ": malformed YAML: " + e.msg);
-  }
+  const YAML::Node root = detail::parseYaml(text, display_name);
   if (!root.IsMap()) throw std::runtime_error(display_name + ": a calibration file is a map with 'cameras:'");
   YAML::Node cams = r.child(root, "cameras", "");
   if (!cams.IsSequence() || cams.size() != 2) r.fail(cams, "cameras", "expected a list of exactly 2 cameras");

@@ -1,0 +1,33 @@
+#pragma once
+// Errors in the domain's YAML files (calibration, finger geometry): "file:line:col: key: what".
+// Internal to core.
+#include <yaml-cpp/yaml.h>
+
+#include <stdexcept>
+#include <string>
+
+namespace rhecs::detail {
+
+[[noreturn]] inline void failAt(const std::string& file, const YAML::Node& node, const std::string& key,
+                                const std::string& what) {
+  const YAML::Mark m = node.Mark();
+  std::string message = file;
+  // Appends rather than a + chain: GCC 12 misreports -Wrestrict on the chain (PR 105329).
+  if (m.line >= 0) message.append(":").append(std::to_string(m.line + 1)).append(":").append(std::to_string(m.column + 1));
+  message.append(": ").append(key).append(": ").append(what);
+  throw std::runtime_error(message);
+}
+
+/// A YAML text parsed, or an error with the parser's place.
+inline YAML::Node parseYaml(const std::string& text, const std::string& file) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    std::string message = file;
+    message.append(":").append(std::to_string(e.mark.line + 1)).append(":").append(std::to_string(e.mark.column + 1));
+    message.append(": malformed YAML: ").append(e.msg);
+    throw std::runtime_error(message);
+  }
+}
+
+}  // namespace rhecs::detail
