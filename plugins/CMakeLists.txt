@@ -2,3 +2,6 @@
 add_subdirectory(signal)
 add_subdirectory(sim)
 add_subdirectory(io)
+add_subdirectory(geometry)
+add_subdirectory(vision)
+add_subdirectory(eval)

@@ -50,8 +50,13 @@ std::string describeStage(const StageType& t) {
 
 std::string describeResource(const ResourceType& t) {
   std::ostringstream o;
-  o << "Resource " << t.contract.type() << "\n  " << t.contract.doc() << "\n\nPlugin:    " << t.origin
-    << "\n\nParameters:\n";
+  o << "Resource " << t.contract.type() << "\n  " << t.contract.doc() << "\n\nPlugin:    " << t.origin << "\n";
+  if (!t.contract.provided().empty()) {
+    o << "Provides: ";
+    for (auto& p : t.contract.provided()) o << " " << p;
+    o << "\n";
+  }
+  o << "\nParameters:\n";
   if (t.contract.params().empty()) o << "  (none)\n";
   for (auto& p : t.contract.params()) o << paramLine(p);
   return o.str();

@@ -8,6 +8,8 @@ namespace rhecs::sim {
 ResourceContract SimWorld::contract() {
   return ResourceContract("sim.world", "The simulated rig, finger, object and pad: truth for the simulated devices, "
                                        "and the nominal (calibrated) models the pipeline believes.")
+      .provides("stereo_rig")
+      .provides("finger")
       .param("seed", 1, "seeds the calibration error, the pixel noise and the encoder noise")
       .param("calibration_error", std::string("none"), "error of the nominal models (SPEC §7)")
       .choices({"none", "moderate", "large"})

@@ -7,12 +7,13 @@
 
 #include "calibration_error.hpp"
 #include "hand_model.hpp"
+#include "rhecs/domain/beliefs.hpp"
 #include "rhecs/rhecs.hpp"
 #include "scene.hpp"
 
 namespace rhecs::sim {
 
-class SimWorld : public Resource {
+class SimWorld : public Resource, public StereoRigBelief, public FingerBelief {
  public:
   static ResourceContract contract();
   explicit SimWorld(const Config& config);
@@ -36,6 +37,8 @@ class SimWorld : public Resource {
   void movePanTilt(const PanTiltCommand& target, double until_s);
 
   const Nominal& nominal() const { return nominal_; }
+  StereoRig believedRig() const override { return nominal_.rig; }
+  FingerKinematics believedFinger() const override { return nominal_.finger; }
   const SceneLayout& layout() const { return layout_; }
   std::uint64_t seed() const { return seed_; }
   double graspRadius() const { return grasp_radius_m_; }

@@ -30,6 +30,8 @@ struct Checker {
   std::vector<Diagnostic>& errors;
   // resource name → its declared type (when known), for Resource params
   std::map<std::string, std::string, std::less<>> resource_types;
+  // resource name → what it serves: its type and the interfaces it provides
+  std::map<std::string, const ResourceContract*, std::less<>> resource_contracts;
 
   void error(const SourceLoc& l, std::string msg) { errors.push_back({l, std::move(msg)}); }
 
@@ -144,9 +146,10 @@ struct Checker {
                            text::didYouMean(name, names) + " (it must be a '" + p.resource_type + "')");
           return std::nullopt;
         }
-        if (!it->second.empty() && it->second != p.resource_type) {
+        auto contract = resource_contracts.find(name);
+        if (!it->second.empty() && contract != resource_contracts.end() && !contract->second->serves(p.resource_type)) {
           error(v.loc, what + ": resource '" + name + "' is a '" + it->second + "', this parameter needs a '" +
-                           p.resource_type + "'");
+                           p.resource_type + "' (a resource of that type, or one that provides it)");
           return std::nullopt;
         }
         return name;
@@ -244,7 +247,7 @@ bool topoOrder(const std::vector<std::vector<std::size_t>>& deps, std::vector<st
 }
 
 PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnostic> errors) {
-  Checker c{registry, errors, {}};
+  Checker c{registry, errors, {}, {}};
   Pipeline pl;
   pl.file = s.file;
   pl.name = s.name;
@@ -267,6 +270,7 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
     }
     rtypes[i] = registry.findResource(r.type);
     c.resource_types[r.name] = rtypes[i] ? r.type : "";
+    if (rtypes[i]) c.resource_contracts[r.name] = &rtypes[i]->contract;
     if (!rtypes[i]) {
       std::string hint = registry.findStage(r.type) ? " ('" + r.type + "' is a stage type: it belongs under stages:)"
                                                     : text::didYouMean(r.type, resource_type_names);

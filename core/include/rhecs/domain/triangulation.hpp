@@ -7,6 +7,7 @@
 
 #include "rhecs/domain/camera_model.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
+#include "rhecs/domain/types.hpp"
 
 namespace rhecs {
 
@@ -27,6 +28,23 @@ Triangulated triangulateMidpoint(const Ray& ray1, const Ray& ray2);
 /// the correction is minimised in image-plane units and reported in camera-1 pixels.
 Triangulated triangulateOptimal(const StereoRig& rig, const Eigen::Vector2d& undistorted1_m,
                                 const Eigen::Vector2d& undistorted2_m);
+
+/// Triangulates every feature seen by both cameras with `method(point) → Triangulated`; the
+/// others, and those the method cannot place, are passed on invalid (never as NaN).
+template <class Method>
+WorldPoints triangulateEach(const SensorFeatures& features, Method&& method) {
+  WorldPoints out;
+  for (const StereoPoint& p : features.points) {
+    WorldPoint w;
+    w.name = p.name;
+    if (p.bothValid()) {
+      const Triangulated t = method(p);
+      if (t.ok() && t.point_m->allFinite()) w.position_m = *t.point_m, w.valid = true, w.quality = t.quality;
+    }
+    out.points.push_back(std::move(w));
+  }
+  return out;
+}
 
 /// E with x1ᵀ E x2 = 0 for normalised image points x = (Xu/f, Yu/f, 1) of camera 1 and 2.
 Eigen::Matrix3d essentialMatrix(const StereoRig& rig);

@@ -55,6 +55,46 @@ struct JointCommand {
   GripAction grip = GripAction::None;
 };
 
+/// A named point as seen by the two cameras. `Space` tags the coordinates: distorted pixels
+/// (PixelFeatures) or undistorted sensor-plane metres (SensorFeatures), so that the graph
+/// cannot connect one where the other is meant.
+struct StereoPoint {
+  std::string name;
+  Eigen::Vector2d at[2] = {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
+  bool valid[2] = {false, false};
+  double quality[2] = {0, 0};  ///< the detector's own measure (e.g. area in px, fit residual)
+  bool bothValid() const { return valid[0] && valid[1]; }
+};
+template <class Space>
+struct StereoPoints {
+  std::vector<StereoPoint> points;
+  const StereoPoint* find(const std::string& name) const {
+    for (const auto& p : points)
+      if (p.name == name) return &p;
+    return nullptr;
+  }
+};
+struct PixelSpace;
+struct SensorSpace;
+using PixelFeatures = StereoPoints<PixelSpace>;    ///< distorted image pixels
+using SensorFeatures = StereoPoints<SensorSpace>;  ///< undistorted sensor coordinates (Xu, Yu), m
+
+/// Triangulated points, world coordinates.
+struct WorldPoint {
+  std::string name;
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  bool valid = false;
+  double quality = 0;  ///< the method's own measure (ray gap in m, correction in px, ...)
+};
+struct WorldPoints {
+  std::vector<WorldPoint> points;
+  const WorldPoint* find(const std::string& name) const {
+    for (const auto& p : points)
+      if (p.name == name) return &p;
+    return nullptr;
+  }
+};
+
 /// Where a named feature truly is: the simulator's side channel, for evaluation stages only.
 struct FeatureTruth {
   std::string name;
@@ -81,6 +121,9 @@ RHECS_PACKET_TYPE(rhecs::StereoImages, "stereo_images");
 RHECS_PACKET_TYPE(rhecs::JointState, "joint_state");
 RHECS_PACKET_TYPE(rhecs::JointCommand, "joint_command");
 RHECS_PACKET_TYPE(rhecs::PanTiltCommand, "pan_tilt_command");
+RHECS_PACKET_TYPE(rhecs::PixelFeatures, "features.pixels");
+RHECS_PACKET_TYPE(rhecs::SensorFeatures, "features.sensor");
+RHECS_PACKET_TYPE(rhecs::WorldPoints, "points.world");
 RHECS_PACKET_TYPE(rhecs::TrueJointState, "truth.joint_state");
 // Type names starting "truth." may only feed stages that declare .evaluation().
 RHECS_PACKET_TYPE(rhecs::GroundTruth, "truth.ground_truth");

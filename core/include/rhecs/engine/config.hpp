@@ -43,6 +43,7 @@ class Config {
     auto it = resources_.find(param_name);
     if (it == resources_.end())
       throw ConfigError(where() + ": no resource parameter '" + std::string(param_name) + "'");
+    // dynamic_pointer_cast also cross-casts to an interface the resource provides.
     auto typed = std::dynamic_pointer_cast<T>(it->second);
     if (!typed)
       throw ConfigError(where() + ": resource parameter '" + std::string(param_name) +

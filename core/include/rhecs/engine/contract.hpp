@@ -157,11 +157,25 @@ inline bool isTruthType(std::string_view type) { return type.substr(0, 6) == "tr
 class ResourceContract : public ParamDeclarations<ResourceContract> {
  public:
   ResourceContract(std::string type, std::string doc) : type_(std::move(type)), doc_(std::move(doc)) {}
+  /// The resource also serves where an interface of this name is asked for (its C++ class
+  /// implements it): a Resource parameter of type `name` accepts it.
+  ResourceContract& provides(std::string name) {
+    provides_.push_back(std::move(name));
+    return *this;
+  }
   const std::string& type() const { return type_; }
   const std::string& doc() const { return doc_; }
+  const std::vector<std::string>& provided() const { return provides_; }
+  bool serves(std::string_view wanted) const {
+    if (type_ == wanted) return true;
+    for (const auto& p : provides_)
+      if (p == wanted) return true;
+    return false;
+  }
 
  private:
   std::string type_, doc_;
+  std::vector<std::string> provides_;
 };
 
 /// Problems in a contract itself (a default outside its own range, duplicate port names...),

@@ -1,0 +1,4 @@
+# eval: evaluation against the simulator's ground truth.
+rhecs_add_plugin(rhecs_eval SOURCES
+  tracking_error.cpp
+)
