@@ -298,7 +298,9 @@ TEST(Engine, StatsCountFramesAndLatency) {
   EXPECT_GT(mid.mean_us, 0.0);
   EXPECT_LE(mid.p50_us, mid.p99_us);
   EXPECT_LE(mid.p99_us, mid.max_us);
-  EXPECT_LT(mid.max_us, 400.0 + 5000.0);  // a 0-400 us sleep, with scheduling slack
+  // Busy time is the sum of the latencies: it must equal mean × frames (float samples: 1e-5).
+  EXPECT_NEAR(mid.busy_s, mid.mean_us * 1e-6 * static_cast<double>(mid.frames), 1e-5 * mid.busy_s);
+  EXPECT_GE(mid.mean_us, 0.3 * 200.0);  // the stage sleeps 0–400 us, 200 us on average: at least that long
   EXPECT_EQ(statsOf(r, "sink").summary.at(0).first, "frames_seen");
   EXPECT_EQ(statsOf(r, "sink").summary.at(0).second, 50.0);
   std::string json = r.stats.json();

@@ -366,6 +366,10 @@ struct Engine::Impl {
         double time_s = static_cast<double>(index) / opt.rate_hz;
         if (realtime) {
           const auto tick = start + period * static_cast<long>(index);
+          if (Clock::now() >= tick + period) {  // we are late: a newer frame exists, this one is gone
+            ++dropped;
+            continue;
+          }
           while (Clock::now() < tick) {  // sleep in slices so that a stop is seen promptly
             if (stopRequested()) break;
             std::this_thread::sleep_for(std::min<Clock::duration>(tick - Clock::now(), std::chrono::milliseconds(10)));
