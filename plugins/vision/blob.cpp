@@ -1,6 +1,7 @@
 #include "blob.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -50,11 +51,34 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
       if (!near.contains({x, y})) ring.push_back(grey.at<std::uint8_t>(y, x));
   const double level = median(in_blob), background = median(ring);
   if (std::abs(level - background) < 1) return std::nullopt;
-  // Coverage-weighted moments over the blob and its 2-px border.
+  // Coverage-weighted moments over the blob and its 2-px border. A border pixel's background is
+  // read 2.5 px further out along the ray from the blob's centre: the table on one side, the
+  // finger's dark link on another — a single background level would misweigh the second.
+  const double cx = centroids.at<double>(best, 0) + roi.x, cy = centroids.at<double>(best, 1) + roi.y;
+  auto valueAt = [&](double x, double y) {
+    const int xi = std::clamp(static_cast<int>(std::lround(x)), 0, grey.cols - 1), yi = std::clamp(static_cast<int>(std::lround(y)), 0, grey.rows - 1);
+    return static_cast<double>(grey.at<std::uint8_t>(yi, xi));
+  };
+  // Only the blob and the ring of pixels touching it can be partly covered by it (its edge is
+  // one pixel wide, and a pixel inside the intensity window is in the blob): weigh just those.
+  cv::Mat region = cv::Mat::zeros(near.height, near.width, CV_8U);
+  for (int y = near.y; y < near.y + near.height; ++y)
+    for (int x = near.x; x < near.x + near.width; ++x) {
+      const int ly = y - roi.y, lx = x - roi.x;
+      if (ly >= 0 && lx >= 0 && ly < labels.rows && lx < labels.cols && labels.at<int>(ly, lx) == best)
+        region.at<std::uint8_t>(y - near.y, x - near.x) = 255;
+    }
+  cv::dilate(region, region, cv::Mat::ones(3, 3, CV_8U));
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
-      const double w = std::clamp((grey.at<std::uint8_t>(y, x) - background) / (level - background), 0.0, 1.0);
+      if (!region.at<std::uint8_t>(y - near.y, x - near.x)) continue;
+      const double v = grey.at<std::uint8_t>(y, x);
+      const double dx = x - cx, dy = y - cy, r = std::hypot(dx, dy);
+      double b = background;
+      if (r > 0.5) b = valueAt(x + 2.5 * dx / r, y + 2.5 * dy / r);
+      if (std::abs(level - b) < 8) b = background;  // the sample fell on the blob itself
+      const double w = std::clamp((v - b) / (level - b), 0.0, 1.0);
       m00 += w, m10 += w * x, m01 += w * y;
     }
   if (m00 <= 0) return std::nullopt;
