@@ -59,3 +59,6 @@ target_link_libraries(test_sim PRIVATE rhecs_sim_model)
 rhecs_test(test_sim_pipelines integration/test_sim_pipelines.cpp)
 target_link_libraries(test_sim_pipelines PRIVATE opencv_core opencv_imgcodecs)
 add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)
+
+rhecs_test(test_perception integration/test_perception.cpp)
+add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eval)

@@ -39,7 +39,8 @@ table of per-stage statistics and the stages' summaries.
   --set path=value  override anything in the file before it is checked, e.g.
                     --set stages.noisy.params.sigma=0.5   --set run.clock=realtime
                     paths: name, run.KEY, stages.NAME.type, stages.NAME.params.KEY,
-                    stages.NAME.in.PORT, resources.NAME.type, resources.NAME.params.KEY
+                    stages.NAME.in.PORT, resources.NAME.type, resources.NAME.params.KEY;
+                    an empty value removes: stages.x.in.b= disconnects, params.k= restores the default
   --frames N        same as --set run.frames=N
   --stats FILE      also write the statistics as JSON to FILE
 )";

@@ -1,4 +1,5 @@
 # eval: evaluation against the simulator's ground truth.
 rhecs_add_plugin(rhecs_eval SOURCES
   tracking_error.cpp
+  truth_features.cpp
 )

@@ -7,23 +7,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
-#include "rhecs/engine/engine.hpp"
-#include "rhecs/engine/registry.hpp"
+#include "pipeline_helpers.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
-
-rhecs::Registry& registry() {
-  static rhecs::Registry r;
-  static bool loaded = [] {
-    auto report = r.loadPlugins({RHECS_PLUGIN_DIR});
-    EXPECT_EQ(report.problemCount(), 0u);
-    return true;
-  }();
-  (void)loaded;
-  return r;
-}
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -36,11 +24,7 @@ std::string slurp(const fs::path& p) {
 rhecs::RunResult runSimView(const fs::path& dir, std::vector<std::string> overrides) {
   fs::remove_all(dir);
   overrides.push_back("stages.record.params.directory=" + dir.string());
-  auto l = rhecs::loadPipelineFile(std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_view.yaml", registry(), overrides);
-  EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
-  if (!l.ok()) return {};
-  rhecs::Engine engine(*l.pipeline);
-  return engine.run();
+  return rhecs::test::runPipelineFile("sim_view.yaml", overrides);
 }
 
 const fs::path kScratch = fs::temp_directory_path() / ("rhecs_sim_" + std::to_string(::getpid()));

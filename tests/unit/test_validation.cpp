@@ -325,6 +325,14 @@ TEST(Validation, OverridesAreValidatedLikeTheFile) {
   EXPECT_NE(allErrors(l).find("value is not valid YAML"), std::string::npos);
 }
 
+TEST(Validation, AnEmptyOverrideDisconnectsOrRestoresTheDefault) {
+  auto l = loadText(kValid, {"stages.mid.params.max_delay_us=25", "stages.mid.params.max_delay_us="});
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->stages[1].params.at("max_delay_us"), rhecs::ParamValue(0.0));
+  l = loadText(kValid, {"stages.sink.in.in="});
+  EXPECT_TRUE(hasError(l, 5, 3, "needs input 'in'")) << allErrors(l);
+}
+
 TEST(Validation, OverrideCanSwapAStageType) {
   auto l = loadText(kValid, {"stages.mid.type=test.pass"});
   ASSERT_TRUE(l.ok()) << allErrors(l);

@@ -184,6 +184,10 @@ std::vector<std::string> split(const std::string& s, char sep) {
 }
 
 void setEntry(std::vector<Entry>& entries, const std::string& key, const Value& v, const SourceLoc& l) {
+  if (v.node.IsNull()) {  // "KEY=" with nothing: remove it (an input disconnected, a parameter back to its default)
+    std::erase_if(entries, [&](const Entry& e) { return e.key == key; });
+    return;
+  }
   for (Entry& e : entries)
     if (e.key == key) {
       e.value = v;

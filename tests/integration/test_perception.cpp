@@ -1,0 +1,51 @@
+// The perception chain on the simulator, against its ground truth.
+#include <gtest/gtest.h>
+
+#include <map>
+
+#include "pipeline_helpers.hpp"
+
+namespace {
+std::map<std::string, double> run(const std::string& file, const std::vector<std::string>& overrides) {
+  rhecs::RunResult r = rhecs::test::runPipelineFile(file, overrides);
+  EXPECT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  return rhecs::test::summaries(r);
+}
+}  // namespace
+
+TEST(Perception, TriangulationFromExactPixelsThroughTheExactRigIsExact) {
+  // The oracle detector feeds true pixels; calibration error none: every method recovers the
+  // true point to rounding (goal ≤ 1e-9 m), both undistortion models where they are exact.
+  for (const char* method : {"geometry.triangulate_midpoint", "geometry.triangulate_optimal", "geometry.triangulate_dlt"}) {
+    auto m = run("sim_track.yaml", {"run.frames=40", "stages.features.type=eval.truth_features",
+                                    "stages.features.in.truth=cameras.truth", "stages.features.in.a=", "stages.features.in.b=",
+                                    "stages.triangulate.type=" + std::string(method)});
+    for (const char* f : {"fingertip", "object_marker", "object_corner", "pad"}) {
+      ASSERT_TRUE(m.count(std::string("errors.") + f + ".max_mm")) << method << " " << f;
+      EXPECT_LT(m[std::string("errors.") + f + ".max_mm"], 1e-6) << method << " " << f;  // 1e-6 mm = 1e-9 m
+    }
+  }
+}
+
+TEST(Perception, ThresholdingFindsTheMarkersToSubPixelAccuracy) {
+  auto m = run("sim_track.yaml", {"run.frames=240", "stages.cameras.params.noise_sigma=0"});
+  // The box marker (a clean disc on a uniform face): bias well under 0.05 px noise-free.
+  EXPECT_LT(m["errors.object_marker.cam1.max_px"], 0.05);
+  EXPECT_LT(m["errors.object_marker.cam2.max_px"], 0.05);
+  EXPECT_LT(m["errors.object_marker.max_mm"], 0.2);
+  EXPECT_EQ(m["errors.object_marker.cam1.detected"], 1.0);
+  // The fingertip ball, whose rim meets both the table and the dark finger: 0.1 px RMS today
+  // (the goal, 0.05 px, is open work).
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.1);
+  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.1);
+  EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
+}
+
+TEST(Perception, TsaiAndOpenCvUndistortionAgreeOnTheSeriesEquivalentModel) {
+  // With the OpenCV model set to the series expansion of Tsai's q, the two chains give the
+  // same 3-D points to well under the detector's own error.
+  auto tsai = run("sim_track.yaml", {"run.frames=30", "stages.cameras.params.noise_sigma=0"});
+  auto ocv = run("sim_track.yaml", {"run.frames=30", "stages.cameras.params.noise_sigma=0",
+                                    "stages.undistort.type=geometry.undistort_opencv"});
+  EXPECT_NEAR(tsai["errors.object_marker.rms_mm"], ocv["errors.object_marker.rms_mm"], 0.01);
+}
