@@ -6,5 +6,6 @@ set_target_properties(rhecs_vision_model PROPERTIES CXX_VISIBILITY_PRESET hidden
 
 rhecs_add_plugin(rhecs_vision LIBRARIES rhecs_vision_model SOURCES
   threshold.cpp
+  colour_segment.cpp
   merge.cpp
 )

@@ -26,10 +26,52 @@ inline cv::Mat asMat(const Image& im) {
   return cv::Mat(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
 }
 
+/// HSV ranges of a coloured marker (OpenCV's scales: hue 0–180, saturation and value 0–255).
+/// A hue range with min > max wraps through 180 → 0 (reds).
+struct ColourRules {
+  int hue_min = 0, hue_max = 10, saturation_min = 100, saturation_max = 255, value_min = 80, value_max = 255;
+  int min_area_px = 10, max_area_px = 5000;
+  int open_radius_px = 0;
+};
+
+/// The largest blob of BGR pixels within the HSV ranges; its centre as for findBlob, with the
+/// coverage of each edge pixel read off the colour (a mix of marker and background colours).
+std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, const ColourRules& rules);
+
 /// The largest blob within `roi` whose pixels lie in the intensity window and whose area obeys
 /// the rules. Its centre: intensity moments over the blob and a 2-px border, each pixel weighted
 /// by its estimated coverage (I − background) / (blob level − background), background being the
 /// median of the border — so partly covered edge pixels count for what they cover.
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules);
+
+/// One named feature in both views: in a window around its last position when tracking (the
+/// whole image on the first frame and whenever it is lost), found by `find(image, roi)`.
+class FeatureTracker {
+ public:
+  FeatureTracker(std::string name, bool tracking, int window_px) : name_(std::move(name)), tracking_(tracking), window_(window_px) {}
+
+  template <class Find>
+  StereoPoint update(const StereoImages& images, Find&& find) {
+    StereoPoint p;
+    p.name = name_;
+    for (int i = 0; i < 2; ++i) {
+      const cv::Mat view = asMat(images.view[i]);
+      std::optional<Blob> blob;
+      if (tracking_ && last_[i])
+        blob = find(view, cv::Rect(static_cast<int>(last_[i]->x()) - window_, static_cast<int>(last_[i]->y()) - window_,
+                                   2 * window_ + 1, 2 * window_ + 1));
+      if (!blob) blob = find(view, cv::Rect(0, 0, view.cols, view.rows));
+      if (blob) p.at[i] = blob->centre_px, p.valid[i] = true, p.quality[i] = blob->area_px, last_[i] = blob->centre_px;
+      else last_[i].reset();
+    }
+    return p;
+  }
+
+ private:
+  std::string name_;
+  bool tracking_;
+  int window_;
+  std::optional<Eigen::Vector2d> last_[2];
+};
 
 }  // namespace rhecs::vision

@@ -24,8 +24,8 @@ class Threshold : public Stage {
         .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
         .param("window_px", 24, "half-size of the tracking window").range(4, 320);
   }
-  explicit Threshold(const Config& c) : name_(c.param<std::string>("feature")), window_(c.param<int>("window_px")),
-                                        tracking_(c.param<bool>("tracking")) {
+  explicit Threshold(const Config& c)
+      : tracker_(c.param<std::string>("feature"), c.param<bool>("tracking"), c.param<int>("window_px")) {
     rules_.intensity_min = c.param<int>("intensity_min");
     rules_.intensity_max = c.param<int>("intensity_max");
     rules_.otsu = c.param<std::string>("level") == "otsu";
@@ -39,37 +39,16 @@ class Threshold : public Stage {
 
   void process(Frame& f) override {
     const StereoImages& images = f.in<StereoImages>("images");
-    StereoPoint p;
-    p.name = name_;
-    for (int i = 0; i < 2; ++i) {
-      const Image& im = images.view[i];
+    for (const Image& im : images.view)
       if (im.channels != 1) throw std::runtime_error("vision.threshold needs grey images (sim.stereo_camera mode: grey)");
-      const cv::Mat grey = asMat(im);
-      const cv::Rect full(0, 0, im.width, im.height);
-      std::optional<Blob> blob;
-      if (tracking_ && last_[i]) {
-        const cv::Point2d c(last_[i]->x(), last_[i]->y());
-        blob = findBlob(grey, cv::Rect(static_cast<int>(c.x) - window_, static_cast<int>(c.y) - window_, 2 * window_ + 1, 2 * window_ + 1), rules_);
-      }
-      if (!blob) blob = findBlob(grey, full, rules_);  // first frame, or lost: the whole image
-      if (blob) {
-        p.at[i] = blob->centre_px, p.valid[i] = true, p.quality[i] = blob->area_px;
-        last_[i] = blob->centre_px;
-      } else {
-        last_[i].reset();
-      }
-    }
     PixelFeatures out;
-    out.points.push_back(std::move(p));
+    out.points.push_back(tracker_.update(images, [&](const cv::Mat& grey, const cv::Rect& roi) { return findBlob(grey, roi, rules_); }));
     f.out("features", std::move(out));
   }
 
  private:
-  std::string name_;
+  FeatureTracker tracker_;
   BlobRules rules_;
-  int window_;
-  bool tracking_;
-  std::optional<Eigen::Vector2d> last_[2];
 };
 
 RHECS_REGISTER_STAGE(Threshold);

@@ -49,3 +49,14 @@ TEST(Perception, TsaiAndOpenCvUndistortionAgreeOnTheSeriesEquivalentModel) {
                                     "stages.undistort.type=geometry.undistort_opencv"});
   EXPECT_NEAR(tsai["errors.object_marker.rms_mm"], ocv["errors.object_marker.rms_mm"], 0.01);
 }
+
+TEST(Perception, ColourSegmentationFindsTheSameMarkers) {
+  rhecs::RunResult r = rhecs::test::runPipelineFile("sim_track_colour.yaml", {"run.frames=240", "stages.cameras.params.noise_sigma=0"});
+  ASSERT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  auto m = rhecs::test::summaries(r);
+  EXPECT_LT(m["errors.object_marker.cam1.max_px"], 0.05);
+  EXPECT_LT(m["errors.object_marker.cam2.max_px"], 0.05);
+  EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
+  EXPECT_EQ(m["errors.fingertip.cam2.detected"], 1.0);
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.3);  // the rim against the dark finger: open work, as for thresholding
+}

@@ -1,0 +1,55 @@
+// vision.colour_segment: one named feature found by its colour (HSV ranges), the alternative to
+// intensity thresholding; the same outputs and tracking.
+#include "blob.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::vision {
+
+class ColourSegment : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("vision.colour_segment",
+                         "One named feature per camera: BGR pixels within HSV ranges, opened, the largest component within "
+                         "the area limits; its coverage-weighted centroid (coverage read off the colour).")
+        .input<StereoImages>("images", "BGR images of both cameras")
+        .output<PixelFeatures>("features", "the feature, distorted pixels; invalid in a camera where it was not found")
+        .requiredParam<std::string>("feature", "the feature's name (e.g. fingertip, object_marker)")
+        .param("hue_min", 0, "lowest hue (OpenCV: 0–180); above hue_max the range wraps through red").range(0, 180)
+        .param("hue_max", 10, "highest hue").range(0, 180)
+        .param("saturation_min", 100, "lowest saturation").range(0, 255)
+        .param("saturation_max", 255, "highest saturation").range(0, 255)
+        .param("value_min", 80, "lowest value (brightness)").range(0, 255)
+        .param("value_max", 255, "highest value").range(0, 255)
+        .param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
+        .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
+        .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
+        .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
+        .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+  }
+  explicit ColourSegment(const Config& c)
+      : tracker_(c.param<std::string>("feature"), c.param<bool>("tracking"), c.param<int>("window_px")) {
+    rules_.hue_min = c.param<int>("hue_min"), rules_.hue_max = c.param<int>("hue_max");
+    rules_.saturation_min = c.param<int>("saturation_min"), rules_.saturation_max = c.param<int>("saturation_max");
+    rules_.value_min = c.param<int>("value_min"), rules_.value_max = c.param<int>("value_max");
+    rules_.min_area_px = c.param<int>("min_area_px"), rules_.max_area_px = c.param<int>("max_area_px");
+    rules_.open_radius_px = c.param<int>("open_radius_px");
+  }
+
+  void process(Frame& f) override {
+    const StereoImages& images = f.in<StereoImages>("images");
+    for (const Image& im : images.view)
+      if (im.channels != 3) throw std::runtime_error("vision.colour_segment needs BGR images (sim.stereo_camera mode: bgr)");
+    PixelFeatures out;
+    out.points.push_back(
+        tracker_.update(images, [&](const cv::Mat& bgr, const cv::Rect& roi) { return findColourBlob(bgr, roi, rules_); }));
+    f.out("features", std::move(out));
+  }
+
+ private:
+  FeatureTracker tracker_;
+  ColourRules rules_;
+};
+
+RHECS_REGISTER_STAGE(ColourSegment);
+
+}  // namespace rhecs::vision
