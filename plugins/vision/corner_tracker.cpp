@@ -1,0 +1,65 @@
+// vision.corner_tracker: a corner formed by two straight edges, tracked XVision-style (SPEC §4).
+#include "edge_tracker.hpp"
+#include "blob.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::vision {
+
+class CornerTracker : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("vision.corner_tracker",
+                         "One named corner per camera, where two straight edges meet: each edge searched in a small window "
+                         "aligned with its predicted line (three orientations), the corner at the intersection, sub-pixel. "
+                         "A corner not found is reported invalid and searched again from its last position.")
+        .input<StereoImages>("images", "grey images of both cameras")
+        .output<PixelFeatures>("features", "the corner, distorted pixels")
+        .requiredParam<std::string>("feature", "the feature's name (e.g. object_corner)")
+        .requiredParam<std::vector<double>>("initial_px", "approximate corner pixels: u1 v1 u2 v2").size(4)
+        .param("edge_angles_rad", std::vector<double>{0.0, 1.5707963267948966},
+               "image directions in which the two edges leave the corner (0: +u, π/2: +v)").size(2).unit("rad")
+        .param("segment_px", 12.0, "length of each edge window").range(4, 200).unit("px")
+        .param("search_px", 8.0, "half-width of the search across each edge (≥ the motion per frame)").range(1, 50).unit("px")
+        .param("angle_step_rad", 0.06, "δ between the orientations tried").range(0.001, 0.5).unit("rad")
+        .param("min_contrast", 10.0, "smallest intensity step accepted as the edge").range(0, 255).unit("grey levels");
+  }
+  explicit CornerTracker(const Config& c) : name_(c.param<std::string>("feature")) {
+    const auto init = c.param<std::vector<double>>("initial_px"), angles = c.param<std::vector<double>>("edge_angles_rad");
+    for (int i = 0; i < 2; ++i) {
+      start_[i].position_px = {init[2 * i], init[2 * i + 1]};
+      for (int e = 0; e < 2; ++e) start_[i].edges[e].direction = {std::cos(angles[e]), std::sin(angles[e])};
+      state_[i] = start_[i];
+    }
+    search_.length_px = c.param<double>("segment_px");
+    search_.half_width_px = c.param<double>("search_px");
+    search_.angle_step_rad = c.param<double>("angle_step_rad");
+    search_.min_contrast = c.param<double>("min_contrast");
+  }
+
+  void process(Frame& f) override {
+    const StereoImages& images = f.in<StereoImages>("images");
+    StereoPoint p;
+    p.name = name_;
+    for (int i = 0; i < 2; ++i) {
+      if (images.view[i].channels != 1) throw std::runtime_error("vision.corner_tracker needs grey images");
+      double contrast = 0;
+      if (auto c = trackCorner(asMat(images.view[i]), state_[i], search_, &contrast)) {
+        state_[i] = *c;
+        p.at[i] = c->position_px, p.valid[i] = true, p.quality[i] = contrast;
+      }
+      // Lost: invalid this frame (never the stale position), searched again from where it was.
+    }
+    PixelFeatures out;
+    out.points.push_back(std::move(p));
+    f.out("features", std::move(out));
+  }
+
+ private:
+  std::string name_;
+  Corner start_[2], state_[2];
+  EdgeSearch search_;
+};
+
+RHECS_REGISTER_STAGE(CornerTracker);
+
+}  // namespace rhecs::vision
