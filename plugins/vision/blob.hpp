@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "rhecs/domain/types.hpp"
+#include "rhecs/engine/contract.hpp"
 
 namespace rhecs::vision {
 
@@ -43,6 +44,15 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 /// by its estimated coverage (I − background) / (blob level − background), background being the
 /// median of the border — so partly covered edge pixels count for what they cover.
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules);
+
+/// The parameters every blob detector shares: area limits, opening, tracking window.
+inline StageContract& declareBlobParams(StageContract& c) {
+  return c.param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
+      .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
+      .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
+      .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
+      .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+}
 
 /// One named feature in both views: in a window around its last position when tracking (the
 /// whole image on the first frame and whenever it is lost), found by `find(image, roi)`.

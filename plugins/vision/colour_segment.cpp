@@ -8,7 +8,7 @@ namespace rhecs::vision {
 class ColourSegment : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("vision.colour_segment",
+    StageContract c = StageContract("vision.colour_segment",
                          "One named feature per camera: BGR pixels within HSV ranges, opened, the largest component within "
                          "the area limits; its coverage-weighted centroid (coverage read off the colour).")
         .input<StereoImages>("images", "BGR images of both cameras")
@@ -19,12 +19,8 @@ class ColourSegment : public Stage {
         .param("saturation_min", 100, "lowest saturation").range(0, 255)
         .param("saturation_max", 255, "highest saturation").range(0, 255)
         .param("value_min", 80, "lowest value (brightness)").range(0, 255)
-        .param("value_max", 255, "highest value").range(0, 255)
-        .param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
-        .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
-        .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
-        .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
-        .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+        .param("value_max", 255, "highest value").range(0, 255);
+    return declareBlobParams(c);
   }
   explicit ColourSegment(const Config& c)
       : tracker_(c.param<std::string>("feature"), c.param<bool>("tracking"), c.param<int>("window_px")) {

@@ -8,7 +8,7 @@ namespace rhecs::vision {
 class Threshold : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("vision.threshold",
+    StageContract c = StageContract("vision.threshold",
                          "One named feature per camera: pixels in an intensity window (or above Otsu's threshold), "
                          "opened, the largest component within the area limits; its coverage-weighted centroid.")
         .input<StereoImages>("images", "grey images of both cameras")
@@ -17,12 +17,8 @@ class Threshold : public Stage {
         .param("intensity_min", 200, "lowest grey level of the marker").range(0, 255)
         .param("intensity_max", 255, "highest grey level of the marker").range(0, 255)
         .param("level", std::string("window"), "window: the a-priori intensity window; otsu: the histogram's threshold")
-        .choices({"window", "otsu"})
-        .param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
-        .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
-        .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
-        .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
-        .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+        .choices({"window", "otsu"});
+    return declareBlobParams(c);
   }
   explicit Threshold(const Config& c)
       : tracker_(c.param<std::string>("feature"), c.param<bool>("tracking"), c.param<int>("window_px")) {
