@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "numeric.hpp"
 #include "rhecs/domain/camera_model.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 
@@ -152,13 +153,7 @@ TEST(CameraModel, ImageJacobianMatchesCentralDifferences) {
   for (int i = 0; i < 200; ++i) {
     const Eigen::Vector3d p = pointInView(cam);
     const Eigen::Matrix<double, 2, 3> J = cam.imageJacobian(p);
-    Eigen::Matrix<double, 2, 3> numeric;
-    const double h = 1e-6;
-    for (int j = 0; j < 3; ++j) {
-      Eigen::Vector3d dp = Eigen::Vector3d::Zero();
-      dp[j] = h;
-      numeric.col(j) = (*cam.projectPoint(p + dp) - *cam.projectPoint(p - dp)) / (2 * h);
-    }
+    const auto numeric = test::centralDifferences<2>([&](const Eigen::Vector3d& x) { return *cam.projectPoint(x); }, p);
     EXPECT_LT((J - numeric).norm() / J.norm(), 1e-6);
   }
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <random>
 
+#include "numeric.hpp"
 #include "rhecs/domain/finger_kinematics.hpp"
 
 using namespace rhecs;
@@ -135,13 +136,7 @@ TEST(FingerKinematics, JacobianMatchesCentralDifferences) {
   for (int i = 0; i < 500; ++i) {
     const Eigen::Vector3d q(uniform(-1.3, 1.3), uniform(-1, 1.5), uniform(-2.6, 1));
     const Eigen::Matrix3d J = k.jacobian(q);
-    Eigen::Matrix3d numeric;
-    const double h = 1e-6;
-    for (int j = 0; j < 3; ++j) {
-      Eigen::Vector3d dq = Eigen::Vector3d::Zero();
-      dq[j] = h;
-      numeric.col(j) = (k.forward(q + dq) - k.forward(q - dq)) / (2 * h);
-    }
+    const auto numeric = test::centralDifferences<3>([&](const Eigen::Vector3d& x) { return k.forward(x); }, q);
     EXPECT_LT((J - numeric).norm() / J.norm(), 1e-6);
   }
 }

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <random>
 
+#include "numeric.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 
 using namespace rhecs;
@@ -14,13 +15,7 @@ TEST(StereoRig, JacobianOfGMatchesCentralDifferences) {
   for (int i = 0; i < 200; ++i) {
     const Eigen::Vector3d r = DefaultRig::workspaceCentre() + Eigen::Vector3d(d(rng), d(rng), d(rng));
     const Eigen::Matrix<double, 4, 3> J = rig.jacobian(r);
-    Eigen::Matrix<double, 4, 3> numeric;
-    const double h = 1e-6;
-    for (int j = 0; j < 3; ++j) {
-      Eigen::Vector3d dr = Eigen::Vector3d::Zero();
-      dr[j] = h;
-      numeric.col(j) = (*rig.observe(r + dr) - *rig.observe(r - dr)) / (2 * h);
-    }
+    const auto numeric = test::centralDifferences<4>([&](const Eigen::Vector3d& x) { return *rig.observe(x); }, r);
     EXPECT_LT((J - numeric).norm() / J.norm(), 1e-6);
   }
 }
