@@ -13,16 +13,9 @@ namespace rhecs {
 
 namespace {
 using detail::failAt;
-double number(const std::string& file, const YAML::Node& n, const std::string& key) {
-  try {
-    return n.as<double>();
-  } catch (const YAML::Exception&) {
-    failAt(file, n, key, "expected a number");
-  }
-}
+double number(const std::string& file, const YAML::Node& n, const std::string& key) { return detail::readNumber(file, n, key); }
 Eigen::Vector3d vec3(const std::string& file, const YAML::Node& n, const std::string& key) {
-  if (!n.IsSequence() || n.size() != 3) failAt(file, n, key, "expected a list of 3 numbers");
-  return {number(file, n[0], key), number(file, n[1], key), number(file, n[2], key)};
+  return detail::readVector<3>(file, n, key);
 }
 }  // namespace
 

@@ -37,26 +37,11 @@ struct Reader {
     return n;
   }
   double number(const YAML::Node& parent, const std::string& key, const std::string& path) const {
-    YAML::Node n = child(parent, key, path);
-    try {
-      return n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, path + key, "expected a number");
-    }
+    return detail::readNumber(file, child(parent, key, path), path + key);
   }
   template <int N>
   Eigen::Matrix<double, N, 1> vec(const YAML::Node& parent, const std::string& key, const std::string& path) const {
-    YAML::Node n = child(parent, key, path);
-    if (!n.IsSequence() || n.size() != N) fail(n, path + key, "expected a list of " + std::to_string(N) + " numbers");
-    Eigen::Matrix<double, N, 1> v;
-    for (int i = 0; i < N; ++i) {
-      try {
-        v[i] = n[i].as<double>();
-      } catch (const YAML::Exception&) {
-        fail(n[i], path + key, "expected a number");
-      }
-    }
-    return v;
+    return detail::readVector<N>(file, child(parent, key, path), path + key);
   }
 };
 

@@ -1,8 +1,9 @@
 #pragma once
-// Errors in the domain's YAML files (calibration, finger geometry): "file:line:col: key: what".
-// Internal to core.
+// Reading the domain's YAML files (calibration, finger geometry), with errors as
+// "file:line:col: key: what". Internal to core.
 #include <yaml-cpp/yaml.h>
 
+#include <Eigen/Core>
 #include <stdexcept>
 #include <string>
 
@@ -28,6 +29,24 @@ inline YAML::Node parseYaml(const std::string& text, const std::string& file) {
     message.append(": malformed YAML: ").append(e.msg);
     throw std::runtime_error(message);
   }
+}
+
+/// A number, or an error naming the node's place and `key`.
+inline double readNumber(const std::string& file, const YAML::Node& node, const std::string& key) {
+  try {
+    return node.as<double>();
+  } catch (const YAML::Exception&) {
+    failAt(file, node, key, "expected a number");
+  }
+}
+
+/// A list of exactly N numbers.
+template <int N>
+Eigen::Matrix<double, N, 1> readVector(const std::string& file, const YAML::Node& node, const std::string& key) {
+  if (!node.IsSequence() || node.size() != N) failAt(file, node, key, "expected a list of " + std::to_string(N) + " numbers");
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = readNumber(file, node[i], key);
+  return v;
 }
 
 }  // namespace rhecs::detail
