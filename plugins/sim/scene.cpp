@@ -288,7 +288,7 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
     renderBackground(cam, opt.colour);
   }
   out = background_;
-  const int ch = out.channels, w = out.width;
+  const int ch = out.channels;
   Primitives prims(layout_, finger, state, opt.render_finger);
   prims.bound(cam);
   Rect u{k.width_px, k.height_px, -1, -1};
@@ -342,7 +342,6 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
       }
   }
   addNoise(out, opt.noise_sigma, frame);
-  (void)w;
 }
 
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {

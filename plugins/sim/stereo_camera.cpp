@@ -50,29 +50,27 @@ class StereoCamera : public Stage {
 
  private:
   void renderView(const SimWorld::Snapshot& s, int i, std::uint64_t frame, Image& out) {
-    {
-      if (blur_samples_ <= 1) {
-        renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, frame, out);
-        return;
-      }
-      // Motion blur: the shutter is open while the finger moved from its previous joints to now.
-      RenderOptions sharp = options_;
-      sharp.noise_sigma = 0;
-      std::vector<float> sum;
-      Image sample;
-      for (int k = 0; k < blur_samples_; ++k) {
-        SceneState at = s.scene;
-        const double a = (k + 0.5) / blur_samples_;
-        at.joints_rad = (1 - a) * s.joints_before_rad + a * s.scene.joints_rad;
-        renderers_[i].render(s.rig.camera[i], s.finger, at, sharp, frame, sample);
-        if (sum.empty()) sum.assign(sample.pixels.size(), 0.0f);
-        for (std::size_t p = 0; p < sum.size(); ++p) sum[p] += sample.pixels[p];
-      }
-      for (std::size_t p = 0; p < sum.size(); ++p)
-        sample.pixels[p] = static_cast<std::uint8_t>(std::lround(sum[p] / static_cast<float>(blur_samples_)));
-      renderers_[i].addNoise(sample, options_.noise_sigma, frame);
-      out = std::move(sample);
+    if (blur_samples_ <= 1) {
+      renderers_[i].render(s.rig.camera[i], s.finger, s.scene, options_, frame, out);
+      return;
     }
+    // Motion blur: the shutter is open while the finger moved from its previous joints to now.
+    RenderOptions sharp = options_;
+    sharp.noise_sigma = 0;
+    std::vector<float> sum;
+    Image sample;
+    for (int k = 0; k < blur_samples_; ++k) {
+      SceneState at = s.scene;
+      const double a = (k + 0.5) / blur_samples_;
+      at.joints_rad = (1 - a) * s.joints_before_rad + a * s.scene.joints_rad;
+      renderers_[i].render(s.rig.camera[i], s.finger, at, sharp, frame, sample);
+      if (sum.empty()) sum.assign(sample.pixels.size(), 0.0f);
+      for (std::size_t p = 0; p < sum.size(); ++p) sum[p] += sample.pixels[p];
+    }
+    for (std::size_t p = 0; p < sum.size(); ++p)
+      sample.pixels[p] = static_cast<std::uint8_t>(std::lround(sum[p] / static_cast<float>(blur_samples_)));
+    renderers_[i].addNoise(sample, options_.noise_sigma, frame);
+    out = std::move(sample);
   }
 
   GroundTruth truth(const SimWorld::Snapshot& s, double time_s) const {

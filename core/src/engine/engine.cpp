@@ -438,12 +438,11 @@ struct Engine::Impl {
   }
 };
 
-Engine::Engine(const Pipeline& pipeline) : impl_(std::make_unique<Impl>(pipeline)) {}
+Engine::Engine(const Pipeline& pipeline) : pipeline_(pipeline) {}
 Engine::~Engine() = default;
 
 RunResult Engine::run(const std::atomic<bool>* stop_request) {
-  auto impl = std::make_unique<Impl>(impl_->pipeline);  // each run starts from fresh stages
-  std::swap(impl, impl_);
+  impl_ = std::make_unique<Impl>(pipeline_);  // each run starts from fresh stages
   return impl_->run(stop_request);
 }
 

@@ -37,7 +37,8 @@ class Engine {
 
  private:
   struct Impl;
-  std::unique_ptr<Impl> impl_;
+  const Pipeline& pipeline_;
+  std::unique_ptr<Impl> impl_;  ///< the last run's stages and graph
 };
 
 }  // namespace rhecs
