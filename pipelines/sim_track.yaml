@@ -7,11 +7,11 @@ name: sim_track
 resources:
   world: { type: sim.world, params: { seed: 1, calibration_error: none } }
 stages:
-  cameras:     { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0 } }
+  cameras:     { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 6 } }
   script:      { type: sim.joint_script, in: { images: cameras.images }, params: { segment_s: 1.5 } }
   hand:        { type: sim.hand, in: { command: script.command }, params: { world: world } }
   tip:         { type: vision.threshold, in: { images: cameras.images },
-                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20 } }
+                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
   marker:      { type: vision.threshold, in: { images: cameras.images },
                  params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
   features:    { type: vision.merge, in: { a: tip.features, b: marker.features } }

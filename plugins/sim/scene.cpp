@@ -131,9 +131,10 @@ struct CameraRenderer::Primitives {
     elbow = joint2 + g.l3_m * (std::cos(th[1]) * radial + Eigen::Vector3d(0, 0, std::sin(th[1])));
     const Eigen::Vector3d distal = std::cos(th[2]) * radial + Eigen::Vector3d(0, 0, std::sin(th[2]));
     tip = elbow + g.l4_m * distal;
-    // The distal link stops short of the marker ball, so that the finger's own link never
-    // covers the marker's rim: the marker's image is the whole ball.
-    link_end = tip - std::min(g.l4_m, 1.5 * L.marker_radius_m) * distal;
+    // The marker ball sits on a short stalk (2 mm, too thin to draw) at the end of the distal
+    // link, so that from the cameras' height the link's rounded end does not hide the ball's
+    // rim: a marker must be seen whole to be measured to a small fraction of a pixel.
+    link_end = tip - std::min(g.l4_m, L.marker_radius_m + L.link_radius_m + 0.002) * distal;
     const Eigen::Vector3d half = Eigen::Vector3d::Constant(s.object_size_m / 2);
     box_lo = s.object_centre_m - half;
     box_hi = s.object_centre_m + half;

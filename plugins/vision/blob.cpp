@@ -1,7 +1,10 @@
 #include "blob.hpp"
 
+#include "rim_fit.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -40,11 +43,11 @@ Eigen::Matrix<double, C, 1> medianColour(std::vector<Eigen::Matrix<double, C, 1>
 /// side, the dark finger on another), or the surrounding ring's median where that falls on the
 /// component itself. A mixed pixel is linear in its coverage, so c is its coverage.
 template <int C>
-std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, int min_area, int max_area,
-                                 int open_radius) {
+std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules) {
   using Colour = Eigen::Matrix<double, C, 1>;
-  if (open_radius > 0) {
-    const int k = 2 * open_radius + 1;
+  const int min_area = rules.min_area_px, max_area = rules.max_area_px;
+  if (rules.open_radius_px > 0) {
+    const int k = 2 * rules.open_radius_px + 1;
     cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
   }
   cv::Mat labels, stats, centroids;
@@ -73,13 +76,23 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
       if (!near.contains({x, y})) ring.push_back(pixelAt<C>(image, x, y));
   const Colour level = medianColour<C>(blob_pixels), background = medianColour<C>(ring);
   if ((level - background).norm() < 1) return std::nullopt;
+  const double cx = centroids.at<double>(best, 0) + roi.x, cy = centroids.at<double>(best, 1) + roi.y;
+  if (rules.centre == CentreMethod::RimFit) {
+    // The component holds the pixels more than (threshold) covered: its radius is a little
+    // under the rim's, which fitRim's search range absorbs.
+    Eigen::Vector3d level3 = Eigen::Vector3d::Zero();
+    level3.head<C>() = level;
+    const auto rim = fitRim(image, {cx, cy}, std::sqrt(best_area / std::numbers::pi) + 0.3, level3);
+    if (rim) return Blob{rim->centre_px, static_cast<double>(best_area), inner};
+    // Too little clean rim (the marker half hidden, or crowded by other edges): the moments
+    // below still give a centre, if a less accurate one.
+  }
   // The component and the ring of pixels touching it: only they can be partly covered by it.
   cv::Mat region = cv::Mat::zeros(near.height, near.width, CV_8U);
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x)
       if (inBlob(x, y)) region.at<std::uint8_t>(y - near.y, x - near.x) = 255;
   cv::dilate(region, region, cv::Mat::ones(3, 3, CV_8U));
-  const double cx = centroids.at<double>(best, 0) + roi.x, cy = centroids.at<double>(best, 1) + roi.y;
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
@@ -87,9 +100,16 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
       const double dx = x - cx, dy = y - cy, r = std::hypot(dx, dy);
       Colour b = background;
       if (r > 0.5) {
-        const int bx = std::clamp(static_cast<int>(std::lround(x + 2.5 * dx / r)), 0, image.cols - 1);
-        const int by = std::clamp(static_cast<int>(std::lround(y + 2.5 * dy / r)), 0, image.rows - 1);
-        b = pixelAt<C>(image, bx, by);
+        // The nearest pixel outside the region along the ray from the centre: the most local
+        // pure background (the table on one side, the dark finger on another).
+        for (double t = 1.0; t <= 6.0; t += 0.5) {
+          const int bx = static_cast<int>(std::lround(x + t * dx / r)), by = static_cast<int>(std::lround(y + t * dy / r));
+          if (bx < 0 || by < 0 || bx >= image.cols || by >= image.rows) break;
+          const int rx = bx - near.x, ry = by - near.y;
+          if (rx >= 0 && ry >= 0 && rx < near.width && ry < near.height && region.at<std::uint8_t>(ry, rx)) continue;
+          b = pixelAt<C>(image, bx, by);
+          break;
+        }
       }
       if ((level - b).norm() < 8) b = background;  // the sample fell on the blob itself
       const Colour span = level - b;
@@ -110,7 +130,7 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   int lo = rules.intensity_min;
   if (rules.otsu) lo = static_cast<int>(cv::threshold(view, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU)) + 1;
   cv::inRange(view, cv::Scalar(lo), cv::Scalar(rules.intensity_max), mask);
-  return blobFromMask<1>(grey, mask, roi, rules.min_area_px, rules.max_area_px, rules.open_radius_px);
+  return blobFromMask<1>(grey, mask, roi, rules.component);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r) {
@@ -126,7 +146,7 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, c
     cv::inRange(hsv, cv::Scalar(0, r.saturation_min, r.value_min), cv::Scalar(r.hue_max, r.saturation_max, r.value_max), b);
     mask = a | b;
   }
-  return blobFromMask<3>(bgr, mask, roi, r.min_area_px, r.max_area_px, r.open_radius_px);
+  return blobFromMask<3>(bgr, mask, roi, r.component);
 }
 
 }  // namespace rhecs::vision

@@ -5,15 +5,29 @@
 #include <optional>
 
 #include "rhecs/domain/types.hpp"
+#include "rhecs/engine/config.hpp"
 #include "rhecs/engine/contract.hpp"
 
 namespace rhecs::vision {
 
+/// How the sub-pixel centre of the chosen component is measured.
+enum class CentreMethod {
+  Moments,  ///< coverage-weighted moments: any shape
+  RimFit,   ///< an ellipse fitted to the rim (rim_fit.hpp): round markers, robust to what touches them;
+            ///< the moments where too little of the rim is clean to fit
+};
+
+/// What every detector does once it has a mask: which component, and how its centre is measured.
+struct ComponentRules {
+  int min_area_px = 10, max_area_px = 5000;
+  int open_radius_px = 0;  ///< morphological opening, 0: none
+  CentreMethod centre = CentreMethod::Moments;
+};
+
 struct BlobRules {
   int intensity_min = 200, intensity_max = 255;  ///< the a-priori intensity window of the marker
   bool otsu = false;                             ///< threshold from the histogram instead (lower bound)
-  int min_area_px = 10, max_area_px = 5000;
-  int open_radius_px = 0;                        ///< morphological opening, 0: none
+  ComponentRules component;
 };
 
 struct Blob {
@@ -31,8 +45,7 @@ inline cv::Mat asMat(const Image& im) {
 /// A hue range with min > max wraps through 180 → 0 (reds).
 struct ColourRules {
   int hue_min = 0, hue_max = 10, saturation_min = 100, saturation_max = 255, value_min = 80, value_max = 255;
-  int min_area_px = 10, max_area_px = 5000;
-  int open_radius_px = 0;
+  ComponentRules component;
 };
 
 /// The largest blob of BGR pixels within the HSV ranges; its centre as for findBlob, with the
@@ -45,13 +58,29 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 /// median of the border — so partly covered edge pixels count for what they cover.
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules);
 
-/// The parameters every blob detector shares: area limits, opening, tracking window.
+/// The parameters every blob detector shares: area limits, opening, centre method, tracking window.
 inline StageContract& declareBlobParams(StageContract& c) {
   return c.param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
       .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
       .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
+      .param("centre", std::string("moments"),
+             "moments: coverage-weighted moments (any shape); rim_fit: an ellipse fitted to the rim (round markers; "
+             "unbiased where the marker touches other objects)")
+      .choices({"moments", "rim_fit"})
       .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
       .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+}
+
+/// The ComponentRules of a stage declared with declareBlobParams.
+inline ComponentRules componentRules(const Config& c) {
+  ComponentRules r;
+  r.min_area_px = c.param<int>("min_area_px");
+  r.max_area_px = c.param<int>("max_area_px");
+  r.open_radius_px = c.param<int>("open_radius_px");
+  r.centre = c.param<std::string>("centre") == "rim_fit" ? CentreMethod::RimFit : CentreMethod::Moments;
+  if (r.min_area_px > r.max_area_px)
+    throw ConfigError("min_area_px (" + std::to_string(r.min_area_px) + ") is above max_area_px (" + std::to_string(r.max_area_px) + ")");
+  return r;
 }
 
 /// One named feature in both views: in a window around its last position when tracking (the

@@ -27,8 +27,7 @@ class ColourSegment : public Stage {
     rules_.hue_min = c.param<int>("hue_min"), rules_.hue_max = c.param<int>("hue_max");
     rules_.saturation_min = c.param<int>("saturation_min"), rules_.saturation_max = c.param<int>("saturation_max");
     rules_.value_min = c.param<int>("value_min"), rules_.value_max = c.param<int>("value_max");
-    rules_.min_area_px = c.param<int>("min_area_px"), rules_.max_area_px = c.param<int>("max_area_px");
-    rules_.open_radius_px = c.param<int>("open_radius_px");
+    rules_.component = componentRules(c);
   }
 
   void process(Frame& f) override {

@@ -25,9 +25,7 @@ class Threshold : public Stage {
     rules_.intensity_min = c.param<int>("intensity_min");
     rules_.intensity_max = c.param<int>("intensity_max");
     rules_.otsu = c.param<std::string>("level") == "otsu";
-    rules_.min_area_px = c.param<int>("min_area_px");
-    rules_.max_area_px = c.param<int>("max_area_px");
-    rules_.open_radius_px = c.param<int>("open_radius_px");
+    rules_.component = componentRules(c);
     if (rules_.intensity_min > rules_.intensity_max)
       throw ConfigError("intensity_min (" + std::to_string(rules_.intensity_min) + ") is above intensity_max (" +
                         std::to_string(rules_.intensity_max) + ")");

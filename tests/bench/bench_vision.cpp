@@ -35,7 +35,7 @@ const Scene& scene() {
 vision::BlobRules tipRules() {
   vision::BlobRules r;
   r.intensity_min = 241;
-  r.min_area_px = 20;
+  r.component.min_area_px = 20;
   return r;
 }
 

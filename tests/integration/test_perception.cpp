@@ -34,10 +34,13 @@ TEST(Perception, ThresholdingFindsTheMarkersToSubPixelAccuracy) {
   EXPECT_LT(m["errors.object_marker.cam2.max_px"], 0.05);
   EXPECT_LT(m["errors.object_marker.max_mm"], 0.2);
   EXPECT_EQ(m["errors.object_marker.cam1.detected"], 1.0);
-  // The fingertip ball, whose rim meets both the table and the dark finger: 0.1 px RMS today
-  // (the goal, 0.05 px, is open work).
-  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.1);
-  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.1);
+  // The fingertip ball, whose rim meets both the table and the dark finger, by its rim fit:
+  // 0.017 / 0.019 px RMS measured along the path. The few frames where the finger's links pass
+  // right by the ball (11 of 360 over 0.05 px) reach 0.10 px.
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.03);
+  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.03);
+  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.15);
+  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.15);
   EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
 }
 

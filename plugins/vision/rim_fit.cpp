@@ -1,0 +1,234 @@
+#include "rim_fit.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+namespace rhecs::vision {
+
+namespace {
+
+template <int C>
+using Colour = Eigen::Matrix<double, C, 1>;
+
+/// Bilinear colour at (x, y), pixel centres at integers; false outside the image.
+template <int C>
+bool sampleAt(const cv::Mat& im, double x, double y, Colour<C>& out) {
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= im.cols || y0 + 1 >= im.rows) return false;
+  const double ax = x - x0, ay = y - y0;
+  const std::uint8_t* r0 = im.ptr<std::uint8_t>(y0) + C * x0;
+  const std::uint8_t* r1 = im.ptr<std::uint8_t>(y0 + 1) + C * x0;
+  const double w00 = (1 - ax) * (1 - ay), w10 = ax * (1 - ay), w01 = (1 - ax) * ay, w11 = ax * ay;
+  for (int c = 0; c < C; ++c) out[c] = w00 * r0[c] + w10 * r0[C + c] + w01 * r1[c] + w11 * r1[C + c];
+  return true;
+}
+
+struct Conic {
+  // a x² + b xy + c y² + d x + e y + f = 0, in coordinates relative to the guess.
+  double a = 1, b = 0, c = 1, d = 0, e = 0, f = -1;
+  Eigen::Vector2d centre() const {
+    Eigen::Matrix2d m;
+    m << 2 * a, b, b, 2 * c;
+    return m.inverse() * Eigen::Vector2d(-d, -e);
+  }
+  bool isEllipse() const { return 4 * a * c - b * b > 1e-9 * (a * a + c * c); }
+  /// Distance of p from the curve, to first order: F(p) / |∇F(p)|.
+  double distance(const Eigen::Vector2d& p) const {
+    const double x = p.x(), y = p.y();
+    const double F = a * x * x + b * x * y + c * y * y + d * x + e * y + f;
+    const Eigen::Vector2d g(2 * a * x + b * y + d, b * x + 2 * c * y + e);
+    return F / std::max(g.norm(), 1e-12);
+  }
+  Eigen::Vector2d semiAxes() const {
+    Eigen::Matrix2d m;
+    m << a, b / 2, b / 2, c;
+    const Eigen::Vector2d o = centre();
+    const double k = -(a * o.x() * o.x() + b * o.x() * o.y() + c * o.y() * o.y() + d * o.x() + e * o.y() + f);
+    const Eigen::Vector2d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(m).eigenvalues();
+    return {std::sqrt(std::max(k / ev[1], 0.0)), std::sqrt(std::max(k / ev[0], 0.0))};
+  }
+};
+
+/// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
+/// depend on the rotation of the axes), or a circle (a = c = 1, b = 0).
+std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse) {
+  const int n = static_cast<int>(p.size());
+  Conic k;
+  if (ellipse) {
+    Eigen::MatrixXd A(n, 5);
+    Eigen::VectorXd rhs(n);
+    for (int i = 0; i < n; ++i) {
+      const double x = p[i].x(), y = p[i].y();
+      A.row(i) << x * x - y * y, x * y, x, y, 1;
+      rhs[i] = -y * y;
+    }
+    const Eigen::VectorXd s = A.colPivHouseholderQr().solve(rhs);
+    k = Conic{s[0], s[1], 1 - s[0], s[2], s[3], s[4]};
+    if (!k.isEllipse()) return std::nullopt;
+  } else {
+    Eigen::MatrixXd A(n, 3);
+    Eigen::VectorXd rhs(n);
+    for (int i = 0; i < n; ++i) {
+      A.row(i) << p[i].x(), p[i].y(), 1;
+      rhs[i] = -p[i].squaredNorm();
+    }
+    const Eigen::Vector3d s = A.colPivHouseholderQr().solve(rhs);
+    k = Conic{1, 0, 1, s[0], s[1], s[2]};
+  }
+  if (!k.centre().allFinite()) return std::nullopt;
+  return k;
+}
+
+/// The largest angular gap between the rays used, rad.
+double largestGap(std::vector<double> angles) {
+  std::sort(angles.begin(), angles.end());
+  double gap = 2 * std::numbers::pi - (angles.back() - angles.front());
+  for (std::size_t i = 1; i < angles.size(); ++i) gap = std::max(gap, angles[i] - angles[i - 1]);
+  return gap;
+}
+
+/// How far from its mean a flat background may stray (noise, shading), grey levels.
+double flatTolerance(double contrast) { return std::max(8.0, 0.12 * contrast); }
+
+template <int C>
+std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, double r0, const Colour<C>& level) {
+  constexpr double kStep = 0.25;            // px between samples along a ray
+  const double t_in = std::max(r0 - 2.0, 0.0), t_bg0 = r0 + 2.0, t_bg1 = r0 + 4.0;
+  const int n_samples = static_cast<int>((t_bg1 - t_in) / kStep) + 1;
+  const int j_bg = static_cast<int>(std::ceil((t_bg0 - t_in) / kStep));
+  if (n_samples > 64) return std::nullopt;
+  // Pass 1: every ray's profile and its background, read flat over [r0 + 2, r0 + 4].
+  struct Ray {
+    std::array<Colour<C>, 64> profile;
+    Colour<C> background;
+    bool usable = false;
+  };
+  std::array<Ray, kRimRays> rays;
+  for (int k = 0; k < kRimRays; ++k) {
+    Ray& ray = rays[k];
+    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
+    const Eigen::Vector2d dir(std::cos(phi), std::sin(phi));
+    bool inside = true;
+    for (int j = 0; j < n_samples && inside; ++j) {
+      const Eigen::Vector2d q = c0 + (t_in + j * kStep) * dir;
+      inside = sampleAt<C>(image, q.x(), q.y(), ray.profile[j]);
+    }
+    if (!inside) continue;
+    ray.background.setZero();
+    for (int j = j_bg; j < n_samples; ++j) ray.background += ray.profile[j];
+    ray.background /= n_samples - j_bg;
+    const double contrast = (level - ray.background).norm();
+    bool flat = contrast >= 20;
+    for (int j = j_bg; j < n_samples && flat; ++j) flat = (ray.profile[j] - ray.background).norm() <= flatTolerance(contrast);
+    ray.usable = flat;
+  }
+  // Pass 2: the rim along each usable ray whose neighbours, ±15°, see the same background (so no
+  // boundary between two backgrounds, as where the finger meets the table, lies at the rim: the
+  // 2 px that the background boundary may be blurred or slanted over).
+  constexpr int kNeighbourRays = 1;
+  std::array<double, kRimRays> rim_px;  // the rim's distance along each ray; −1: not found
+  rim_px.fill(-1);
+  for (int k = 0; k < kRimRays; ++k) {
+    const Ray& ray = rays[k];
+    const Colour<C> span = level - ray.background;
+    const double contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
+    bool same_background = ray.usable;
+    for (int n = -kNeighbourRays; n <= kNeighbourRays && same_background; ++n) {
+      const Ray& other = rays[(k + n + kRimRays) % kRimRays];
+      same_background = other.usable && (other.background - ray.background).norm() <= flatTolerance(contrast);
+    }
+    if (!same_background) continue;
+    auto coverage = [&](int j) { return (ray.profile[j] - ray.background).dot(span) / (contrast * contrast); };
+    // The last crossing of coverage ½ before the background: where the rim is, roughly.
+    double t_half = -1;
+    for (int j = j_bg - 1; j > 0; --j) {
+      const double inner = coverage(j - 1), outer = coverage(j);
+      if (inner >= 0.5 && outer < 0.5) {
+        t_half = t_in + (j - 1 + (inner - 0.5) / (inner - outer)) * kStep;
+        break;
+      }
+    }
+    if (t_half < 0) continue;
+    // A clean rim: marker inside, the ray's background outside, right up to the anti-aliased
+    // ramp (±1 px after interpolation). A third surface touching the rim (a far edge, the
+    // finger) shows as a dip or a bump there and rules the ray out ...
+    bool clean = true;
+    for (int j = 0; j < n_samples && clean; ++j) {
+      const double t = t_in + j * kStep, c = coverage(j);
+      if (t <= t_half - 1.25) clean = c >= 1 - tolerance;
+      else if (t >= t_half + 1.25) clean = std::abs(c) <= tolerance;
+      else clean = c >= -tolerance && c <= 1 + tolerance;
+    }
+    // ... and one ramp, not two: a strip of a third surface between marker and background
+    // (the table's edge seen just past the rim) shows as a plateau of partial coverage.
+    double ramp_begin = 1e9, ramp_end = -1e9;
+    for (int j = 0; j < n_samples; ++j)
+      if (coverage(j) > 0.2 && coverage(j) < 0.8) ramp_begin = std::min(ramp_begin, j * kStep), ramp_end = std::max(ramp_end, j * kStep);
+    if (!clean || ramp_end - ramp_begin > 1.5) continue;
+    // The rim's distance: the integral of the coverage along the ray (trapezoid rule). It
+    // preserves area, so unlike the ½ crossing of the interpolated profile it does not depend on
+    // where the edge falls between pixel centres; and it is linear in the pixels.
+    double area = 0;
+    for (int j = 0; j + 1 < n_samples; ++j) area += 0.5 * (coverage(j) + coverage(j + 1)) * kStep;
+    rim_px[k] = t_in + area;
+  }
+  // A ray next to one that failed is not trusted either: whatever spoilt that one (the finger's
+  // edge, a third surface) may reach into the pixels this one crosses.
+  std::vector<Eigen::Vector2d> points;
+  std::vector<double> angles;
+  points.reserve(kRimRays), angles.reserve(kRimRays);
+  for (int k = 0; k < kRimRays; ++k) {
+    if (rim_px[k] < 0 || rim_px[(k + 1) % kRimRays] < 0 || rim_px[(k + kRimRays - 1) % kRimRays] < 0) continue;
+    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
+    points.push_back(rim_px[k] * Eigen::Vector2d(std::cos(phi), std::sin(phi)));  // relative to the guess
+    angles.push_back(phi);
+  }
+  std::vector<Eigen::Vector2d> kept = points;
+  std::vector<double> kept_angles = angles;
+  std::optional<Conic> conic;
+  for (int round = 0; round < 3; ++round) {
+    if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
+    // Outliers are judged against a circle (stiff: a few bad rays cannot bend it their way); the
+    // final fit is an ellipse when rays all round allow its five parameters (off the optical
+    // axis a ball's image is elongated radially by 1/cos of the angle off the axis).
+    const bool ellipse = round == 2 && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
+    conic = fitConic(kept, ellipse);
+    if (!conic && ellipse) conic = fitConic(kept, false);
+    if (!conic) return std::nullopt;
+    if (round == 2) break;
+    std::vector<double> residual(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
+    std::vector<double> sorted(residual);
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+    const double limit = std::max(0.045, 2.5 * 1.4826 * sorted[sorted.size() / 2]);
+    kept.clear(), kept_angles.clear();
+    for (std::size_t i = 0; i < points.size(); ++i)
+      if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+  }
+  double ss = 0;
+  for (const auto& p : kept) ss += conic->distance(p) * conic->distance(p);
+  RimFit r;
+  r.centre_px = c0 + conic->centre();
+  r.semi_axes_px = conic->semiAxes();
+  r.rays_used = static_cast<int>(kept.size());
+  r.rms_residual_px = std::sqrt(ss / kept.size());
+  if (!r.centre_px.allFinite() || (r.centre_px - c0).norm() > 0.5 * r0 + 1) return std::nullopt;
+  return r;
+}
+
+}  // namespace
+
+std::optional<RimFit> fitRim(const cv::Mat& image, const Eigen::Vector2d& centre_guess_px, double radius_guess_px,
+                             const Eigen::Vector3d& level) {
+  if (image.depth() != CV_8U || radius_guess_px <= 0) return std::nullopt;
+  if (image.channels() == 1) return fit<1>(image, centre_guess_px, radius_guess_px, level.head<1>());
+  if (image.channels() == 3) return fit<3>(image, centre_guess_px, radius_guess_px, level);
+  return std::nullopt;
+}
+
+}  // namespace rhecs::vision

@@ -1,0 +1,192 @@
+// The vision model against analytic truth (synthetic discs) and the renderer's ground truth.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "blob.hpp"
+#include "rhecs/domain/stereo_rig.hpp"
+#include "rim_fit.hpp"
+#include "scene.hpp"
+
+using namespace rhecs;
+
+namespace {
+
+/// A disc of `level` on `background`, each pixel the exact-enough coverage (32×32 samples).
+cv::Mat syntheticDisc(const Eigen::Vector2d& centre, double rx, double ry, int level, int background) {
+  cv::Mat im(64, 64, CV_8U, cv::Scalar(background));
+  for (int y = 0; y < im.rows; ++y)
+    for (int x = 0; x < im.cols; ++x) {
+      int in = 0;
+      for (int sy = 0; sy < 32; ++sy)
+        for (int sx = 0; sx < 32; ++sx) {
+          const double dx = (x - 0.5 + (sx + 0.5) / 32 - centre.x()) / rx, dy = (y - 0.5 + (sy + 0.5) / 32 - centre.y()) / ry;
+          in += dx * dx + dy * dy <= 1;
+        }
+      im.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::lround(background + (level - background) * in / 1024.0));
+    }
+  return im;
+}
+
+vision::BlobRules fingertipRules(vision::CentreMethod method) {
+  vision::BlobRules r;
+  r.intensity_min = 241;
+  r.component.min_area_px = 20;
+  r.component.centre = method;
+  return r;
+}
+
+/// Camera 1 of the default rig turned by (pan, tilt), so that the workspace lands elsewhere in the image.
+CameraModel turnedCamera(double pan_rad, double tilt_rad) {
+  return CameraModel(DefaultRig::intrinsics(), DefaultRig::head(0).cameraPose(pan_rad, tilt_rad));
+}
+
+}  // namespace
+
+TEST(RimFit, FindsTheCentreOfAnAntiAliasedDiscAndEllipse) {
+  // Exact coverage, rounded to grey levels: the rim fit is unbiased to well under 0.01 px for a
+  // disc, and (fitting five parameters) for an ellipse elongated as a ball is 25° off axis.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> frac(0, 1);
+  double worst_disc = 0, worst_ellipse = 0;
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Vector2d c(31 + frac(rng), 32 + frac(rng));
+    const cv::Mat disc = syntheticDisc(c, 6.4, 6.4, 250, 200);
+    const auto a = vision::fitRim(disc, c.array().round(), 6.0, Eigen::Vector3d(250, 0, 0));
+    ASSERT_TRUE(a);
+    worst_disc = std::max(worst_disc, (a->centre_px - c).norm());
+    EXPECT_NEAR(a->semi_axes_px.x(), 6.4, 0.1);
+    const cv::Mat ellipse = syntheticDisc(c, 7.0, 6.4, 250, 35);
+    const auto b = vision::fitRim(ellipse, c.array().round(), 6.5, Eigen::Vector3d(250, 0, 0));
+    ASSERT_TRUE(b);
+    worst_ellipse = std::max(worst_ellipse, (b->centre_px - c).norm());
+  }
+  // Grey levels are rounded: ±0.5 in a step of 50 moves a rim point by up to 0.01 px.
+  EXPECT_LT(worst_disc, 0.02);
+  EXPECT_LT(worst_ellipse, 0.02);
+}
+
+TEST(RimFit, IgnoresTheSideOfTheRimThatTouchesSomethingElse) {
+  // A dark bar (the finger) 7 px wide cutting ~1 px into the top of the rim: the rays there
+  // are dropped (their backgrounds differ from their neighbours', or they sit off the circle
+  // the others agree on), and the centre stays within 0.02 px.
+  const Eigen::Vector2d c(31.3, 32.6);
+  cv::Mat im = syntheticDisc(c, 6.5, 6.5, 250, 200);
+  for (int y = 0; y < 27; ++y)
+    for (int x = 28; x < 35; ++x) im.at<std::uint8_t>(y, x) = std::min<std::uint8_t>(im.at<std::uint8_t>(y, x), 35);
+  const auto fit = vision::fitRim(im, {31, 33}, 6.3, Eigen::Vector3d(250, 0, 0));
+  ASSERT_TRUE(fit);
+  EXPECT_LT((fit->centre_px - c).norm(), 0.02);
+  EXPECT_LT(fit->rays_used, vision::kRimRays);
+}
+
+TEST(RimFit, SaysNothingWithoutARim) {
+  const cv::Mat flat(64, 64, CV_8U, cv::Scalar(200));
+  EXPECT_FALSE(vision::fitRim(flat, {32, 32}, 6, Eigen::Vector3d(250, 0, 0)));
+  // Cut by the image's border: no centre rather than a biased one.
+  const cv::Mat disc = syntheticDisc({-1, 32}, 6, 6, 250, 200);
+  EXPECT_FALSE(vision::fitRim(disc, {0, 32}, 6, Eigen::Vector3d(250, 0, 0)));
+}
+
+TEST(FingertipCentre, NoiseFreeBiasIsUnderFiveHundredthsOfAPixelAnywhereInTheImage) {
+  // The rendered fingertip ball, noise-free, with the finger's dark link touching it: the camera
+  // is turned so that the ball lands all over the image (to 40 px from the border). Goal: bias
+  // ≤ 0.05 px everywhere. The renderer samples edge pixels 6×6 here: at its 3×3 default, coverage
+  // is quantised to 1/9 and that alone moves a rim point by up to 0.06 px.
+  const FingerKinematics finger;
+  sim::CameraRenderer renderer(sim::SceneLayout{}, 1);
+  sim::RenderOptions opt;
+  opt.noise_sigma = 0;
+  opt.antialias = 6;
+  const auto rules = fingertipRules(vision::CentreMethod::RimFit);
+  double worst = 0, worst_moments = 0;
+  int n = 0;
+  for (double pan : {-0.26, -0.13, 0.0, 0.13, 0.26})
+    for (double tilt : {-0.18, -0.09, 0.0, 0.09, 0.18})
+      for (const Eigen::Vector3d& q : {Eigen::Vector3d(0.0, 0.6, -0.9), Eigen::Vector3d(0.3, 0.9, -1.4)}) {
+        const CameraModel cam = turnedCamera(pan, tilt);
+        sim::SceneState s;
+        s.joints_rad = q;
+        const auto truth = cam.projectPoint(finger.forward(q));
+        if (!truth || truth->x() < 40 || truth->y() < 40 || truth->x() > 600 || truth->y() > 440) continue;
+        Image im;
+        renderer.render(cam, finger, s, opt, 0, im);
+        const cv::Mat m = vision::asMat(im);
+        const auto found = vision::findBlob(m, {0, 0, m.cols, m.rows}, rules);
+        ASSERT_TRUE(found) << "pan " << pan << " tilt " << tilt;
+        worst = std::max(worst, (found->centre_px - *truth).norm());
+        if (getenv("RHECS_TEST_VERBOSE"))
+          printf("pan %+.2f tilt %+.2f q %.1f: truth %6.1f %6.1f error %.3f px\n", pan, tilt, q[0], truth->x(), truth->y(),
+                 (found->centre_px - *truth).norm());
+        const auto moments = vision::findBlob(m, {0, 0, m.cols, m.rows}, fingertipRules(vision::CentreMethod::Moments));
+        worst_moments = std::max(worst_moments, (moments->centre_px - *truth).norm());
+        ++n;
+      }
+  EXPECT_GE(n, 25);  // of 50: the rest fall outside the image or its 40 px border
+  EXPECT_LT(worst, 0.05);
+  // The reason for the rim fit: the moments are biased towards the finger where it touches.
+  EXPECT_GT(worst_moments, worst);
+  RecordProperty("worst_rim_fit_px", std::to_string(worst));
+  RecordProperty("worst_moments_px", std::to_string(worst_moments));
+}
+
+TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
+  // Theory: for independent pixel noise of std σ, to first order the centre's covariance is
+  // σ² Σᵢ (∂c/∂Iᵢ)(∂c/∂Iᵢ)ᵀ over the pixels Iᵢ the estimate depends on. The derivatives are
+  // taken on the noise-free image by central differences (±3 grey levels, where the estimate
+  // is linear: it integrates coverage along rays). Measured: the std over 300 frames of σ = 2
+  // noise (the renderer's, which adds round(σ N(0,1)), variance σ² + 1/12). Goal: within 50 %.
+  const FingerKinematics finger;
+  const CameraModel cam = DefaultRig::rig().camera[0];
+  sim::CameraRenderer renderer(sim::SceneLayout{}, 7);
+  sim::SceneState s;
+  s.joints_rad = {0.1, 0.6, -0.9};
+  sim::RenderOptions opt;
+  opt.noise_sigma = 0;
+  Image clean;
+  renderer.render(cam, finger, s, opt, 0, clean);
+  const auto rules = fingertipRules(vision::CentreMethod::RimFit);
+  const cv::Mat m0 = vision::asMat(clean);
+  const auto c0 = vision::findBlob(m0, {0, 0, m0.cols, m0.rows}, rules);
+  ASSERT_TRUE(c0);
+  const cv::Rect window(static_cast<int>(c0->centre_px.x()) - 24, static_cast<int>(c0->centre_px.y()) - 24, 49, 49);
+  Eigen::Matrix2d jjt = Eigen::Matrix2d::Zero();
+  cv::Mat work = m0.clone();
+  for (int y = window.y + 8; y < window.y + window.height - 8; ++y)
+    for (int x = window.x + 8; x < window.x + window.width - 8; ++x) {
+      const std::uint8_t v = m0.at<std::uint8_t>(y, x);
+      const int up = std::min(v + 3, 255), down = std::max(v - 3, 0);
+      work.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(up);
+      const auto a = vision::findBlob(work, window, rules);
+      work.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(down);
+      const auto b = vision::findBlob(work, window, rules);
+      work.at<std::uint8_t>(y, x) = v;
+      ASSERT_TRUE(a && b);
+      const Eigen::Vector2d d = (a->centre_px - b->centre_px) / (up - down);
+      jjt += d * d.transpose();
+    }
+  const double variance = 4.0 + 1.0 / 12;
+  const Eigen::Vector2d theory = (variance * jjt.diagonal()).cwiseSqrt();
+
+  opt.noise_sigma = 2;
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero(), sum_sq = Eigen::Vector2d::Zero();
+  const int frames = 300;
+  for (int f = 0; f < frames; ++f) {
+    Image noisy;
+    renderer.render(cam, finger, s, opt, static_cast<std::uint64_t>(f), noisy);
+    const auto c = vision::findBlob(vision::asMat(noisy), window, rules);
+    ASSERT_TRUE(c) << "frame " << f;
+    sum += c->centre_px, sum_sq += c->centre_px.cwiseProduct(c->centre_px);
+  }
+  const Eigen::Vector2d mean = sum / frames;
+  const Eigen::Vector2d measured = (sum_sq / frames - mean.cwiseProduct(mean)).cwiseSqrt();
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_GT(measured[k], 0.5 * theory[k]) << "axis " << k << " theory " << theory[k];
+    EXPECT_LT(measured[k], 1.5 * theory[k]) << "axis " << k << " theory " << theory[k];
+  }
+  RecordProperty("theory_px", std::to_string(theory.x()) + " " + std::to_string(theory.y()));
+  RecordProperty("measured_px", std::to_string(measured.x()) + " " + std::to_string(measured.y()));
+  // The noise does not bias the centre either: the mean stays within 3 standard errors.
+  EXPECT_LT((mean - c0->centre_px).norm(), 3 * theory.norm() / std::sqrt(frames) + 0.005);
+}
