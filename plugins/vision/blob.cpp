@@ -36,74 +36,62 @@ Eigen::Matrix<double, C, 1> medianColour(std::vector<Eigen::Matrix<double, C, 1>
   return m;
 }
 
-/// From a mask over `roi`: the largest component within the area limits, and its
-/// coverage-weighted centre. Each pixel of the component and of the ring touching it is weighted
-/// by c = (p − b)·(L − b) / |L − b|², clamped to [0, 1]: L the component's median colour, b the
-/// background read 2.5 px further out along the ray from the component's centre (the table on one
-/// side, the dark finger on another), or the surrounding ring's median where that falls on the
-/// component itself. A mixed pixel is linear in its coverage, so c is its coverage.
-template <int C>
-std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules) {
+/// One connected component of the mask: where it is, how big, and its plain centroid.
+struct Component {
+  cv::Rect box;  ///< image coordinates
+  int area_px = 0;
+  Eigen::Vector2d centroid_px{0, 0};
+};
+
+/// The component's sub-pixel centre. Rim fit: see rim_fit.hpp. Moments: each pixel of the
+/// component and of the ring touching it is weighted by c = (p − b)·(L − b) / |L − b|², clamped
+/// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
+/// ray from the centre (the table on one side, the dark finger on another), or the surrounding
+/// ring's median where that falls on the component itself. A mixed pixel is linear in its
+/// coverage, so c is its coverage. `inComponent(x, y)` says which pixels belong to it.
+template <int C, class InComponent>
+std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InComponent&& inComponent, CentreMethod method) {
   using Colour = Eigen::Matrix<double, C, 1>;
-  const int min_area = rules.min_area_px, max_area = rules.max_area_px;
-  if (rules.open_radius_px > 0) {
-    const int k = 2 * rules.open_radius_px + 1;
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
-  }
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
-  int best = -1, best_area = 0;
-  for (int i = 1; i < n; ++i) {
-    const int area = stats.at<int>(i, cv::CC_STAT_AREA);
-    if (area >= min_area && area <= max_area && area > best_area) best = i, best_area = area;
-  }
-  if (best < 0) return std::nullopt;
-  const cv::Rect frame(0, 0, image.cols, image.rows);
-  const cv::Rect inner(stats.at<int>(best, cv::CC_STAT_LEFT) + roi.x, stats.at<int>(best, cv::CC_STAT_TOP) + roi.y,
-                       stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
-  const cv::Rect near = cv::Rect(inner.x - 2, inner.y - 2, inner.width + 4, inner.height + 4) & frame;
-  const cv::Rect outer = cv::Rect(inner.x - 3, inner.y - 3, inner.width + 6, inner.height + 6) & frame;
-  auto inBlob = [&](int x, int y) {
-    const int lx = x - roi.x, ly = y - roi.y;
-    return lx >= 0 && ly >= 0 && lx < labels.cols && ly < labels.rows && labels.at<int>(ly, lx) == best;
-  };
-  std::vector<Colour> blob_pixels, ring;
+  const cv::Rect frame(0, 0, image.cols, image.rows), inner = comp.box;
+  thread_local std::vector<Colour> blob_pixels, ring;
+  blob_pixels.clear(), ring.clear();
   for (int y = inner.y; y < inner.y + inner.height; ++y)
     for (int x = inner.x; x < inner.x + inner.width; ++x)
-      if (inBlob(x, y)) blob_pixels.push_back(pixelAt<C>(image, x, y));
-  for (int y = outer.y; y < outer.y + outer.height; ++y)
-    for (int x = outer.x; x < outer.x + outer.width; ++x)
-      if (!near.contains({x, y})) ring.push_back(pixelAt<C>(image, x, y));
-  const Colour level = medianColour<C>(blob_pixels), background = medianColour<C>(ring);
-  if ((level - background).norm() < 1) return std::nullopt;
-  const double cx = centroids.at<double>(best, 0) + roi.x, cy = centroids.at<double>(best, 1) + roi.y;
-  if (rules.centre == CentreMethod::RimFit) {
+      if (inComponent(x, y)) blob_pixels.push_back(pixelAt<C>(image, x, y));
+  const Colour level = medianColour<C>(blob_pixels);
+  const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
+  if (method == CentreMethod::RimFit) {
     // The component holds the pixels more than (threshold) covered: its radius is a little
     // under the rim's, which fitRim's search range absorbs.
     Eigen::Vector3d level3 = Eigen::Vector3d::Zero();
     level3.head<C>() = level;
-    const auto rim = fitRim(image, {cx, cy}, std::sqrt(best_area / std::numbers::pi) + 0.3, level3);
-    if (rim) return Blob{rim->centre_px, static_cast<double>(best_area), inner};
+    const auto rim = fitRim(image, {cx, cy}, std::sqrt(comp.area_px / std::numbers::pi) + 0.3, level3);
+    if (rim) return Blob{rim->centre_px, static_cast<double>(comp.area_px), inner};
     // Too little clean rim (the marker half hidden, or crowded by other edges): the moments
     // below still give a centre, if a less accurate one.
   }
+  const cv::Rect near = cv::Rect(inner.x - 2, inner.y - 2, inner.width + 4, inner.height + 4) & frame;
+  const cv::Rect outer = cv::Rect(inner.x - 3, inner.y - 3, inner.width + 6, inner.height + 6) & frame;
+  for (int y = outer.y; y < outer.y + outer.height; ++y)
+    for (int x = outer.x; x < outer.x + outer.width; ++x)
+      if (!near.contains({x, y})) ring.push_back(pixelAt<C>(image, x, y));
+  const Colour background = medianColour<C>(ring);
+  if ((level - background).norm() < 1) return std::nullopt;
   // The component and the ring of pixels touching it: only they can be partly covered by it.
   cv::Mat region = cv::Mat::zeros(near.height, near.width, CV_8U);
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x)
-      if (inBlob(x, y)) region.at<std::uint8_t>(y - near.y, x - near.x) = 255;
+      if (inComponent(x, y)) region.at<std::uint8_t>(y - near.y, x - near.x) = 255;
   cv::dilate(region, region, cv::Mat::ones(3, 3, CV_8U));
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
       if (!region.at<std::uint8_t>(y - near.y, x - near.x)) continue;
-      const double dx = x - cx, dy = y - cy, r = std::hypot(dx, dy);
+      const double dx = x - cx, dy = y - cy, r = std::sqrt(dx * dx + dy * dy);
       Colour b = background;
       if (r > 0.5) {
-        // The nearest pixel outside the region along the ray from the centre: the most local
-        // pure background (the table on one side, the dark finger on another).
         for (double t = 1.0; t <= 6.0; t += 0.5) {
-          const int bx = static_cast<int>(std::lround(x + t * dx / r)), by = static_cast<int>(std::lround(y + t * dy / r));
+          const int bx = static_cast<int>(std::floor(x + t * dx / r + 0.5)), by = static_cast<int>(std::floor(y + t * dy / r + 0.5));
           if (bx < 0 || by < 0 || bx >= image.cols || by >= image.rows) break;
           const int rx = bx - near.x, ry = by - near.y;
           if (rx >= 0 && ry >= 0 && rx < near.width && ry < near.height && region.at<std::uint8_t>(ry, rx)) continue;
@@ -117,8 +105,107 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
       m00 += w, m10 += w * x, m01 += w * y;
     }
   if (m00 <= 0) return std::nullopt;
-  return Blob{{m10 / m00, m01 / m00}, static_cast<double>(best_area), inner};
+  return Blob{{m10 / m00, m01 / m00}, static_cast<double>(comp.area_px), inner};
 }
+
+/// From a 0/255 mask over `roi` (OpenCV's components): the largest component within the area
+/// limits, opened first if asked, and its centre.
+template <int C>
+std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules) {
+  if (rules.open_radius_px > 0) {
+    const int k = 2 * rules.open_radius_px + 1;
+    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+  }
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int best = -1, best_area = 0;
+  for (int i = 1; i < n; ++i) {
+    const int area = stats.at<int>(i, cv::CC_STAT_AREA);
+    if (area >= rules.min_area_px && area <= rules.max_area_px && area > best_area) best = i, best_area = area;
+  }
+  if (best < 0) return std::nullopt;
+  Component comp;
+  comp.box = cv::Rect(stats.at<int>(best, cv::CC_STAT_LEFT) + roi.x, stats.at<int>(best, cv::CC_STAT_TOP) + roi.y,
+                      stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
+  comp.area_px = best_area;
+  comp.centroid_px = {centroids.at<double>(best, 0) + roi.x, centroids.at<double>(best, 1) + roi.y};
+  return measure<C>(image, comp, [&](int x, int y) {
+    const int lx = x - roi.x, ly = y - roi.y;
+    return lx >= 0 && ly >= 0 && lx < labels.cols && ly < labels.rows && labels.at<int>(ly, lx) == best;
+  }, rules.centre);
+}
+
+/// The grey fast path: the largest 8-connected component of pixels in [lo, hi] within `roi`.
+/// Seeds are looked for on a grid of step `step` (any component with an inscribed disc of
+/// radius ≥ step/√2 has a grid point inside it), then flood-filled. A stamp image marks the
+/// pixels of the component being filled; it is kept between calls so that nothing is cleared.
+class GreyComponents {
+ public:
+  std::optional<Component> largest(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
+                                   int step) {
+    if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
+    std::optional<Component> best;
+    const int W = grey.cols;
+    auto inWindow = [&](int x, int y) {
+      const int v = grey.ptr<std::uint8_t>(y)[x];
+      return v >= lo && v <= hi;
+    };
+    for (int y = roi.y + step / 2; y < roi.y + roi.height; y += step) {
+      const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
+      for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
+        if (row[x] < lo || row[x] > hi) continue;
+        const std::size_t at = static_cast<std::size_t>(y) * W + x;
+        if (seen(at)) continue;
+        // A new component: flood fill (8-connected, within the roi), marking as we go.
+        if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;
+        current_ = generation_;
+        filled_.push_back(generation_);
+        Component c;
+        int x0 = x, x1 = x, y0 = y, y1 = y;
+        double sx = 0, sy = 0;
+        stack_.clear();
+        stack_.push_back({x, y});
+        stamp_[at] = current_;
+        while (!stack_.empty()) {
+          const auto [px, py] = stack_.back();
+          stack_.pop_back();
+          ++c.area_px, sx += px, sy += py;
+          x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int nx = px + dx, ny = py + dy;
+              if (nx < roi.x || ny < roi.y || nx >= roi.x + roi.width || ny >= roi.y + roi.height) continue;
+              const std::size_t n = static_cast<std::size_t>(ny) * W + nx;
+              if (stamp_[n] == current_ || !inWindow(nx, ny)) continue;
+              stamp_[n] = current_;
+              stack_.push_back({nx, ny});
+            }
+        }
+        c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+        c.centroid_px = {sx / c.area_px, sy / c.area_px};
+        if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px && (!best || c.area_px > best->area_px))
+          best = c, best_generation_ = current_;
+      }
+    }
+    filled_.clear();
+    return best;
+  }
+  /// Whether (x, y) belongs to the component last returned by largest().
+  bool inBest(const cv::Mat& grey, int x, int y) const {
+    return x >= 0 && y >= 0 && x < grey.cols && y < grey.rows && stamp_[static_cast<std::size_t>(y) * grey.cols + x] == best_generation_;
+  }
+
+ private:
+  /// Whether the pixel belongs to a component already filled in this call.
+  bool seen(std::size_t at) const {
+    const std::uint32_t g = stamp_[at];
+    return std::find(filled_.begin(), filled_.end(), g) != filled_.end();
+  }
+  std::vector<std::uint32_t> stamp_;
+  std::uint32_t generation_ = 0, current_ = 0, best_generation_ = 0;
+  std::vector<std::uint32_t> filled_;
+  std::vector<std::pair<int, int>> stack_;
+};
 
 }  // namespace
 
@@ -126,11 +213,24 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   const cv::Rect roi = roi_in & cv::Rect(0, 0, grey.cols, grey.rows);
   if (roi.area() == 0) return std::nullopt;
   const cv::Mat view = grey(roi);
-  cv::Mat mask;
   int lo = rules.intensity_min;
-  if (rules.otsu) lo = static_cast<int>(cv::threshold(view, mask, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU)) + 1;
-  cv::inRange(view, cv::Scalar(lo), cv::Scalar(rules.intensity_max), mask);
-  return blobFromMask<1>(grey, mask, roi, rules.component);
+  if (rules.otsu) {
+    cv::Mat ignored;
+    lo = static_cast<int>(cv::threshold(view, ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU)) + 1;
+  }
+  const ComponentRules& c = rules.component;
+  if (c.open_radius_px > 0) {  // opening needs the whole mask: OpenCV's path
+    cv::Mat mask;
+    cv::inRange(view, cv::Scalar(lo), cv::Scalar(rules.intensity_max), mask);
+    return blobFromMask<1>(grey, mask, roi, c);
+  }
+  // A grid fine enough to hit every component of min_area_px that is roughly round (a disc of
+  // that area has radius √(A/π) and holds a grid point if the step is ≤ √2 times that).
+  const int step = std::max(1, static_cast<int>(std::floor(std::sqrt(2.0 * c.min_area_px / std::numbers::pi))));
+  thread_local GreyComponents components;
+  const auto comp = components.largest(grey, roi, lo, rules.intensity_max, c, step);
+  if (!comp) return std::nullopt;
+  return measure<1>(grey, *comp, [&](int x, int y) { return components.inBest(grey, x, y); }, c.centre);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r) {

@@ -32,19 +32,22 @@ const Scene& scene() {
   return s;
 }
 
-vision::BlobRules tipRules() {
+vision::BlobRules tipRules(const benchmark::State& state) {
   vision::BlobRules r;
   r.intensity_min = 241;
   r.component.min_area_px = 20;
+  r.component.centre = state.range(0) == 0 ? vision::CentreMethod::Moments : vision::CentreMethod::RimFit;
   return r;
 }
+const char* centreLabel(const benchmark::State& state) { return state.range(0) == 0 ? "moments" : "rim_fit"; }
 
 void FullFrameDetection(benchmark::State& state) {
   const cv::Mat grey = vision::asMat(scene().image);
-  const vision::BlobRules rules = tipRules();
+  const vision::BlobRules rules = tipRules(state);
   for (auto _ : state) benchmark::DoNotOptimize(vision::findBlob(grey, cv::Rect(0, 0, grey.cols, grey.rows), rules));
+  state.SetLabel(centreLabel(state));
 }
-BENCHMARK(FullFrameDetection)->Unit(benchmark::kMicrosecond);
+BENCHMARK(FullFrameDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void PlainOpenCvThresholdAndMoments(benchmark::State& state) {
   // The peer: cv::threshold + cv::moments on the 0/255 image (binaryImage = false, faster).
@@ -61,10 +64,11 @@ void TrackingWindowDetection(benchmark::State& state) {
   const cv::Mat grey = vision::asMat(scene().image);
   const Eigen::Vector2d at = scene().truth(scene().finger.forward(scene().state.joints_rad));
   const cv::Rect window(static_cast<int>(at.x()) - 24, static_cast<int>(at.y()) - 24, 49, 49);
-  const vision::BlobRules rules = tipRules();
+  const vision::BlobRules rules = tipRules(state);
   for (auto _ : state) benchmark::DoNotOptimize(vision::findBlob(grey, window, rules));
+  state.SetLabel(centreLabel(state));
 }
-BENCHMARK(TrackingWindowDetection)->Unit(benchmark::kMicrosecond);
+BENCHMARK(TrackingWindowDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void CornerTracking(benchmark::State& state) {
   const cv::Mat grey = vision::asMat(scene().image);
