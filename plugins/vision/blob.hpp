@@ -53,9 +53,10 @@ struct ColourRules {
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, const ColourRules& rules);
 
 /// The largest blob within `roi` whose pixels lie in the intensity window and whose area obeys
-/// the rules. Its centre: intensity moments over the blob and a 2-px border, each pixel weighted
-/// by its estimated coverage (I − background) / (blob level − background), background being the
-/// median of the border — so partly covered edge pixels count for what they cover.
+/// the rules; its centre by the rules' CentreMethod. Components are seeded on a grid whose step
+/// comes from min_area_px (a roughly round component of that area always holds a grid point; a
+/// thin one may be missed) and flood-filled, so that the cost follows the grid, not the image.
+/// With an opening, OpenCV's morphology and connected components do the work instead.
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules);
 
 /// The parameters every blob detector shares: area limits, opening, centre method, tracking window.
