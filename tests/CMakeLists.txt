@@ -66,5 +66,5 @@ add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eva
 add_executable(bench_vision bench/bench_vision.cpp)
 target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_sim_model benchmark::benchmark)
 
-rhecs_test(test_vision unit/test_vision.cpp)
+rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp)
 target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)

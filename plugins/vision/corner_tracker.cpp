@@ -1,4 +1,7 @@
 // vision.corner_tracker: a corner formed by two straight edges, tracked XVision-style (SPEC §4).
+// The corner is the vertex of the region between its two edges, and the edges are that region's
+// own boundaries (see edge_tracker.hpp): on the box's top front corner, the top/front boundary and
+// the front face's left boundary, which meet at the projected 3-D corner.
 #include "edge_tracker.hpp"
 #include "blob.hpp"
 #include "rhecs/rhecs.hpp"
@@ -10,17 +13,20 @@ class CornerTracker : public Stage {
   static StageContract contract() {
     return StageContract("vision.corner_tracker",
                          "One named corner per camera, where two straight edges meet: each edge searched in a small window "
-                         "aligned with its predicted line (three orientations), the corner at the intersection, sub-pixel. "
-                         "A corner not found is reported invalid and searched again from its last position.")
+                         "along its predicted line (the step of the polarity and grey levels learned on the first frame, "
+                         "nearest the prediction), its line through the step's sub-pixel positions in the window's two "
+                         "halves, the corner at the lines' intersection. A corner not found is reported invalid (never "
+                         "the stale position) and searched again from its last position.")
         .input<StereoImages>("images", "grey images of both cameras")
         .output<PixelFeatures>("features", "the corner, distorted pixels")
         .requiredParam<std::string>("feature", "the feature's name (e.g. object_corner)")
-        .requiredParam<std::vector<double>>("initial_px", "approximate corner pixels: u1 v1 u2 v2").size(4)
+        .requiredParam<std::vector<double>>("initial_px", "approximate corner pixels: u1 v1 u2 v2 (within ~1 px across each edge: the first "
+                                                              "frame takes the steps nearest them)").size(4)
         .param("edge_angles_rad", std::vector<double>{0.0, 1.5707963267948966},
                "image directions in which the two edges leave the corner (0: +u, π/2: +v)").size(2).unit("rad")
         .param("segment_px", 12.0, "length of each edge window").range(4, 200).unit("px")
         .param("search_px", 8.0, "half-width of the search across each edge (≥ the motion per frame)").range(1, 50).unit("px")
-        .param("angle_step_rad", 0.06, "δ between the orientations tried").range(0.001, 0.5).unit("rad")
+        .param("angle_step_rad", 0.06, "δ: the most an edge's orientation may turn per refinement pass").range(0.001, 0.5).unit("rad")
         .param("min_contrast", 10.0, "smallest intensity step accepted as the edge").range(0, 255).unit("grey levels");
   }
   explicit CornerTracker(const Config& c) : name_(c.param<std::string>("feature")) {
