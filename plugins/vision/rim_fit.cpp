@@ -95,113 +95,90 @@ double largestGap(std::vector<double> angles) {
 /// How far from its mean a flat background may stray (noise, shading), grey levels.
 double flatTolerance(double contrast) { return std::max(8.0, 0.12 * contrast); }
 
+// Each ray is sampled every kStep px from 2 px inside the guessed rim to 4 px outside it; its
+// background is read over the last 2 px. The guess is good to ±1 px, the anti-aliased ramp is
+// ±1 px wide after interpolation: the ramp always lies in front of the background samples.
+constexpr double kStep = 0.25;
+constexpr double kInside = 2.0, kBackground0 = 2.0, kBackground1 = 4.0;
+constexpr int kSamples = static_cast<int>((kInside + kBackground1) / kStep) + 1;
+constexpr int kFirstBackground = static_cast<int>((kInside + kBackground0) / kStep);
+
 template <int C>
-std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, double r0, const Colour<C>& level) {
-  constexpr double kStep = 0.25;            // px between samples along a ray
-  const double t_in = std::max(r0 - 2.0, 0.0), t_bg0 = r0 + 2.0, t_bg1 = r0 + 4.0;
-  const int n_samples = static_cast<int>((t_bg1 - t_in) / kStep) + 1;
-  const int j_bg = static_cast<int>(std::ceil((t_bg0 - t_in) / kStep));
-  if (n_samples > 64) return std::nullopt;
-  // Pass 1: every ray's profile and its background, read flat over [r0 + 2, r0 + 4].
-  struct Ray {
-    std::array<Colour<C>, 64> profile;
-    Colour<C> background;
-    bool usable = false;
-  };
-  std::array<Ray, kRimRays> rays;
-  for (int k = 0; k < kRimRays; ++k) {
-    Ray& ray = rays[k];
-    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
-    const Eigen::Vector2d dir(std::cos(phi), std::sin(phi));
-    bool inside = true;
-    for (int j = 0; j < n_samples && inside; ++j) {
-      const Eigen::Vector2d q = c0 + (t_in + j * kStep) * dir;
-      inside = sampleAt<C>(image, q.x(), q.y(), ray.profile[j]);
-    }
-    if (!inside) continue;
-    ray.background.setZero();
-    for (int j = j_bg; j < n_samples; ++j) ray.background += ray.profile[j];
-    ray.background /= n_samples - j_bg;
-    const double contrast = (level - ray.background).norm();
-    bool flat = contrast >= 20;
-    for (int j = j_bg; j < n_samples && flat; ++j) flat = (ray.profile[j] - ray.background).norm() <= flatTolerance(contrast);
-    ray.usable = flat;
+struct RayProfile {
+  std::array<Colour<C>, kSamples> colour;
+  Colour<C> background;
+  bool usable = false;  ///< inside the image, with a flat background of enough contrast
+};
+
+template <int C>
+RayProfile<C> readRay(const cv::Mat& image, const Eigen::Vector2d& c0, double t_in, const Eigen::Vector2d& dir,
+                      const Colour<C>& level) {
+  RayProfile<C> ray;
+  for (int j = 0; j < kSamples; ++j) {
+    const Eigen::Vector2d q = c0 + (t_in + j * kStep) * dir;
+    if (!sampleAt<C>(image, q.x(), q.y(), ray.colour[j])) return ray;
   }
-  // Pass 2: the rim along each usable ray whose neighbours, ±15°, see the same background (so no
-  // boundary between two backgrounds, as where the finger meets the table, lies at the rim: the
-  // 2 px that the background boundary may be blurred or slanted over).
-  constexpr int kNeighbourRays = 1;
-  std::array<double, kRimRays> rim_px;  // the rim's distance along each ray; −1: not found
-  rim_px.fill(-1);
-  for (int k = 0; k < kRimRays; ++k) {
-    const Ray& ray = rays[k];
-    const Colour<C> span = level - ray.background;
-    const double contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
-    bool same_background = ray.usable;
-    for (int n = -kNeighbourRays; n <= kNeighbourRays && same_background; ++n) {
-      const Ray& other = rays[(k + n + kRimRays) % kRimRays];
-      same_background = other.usable && (other.background - ray.background).norm() <= flatTolerance(contrast);
-    }
-    if (!same_background) continue;
-    auto coverage = [&](int j) { return (ray.profile[j] - ray.background).dot(span) / (contrast * contrast); };
-    // The last crossing of coverage ½ before the background: where the rim is, roughly.
-    double t_half = -1;
-    for (int j = j_bg - 1; j > 0; --j) {
-      const double inner = coverage(j - 1), outer = coverage(j);
-      if (inner >= 0.5 && outer < 0.5) {
-        t_half = t_in + (j - 1 + (inner - 0.5) / (inner - outer)) * kStep;
-        break;
-      }
-    }
-    if (t_half < 0) continue;
-    // A clean rim: marker inside, the ray's background outside, right up to the anti-aliased
-    // ramp (±1 px after interpolation). A third surface touching the rim (a far edge, the
-    // finger) shows as a dip or a bump there and rules the ray out ...
-    bool clean = true;
-    for (int j = 0; j < n_samples && clean; ++j) {
-      const double t = t_in + j * kStep, c = coverage(j);
-      if (t <= t_half - 1.25) clean = c >= 1 - tolerance;
-      else if (t >= t_half + 1.25) clean = std::abs(c) <= tolerance;
-      else clean = c >= -tolerance && c <= 1 + tolerance;
-    }
-    // ... and one ramp, not two: a strip of a third surface between marker and background
-    // (the table's edge seen just past the rim) shows as a plateau of partial coverage.
-    double ramp_begin = 1e9, ramp_end = -1e9;
-    for (int j = 0; j < n_samples; ++j)
-      if (coverage(j) > 0.2 && coverage(j) < 0.8) ramp_begin = std::min(ramp_begin, j * kStep), ramp_end = std::max(ramp_end, j * kStep);
-    if (!clean || ramp_end - ramp_begin > 1.5) continue;
-    // The rim's distance: the integral of the coverage along the ray (trapezoid rule). It
-    // preserves area, so unlike the ½ crossing of the interpolated profile it does not depend on
-    // where the edge falls between pixel centres; and it is linear in the pixels.
-    double area = 0;
-    for (int j = 0; j + 1 < n_samples; ++j) area += 0.5 * (coverage(j) + coverage(j + 1)) * kStep;
-    rim_px[k] = t_in + area;
+  ray.background = Colour<C>::Zero();
+  for (int j = kFirstBackground; j < kSamples; ++j) ray.background += ray.colour[j];
+  ray.background /= kSamples - kFirstBackground;
+  const double contrast = (level - ray.background).norm();
+  ray.usable = contrast >= 20;
+  for (int j = kFirstBackground; j < kSamples && ray.usable; ++j)
+    ray.usable = (ray.colour[j] - ray.background).norm() <= flatTolerance(contrast);
+  return ray;
+}
+
+/// The rim's distance from the ray's start, or nothing when the ray does not cross one clean
+/// edge from the marker to its background.
+template <int C>
+std::optional<double> rimAlong(const RayProfile<C>& ray, const Colour<C>& level) {
+  const Colour<C> span = level - ray.background;
+  const double contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
+  std::array<double, kSamples> coverage;  // the pixel as a mix of marker (1) and background (0)
+  for (int j = 0; j < kSamples; ++j) coverage[j] = (ray.colour[j] - ray.background).dot(span) / (contrast * contrast);
+  // The last crossing of coverage ½ before the background: where the rim is, roughly.
+  double t_half = -1;
+  for (int j = kFirstBackground - 1; j > 0 && t_half < 0; --j)
+    if (coverage[j - 1] >= 0.5 && coverage[j] < 0.5)
+      t_half = (j - 1 + (coverage[j - 1] - 0.5) / (coverage[j - 1] - coverage[j])) * kStep;
+  if (t_half < 0) return std::nullopt;
+  // A clean rim: marker inside, the ray's background outside, right up to the anti-aliased ramp
+  // (±1 px after interpolation). A third surface touching the rim (a far edge, the finger) shows
+  // as a dip or a bump there ...
+  double ramp_begin = 1e9, ramp_end = -1e9;
+  for (int j = 0; j < kSamples; ++j) {
+    const double t = j * kStep, c = coverage[j];
+    const bool clean = t <= t_half - 1.25 ? c >= 1 - tolerance
+                       : t >= t_half + 1.25 ? std::abs(c) <= tolerance
+                                            : c >= -tolerance && c <= 1 + tolerance;
+    if (!clean) return std::nullopt;
+    if (c > 0.2 && c < 0.8) ramp_begin = std::min(ramp_begin, t), ramp_end = std::max(ramp_end, t);
   }
-  // A ray next to one that failed is not trusted either: whatever spoilt that one (the finger's
-  // edge, a third surface) may reach into the pixels this one crosses.
-  std::vector<Eigen::Vector2d> points;
-  std::vector<double> angles;
-  points.reserve(kRimRays), angles.reserve(kRimRays);
-  for (int k = 0; k < kRimRays; ++k) {
-    if (rim_px[k] < 0 || rim_px[(k + 1) % kRimRays] < 0 || rim_px[(k + kRimRays - 1) % kRimRays] < 0) continue;
-    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
-    points.push_back(rim_px[k] * Eigen::Vector2d(std::cos(phi), std::sin(phi)));  // relative to the guess
-    angles.push_back(phi);
-  }
-  std::vector<Eigen::Vector2d> kept = points;
-  std::vector<double> kept_angles = angles;
-  std::optional<Conic> conic;
+  // ... and one ramp, not two: a strip of a third surface between marker and background (the
+  // table's edge seen just past the rim) shows as a plateau of partial coverage.
+  if (ramp_end - ramp_begin > 1.5) return std::nullopt;
+  // The rim's distance: the integral of the coverage along the ray (trapezoid rule). It preserves
+  // area, so unlike the ½ crossing of the interpolated profile it does not depend on where the
+  // edge falls between pixel centres; and it is linear in the pixels.
+  double area = 0;
+  for (int j = 0; j + 1 < kSamples; ++j) area += 0.5 * (coverage[j] + coverage[j + 1]) * kStep;
+  return area;
+}
+
+/// A conic through the rim points, robustly: two rounds judge outliers against a circle (stiff:
+/// a few bad rays cannot bend it their way) and drop those over 2.5 robust σ; the final fit is an
+/// ellipse when enough rays spread round the rim allow its five parameters (off the optical axis
+/// a ball's image is elongated radially by 1/cos of the angle off the axis).
+std::optional<Conic> fitRobust(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles,
+                               std::vector<Eigen::Vector2d>& kept) {
+  kept = points;
+  std::vector<double> kept_angles = angles, residual(points.size());
   for (int round = 0; round < 3; ++round) {
     if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
-    // Outliers are judged against a circle (stiff: a few bad rays cannot bend it their way); the
-    // final fit is an ellipse when rays all round allow its five parameters (off the optical
-    // axis a ball's image is elongated radially by 1/cos of the angle off the axis).
     const bool ellipse = round == 2 && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
-    conic = fitConic(kept, ellipse);
+    std::optional<Conic> conic = fitConic(kept, ellipse);
     if (!conic && ellipse) conic = fitConic(kept, false);
-    if (!conic) return std::nullopt;
-    if (round == 2) break;
-    std::vector<double> residual(points.size());
+    if (!conic || round == 2) return conic;
     for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
     std::vector<double> sorted(residual);
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
@@ -210,6 +187,44 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     for (std::size_t i = 0; i < points.size(); ++i)
       if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
   }
+  return std::nullopt;
+}
+
+template <int C>
+std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, double r0, const Colour<C>& level) {
+  auto direction = [](int k) {
+    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
+    return Eigen::Vector2d(std::cos(phi), std::sin(phi));
+  };
+  const double t_in = std::max(r0 - kInside, 0.0);
+  std::array<RayProfile<C>, kRimRays> rays;
+  for (int k = 0; k < kRimRays; ++k) rays[k] = readRay<C>(image, c0, t_in, direction(k), level);
+  // The rim along each usable ray whose neighbours see the same background: no boundary between
+  // two backgrounds (where the finger meets the table) lies at the rim.
+  std::array<double, kRimRays> rim_px;  // along each ray from the guess; −1: not found
+  rim_px.fill(-1);
+  for (int k = 0; k < kRimRays; ++k) {
+    const RayProfile<C>& ray = rays[k];
+    const double tolerance = flatTolerance((level - ray.background).norm());
+    bool same_background = ray.usable;
+    for (int n : {-1, 1}) {
+      const RayProfile<C>& other = rays[(k + n + kRimRays) % kRimRays];
+      same_background = same_background && other.usable && (other.background - ray.background).norm() <= tolerance;
+    }
+    if (!same_background) continue;
+    if (const auto t = rimAlong<C>(ray, level)) rim_px[k] = t_in + *t;
+  }
+  // A ray next to one that failed is not trusted either: whatever spoilt that one (the finger's
+  // edge, a third surface) may reach into the pixels this one crosses.
+  std::vector<Eigen::Vector2d> points, kept;
+  std::vector<double> angles;
+  for (int k = 0; k < kRimRays; ++k) {
+    if (rim_px[k] < 0 || rim_px[(k + 1) % kRimRays] < 0 || rim_px[(k + kRimRays - 1) % kRimRays] < 0) continue;
+    points.push_back(rim_px[k] * direction(k));  // relative to the guess: the conic is better conditioned
+    angles.push_back(2 * std::numbers::pi * (k + 0.5) / kRimRays);
+  }
+  const std::optional<Conic> conic = fitRobust(points, angles, kept);
+  if (!conic) return std::nullopt;
   double ss = 0;
   for (const auto& p : kept) ss += conic->distance(p) * conic->distance(p);
   RimFit r;

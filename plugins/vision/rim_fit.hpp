@@ -24,11 +24,12 @@ inline constexpr int kRimRays = 48;
 
 /// Fits the rim of a marker of colour `level` (grey: first component; BGR: all three) whose
 /// centre is near `centre_guess_px` and radius near `radius_guess_px` (within ±1 px). Along each
-/// ray the background is read 2–4 px beyond the guessed rim; a ray whose background is not flat
-/// (another edge there) or has too little contrast is skipped. The edge is where the coverage
-/// (the pixel's colour as a mix of marker and that background, bilinearly interpolated) crosses
-/// ½: for an anti-aliased edge that is the edge itself. An ellipse (a circle if the rays used
-/// are too few or too one-sided) is fitted, rays more than 3 robust σ off it dropped, refitted.
+/// ray the background is read 2–4 px beyond the guessed rim; a ray is used only if that background
+/// is flat, of enough contrast and the same as its neighbours', and the profile is one clean ramp
+/// from marker to background (no third surface), and its neighbours are used too. Its rim lies at
+/// the integral of the coverage (the pixel's colour as a mix of marker and that background,
+/// bilinearly interpolated) along the ray. An ellipse (a circle if the rays used are too few or
+/// too one-sided) is fitted, rays more than 2.5 robust σ off a circle dropped first.
 /// Nothing if fewer than 8 rays remain or they leave a gap of more than half the rim.
 std::optional<RimFit> fitRim(const cv::Mat& image, const Eigen::Vector2d& centre_guess_px, double radius_guess_px,
                              const Eigen::Vector3d& level);
