@@ -145,49 +145,16 @@ class GreyComponents {
                                    int step) {
     if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
     std::optional<Component> best;
-    const int W = grey.cols;
-    auto inWindow = [&](int x, int y) {
-      const int v = grey.ptr<std::uint8_t>(y)[x];
-      return v >= lo && v <= hi;
-    };
+    filled_.clear();
     for (int y = roi.y + step / 2; y < roi.y + roi.height; y += step) {
       const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
       for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
-        if (row[x] < lo || row[x] > hi) continue;
-        const std::size_t at = static_cast<std::size_t>(y) * W + x;
-        if (seen(at)) continue;
-        // A new component: flood fill (8-connected, within the roi), marking as we go.
-        if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;
-        current_ = generation_;
-        filled_.push_back(generation_);
-        Component c;
-        int x0 = x, x1 = x, y0 = y, y1 = y;
-        double sx = 0, sy = 0;
-        stack_.clear();
-        stack_.push_back({x, y});
-        stamp_[at] = current_;
-        while (!stack_.empty()) {
-          const auto [px, py] = stack_.back();
-          stack_.pop_back();
-          ++c.area_px, sx += px, sy += py;
-          x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-              const int nx = px + dx, ny = py + dy;
-              if (nx < roi.x || ny < roi.y || nx >= roi.x + roi.width || ny >= roi.y + roi.height) continue;
-              const std::size_t n = static_cast<std::size_t>(ny) * W + nx;
-              if (stamp_[n] == current_ || !inWindow(nx, ny)) continue;
-              stamp_[n] = current_;
-              stack_.push_back({nx, ny});
-            }
-        }
-        c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
-        c.centroid_px = {sx / c.area_px, sy / c.area_px};
+        if (row[x] < lo || row[x] > hi || seen(static_cast<std::size_t>(y) * grey.cols + x)) continue;
+        const Component c = fill(grey, roi, lo, hi, x, y);
         if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px && (!best || c.area_px > best->area_px))
-          best = c, best_generation_ = current_;
+          best = c, best_generation_ = generation_;
       }
     }
-    filled_.clear();
     return best;
   }
   /// Whether (x, y) belongs to the component last returned by largest().
@@ -196,14 +163,42 @@ class GreyComponents {
   }
 
  private:
-  /// Whether the pixel belongs to a component already filled in this call.
-  bool seen(std::size_t at) const {
-    const std::uint32_t g = stamp_[at];
-    return std::find(filled_.begin(), filled_.end(), g) != filled_.end();
+  /// The 8-connected component of pixels in [lo, hi] within `roi` that holds (x, y), its pixels
+  /// stamped with a new generation.
+  Component fill(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int x, int y) {
+    if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;  // wrapped round
+    filled_.push_back(generation_);
+    const int W = grey.cols;
+    Component c;
+    int x0 = x, x1 = x, y0 = y, y1 = y;
+    double sx = 0, sy = 0;
+    stack_.assign(1, {x, y});
+    stamp_[static_cast<std::size_t>(y) * W + x] = generation_;
+    while (!stack_.empty()) {
+      const auto [px, py] = stack_.back();
+      stack_.pop_back();
+      ++c.area_px, sx += px, sy += py;
+      x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+      for (int ny = std::max(py - 1, roi.y); ny <= std::min(py + 1, roi.y + roi.height - 1); ++ny) {
+        const std::uint8_t* row = grey.ptr<std::uint8_t>(ny);
+        for (int nx = std::max(px - 1, roi.x); nx <= std::min(px + 1, roi.x + roi.width - 1); ++nx) {
+          std::uint32_t& stamp = stamp_[static_cast<std::size_t>(ny) * W + nx];
+          if (stamp == generation_ || row[nx] < lo || row[nx] > hi) continue;
+          stamp = generation_;
+          stack_.push_back({nx, ny});
+        }
+      }
+    }
+    c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    c.centroid_px = {sx / c.area_px, sy / c.area_px};
+    return c;
   }
+  /// Whether the pixel belongs to a component already filled in this call.
+  bool seen(std::size_t at) const { return std::find(filled_.begin(), filled_.end(), stamp_[at]) != filled_.end(); }
+
   std::vector<std::uint32_t> stamp_;
-  std::uint32_t generation_ = 0, current_ = 0, best_generation_ = 0;
-  std::vector<std::uint32_t> filled_;
+  std::uint32_t generation_ = 0, best_generation_ = 0;
+  std::vector<std::uint32_t> filled_;  // the generations given out in this call
   std::vector<std::pair<int, int>> stack_;
 };
 
