@@ -7,6 +7,7 @@
 #include "rhecs/domain/types.hpp"
 #include "rhecs/engine/config.hpp"
 #include "rhecs/engine/contract.hpp"
+#include "rhecs/engine/stage.hpp"
 
 namespace rhecs::vision {
 
@@ -84,12 +85,36 @@ inline ComponentRules componentRules(const Config& c) {
   return r;
 }
 
+/// The ports and the feature's name, which every blob detector has. `channels`: 1 grey, 3 BGR.
+inline StageContract& declareDetectorPorts(StageContract& c, int channels) {
+  return c.input<StereoImages>("images", channels == 1 ? "grey images of both cameras" : "BGR images of both cameras")
+      .output<PixelFeatures>("features", "the feature, distorted pixels; invalid in a camera where it was not found")
+      .requiredParam<std::string>("feature", "the feature's name (e.g. fingertip, object_marker)");
+}
+
 /// One named feature in both views: in a window around its last position when tracking (the
-/// whole image on the first frame and whenever it is lost), found by `find(image, roi)`.
+/// whole image on the first frame and whenever it is lost), found by `find(image, roi)`. The
+/// shared body of the detector stages declared with declareDetectorPorts and declareBlobParams.
 class FeatureTracker {
  public:
-  FeatureTracker(std::string name, bool tracking, int window_px) : name_(std::move(name)), tracking_(tracking), window_(window_px) {}
+  FeatureTracker(const Config& c, std::string stage_type, int channels)
+      : name_(c.param<std::string>("feature")), stage_type_(std::move(stage_type)), channels_(channels),
+        tracking_(c.param<bool>("tracking")), window_(c.param<int>("window_px")) {}
 
+  /// Reads the frame's images, finds the feature in both and writes it to the frame's features.
+  template <class Find>
+  void detect(Frame& f, Find&& find) {
+    const StereoImages& images = f.in<StereoImages>("images");
+    for (const Image& im : images.view)
+      if (im.channels != channels_)
+        throw std::runtime_error(stage_type_ + " needs " + (channels_ == 1 ? "grey images (sim.stereo_camera mode: grey)"
+                                                                           : "BGR images (sim.stereo_camera mode: bgr)"));
+    PixelFeatures out;
+    out.points.push_back(update(images, find));
+    f.out("features", std::move(out));
+  }
+
+ private:
   template <class Find>
   StereoPoint update(const StereoImages& images, Find&& find) {
     StereoPoint p;
@@ -107,8 +132,8 @@ class FeatureTracker {
     return p;
   }
 
- private:
-  std::string name_;
+  std::string name_, stage_type_;
+  int channels_;
   bool tracking_;
   int window_;
   std::optional<Eigen::Vector2d> last_[2];

@@ -10,10 +10,8 @@ class ColourSegment : public Stage {
   static StageContract contract() {
     StageContract c = StageContract("vision.colour_segment",
                          "One named feature per camera: BGR pixels within HSV ranges, opened, the largest component within "
-                         "the area limits; its coverage-weighted centroid (coverage read off the colour).")
-        .input<StereoImages>("images", "BGR images of both cameras")
-        .output<PixelFeatures>("features", "the feature, distorted pixels; invalid in a camera where it was not found")
-        .requiredParam<std::string>("feature", "the feature's name (e.g. fingertip, object_marker)")
+                         "the area limits; its centre by moments or rim fit (coverage read off the colour).");
+    declareDetectorPorts(c, 3)
         .param("hue_min", 0, "lowest hue (OpenCV: 0–180); above hue_max the range wraps through red").range(0, 180)
         .param("hue_max", 10, "highest hue").range(0, 180)
         .param("saturation_min", 100, "lowest saturation").range(0, 255)
@@ -23,7 +21,7 @@ class ColourSegment : public Stage {
     return declareBlobParams(c);
   }
   explicit ColourSegment(const Config& c)
-      : tracker_(c.param<std::string>("feature"), c.param<bool>("tracking"), c.param<int>("window_px")) {
+      : tracker_(c, "vision.colour_segment", 3) {
     rules_.hue_min = c.param<int>("hue_min"), rules_.hue_max = c.param<int>("hue_max");
     rules_.saturation_min = c.param<int>("saturation_min"), rules_.saturation_max = c.param<int>("saturation_max");
     rules_.value_min = c.param<int>("value_min"), rules_.value_max = c.param<int>("value_max");
@@ -31,13 +29,7 @@ class ColourSegment : public Stage {
   }
 
   void process(Frame& f) override {
-    const StereoImages& images = f.in<StereoImages>("images");
-    for (const Image& im : images.view)
-      if (im.channels != 3) throw std::runtime_error("vision.colour_segment needs BGR images (sim.stereo_camera mode: bgr)");
-    PixelFeatures out;
-    out.points.push_back(
-        tracker_.update(images, [&](const cv::Mat& bgr, const cv::Rect& roi) { return findColourBlob(bgr, roi, rules_); }));
-    f.out("features", std::move(out));
+    tracker_.detect(f, [&](const cv::Mat& bgr, const cv::Rect& roi) { return findColourBlob(bgr, roi, rules_); });
   }
 
  private:
