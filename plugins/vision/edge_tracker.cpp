@@ -47,11 +47,25 @@ Scan scanFor(const Eigen::Vector2d& dir) {
   return sc;
 }
 
+/// How pixels enter a profile: as they are, or, once an edge's levels are learned, mapped to
+/// (grey − levels[0]) / (levels[1] − levels[0]) clipped to [0, 1]. A table: cheaper than a
+/// division and two compares per pixel, built once per edge search.
+struct LevelMap {
+  float value[256];
+  explicit LevelMap(const double* levels) {
+    if (!levels) {
+      for (int v = 0; v < 256; ++v) value[v] = static_cast<float>(v);
+      return;
+    }
+    const double inv = 1.0 / (levels[1] - levels[0]);
+    for (int v = 0; v < 256; ++v) value[v] = static_cast<float>(std::clamp((v - levels[0]) * inv, 0.0, 1.0));
+  }
+};
+
 /// One half window's profile: for every scan line whose crossing with the predicted line is
-/// s_from..s_to from the corner along it, the pixels minor = round(crossing) + k − half, averaged
-/// over the lines (the crossing's integer part aligned, so a straight edge stays a step). With
-/// `levels`, each pixel is first mapped to (grey − levels[0]) / (levels[1] − levels[0]) clipped to
-/// [0, 1]. Also the mean crossing (major, minor) and the mean of crossing − round(crossing).
+/// s_from..s_to from the corner along it, the pixels minor = round(crossing) + k − half, through
+/// `map`, averaged over the lines (the crossing's integer part aligned, so a straight edge stays a
+/// step). Also the mean crossing (major, minor) and the mean of crossing − round(crossing).
 struct HalfProfile {
   double p[2 * kMaxHalf + 1];
   int lines = 0;
@@ -60,7 +74,7 @@ struct HalfProfile {
 
 /// False when the window leaves the image or holds no scan line.
 bool scanHalf(const cv::Mat& g, const Scan& sc, const Eigen::Vector2d& at, const Eigen::Vector2d& dir, double s_from,
-              double s_to, int half, const double* levels, HalfProfile& out) {
+              double s_to, int half, const LevelMap& level_map, HalfProfile& out) {
   const double c_major = sc.rows ? at.y() : at.x(), c_minor = sc.rows ? at.x() : at.y();
   const double dmaj = sc.rows ? dir.y() : dir.x();
   const int n = 2 * half + 1;
@@ -70,14 +84,7 @@ bool scanHalf(const cv::Mat& g, const Scan& sc, const Eigen::Vector2d& at, const
   const int first = static_cast<int>(std::ceil(m_lo)), last = static_cast<int>(std::ceil(m_hi)) - 1;
   const int major_size = sc.rows ? g.rows : g.cols, minor_size = sc.rows ? g.cols : g.rows;
   if (first < 0 || last >= major_size || last < first) return false;
-  // The level mapping as a table: 256 entries, cheaper than a division and two compares per pixel.
-  float map[256];
-  if (levels) {
-    const double inv = 1.0 / (levels[1] - levels[0]);
-    for (int v = 0; v < 256; ++v) map[v] = static_cast<float>(std::clamp((v - levels[0]) * inv, 0.0, 1.0));
-  } else {
-    for (int v = 0; v < 256; ++v) map[v] = static_cast<float>(v);
-  }
+  const float* map = level_map.value;
   const std::size_t step = g.step1();
   const std::uint8_t* base = g.ptr<std::uint8_t>(0);
   for (int m = first; m <= last; ++m) {
@@ -187,11 +194,11 @@ std::optional<EdgeLine> findEdge(const cv::Mat& g, const Eigen::Vector2d& at, co
   const int half = std::clamp(static_cast<int>(std::ceil(s.half_width_px / sc.major_per_px)) + 2, 3, kMaxHalf);
   const int n = 2 * half + 1;
   const bool learned = edge.polarity != 0;
-  const double* levels = learned ? edge.level_grey : nullptr;
+  const LevelMap level_map(learned ? edge.level_grey : nullptr);
   HalfProfile near, far;
   const double s_mid = s.start_px + s.length_px / 2;
-  if (!scanHalf(g, sc, at, dir, s.start_px, s_mid, half, levels, near) ||
-      !scanHalf(g, sc, at, dir, s_mid, s.start_px + s.length_px, half, levels, far))
+  if (!scanHalf(g, sc, at, dir, s.start_px, s_mid, half, level_map, near) ||
+      !scanHalf(g, sc, at, dir, s_mid, s.start_px + s.length_px, half, level_map, far))
     return std::nullopt;  // the window leaves the image
   double whole[2 * kMaxHalf + 1];
   const double wn = static_cast<double>(near.lines) / (near.lines + far.lines);
