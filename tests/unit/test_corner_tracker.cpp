@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <vector>
 
 #include "blob.hpp"
@@ -16,7 +17,31 @@ using namespace rhecs;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+/// The scene every test here renders: the finger out of the way, the box at its default place.
+sim::SceneState boxScene() {
+  sim::SceneState state;
+  state.joints_rad = {0.1, 0.6, -0.9};
+  return state;
+}
+
+/// Noise-free or noisy, `antialias`² rays per edge pixel; the finger is not drawn (it would cross
+/// the corner on some poses; occlusion is not under test here).
+sim::RenderOptions boxRendering(double noise_sigma, int antialias) {
+  sim::RenderOptions options;
+  options.noise_sigma = noise_sigma;
+  options.antialias = antialias;
+  options.render_finger = false;
+  return options;
+}
+
+/// The user's approximate start (as initial_px): a pixel off, edges along +u and +v.
+vision::Corner roughStart(const Eigen::Vector2d& truth) {
+  vision::Corner corner;
+  corner.position_px = truth + Eigen::Vector2d(0.7, -0.5);
+  corner.edges[0].direction = {1, 0};
+  corner.edges[1].direction = {0, 1};
+  return corner;
+}
 
 struct PathResult {
   int frames = 0, valid = 0;
@@ -28,13 +53,9 @@ struct PathResult {
 /// result, as vision.corner_tracker does. Errors are against the projected 3-D corner.
 PathResult trackAlongPath(int cam, int frames, double pan_amp_rad, double tilt_amp_rad, double noise_sigma) {
   FingerKinematics finger;
-  sim::SceneState state;
-  state.joints_rad = {0.1, 0.6, -0.9};
+  const sim::SceneState state = boxScene();
   sim::CameraRenderer renderer(sim::SceneLayout{}, 7);
-  sim::RenderOptions options;
-  options.noise_sigma = noise_sigma;
-  options.antialias = 6;        // 36 rays per edge pixel: coverage to 1/36, well below the tolerance
-  options.render_finger = false;  // the finger would cross the corner on some poses; occlusion is not under test here
+  const sim::RenderOptions options = boxRendering(noise_sigma, 6);  // coverage to 1/36, well below the tolerance
   const Eigen::Vector3d corner_m = sim::featurePoints(finger, state).object_corner;
 
   PathResult r;
@@ -44,16 +65,13 @@ PathResult trackAlongPath(int cam, int frames, double pan_amp_rad, double tilt_a
   double sum_sq = 0;
   Image image;
   for (int f = 0; f < frames; ++f) {
-    const double phase = 2 * kPi * f / frames;
+    const double phase = 2 * std::numbers::pi * f / frames;
     const CameraModel camera(DefaultRig::intrinsics(),
                              DefaultRig::head(cam).cameraPose(pan_amp_rad * std::sin(phase), tilt_amp_rad * std::sin(2 * phase)));
     renderer.render(camera, finger, state, options, static_cast<std::uint64_t>(f), image);
     const Eigen::Vector2d truth = *camera.projectPoint(corner_m);
     if (f == 0) {
-      // The user's approximate start (as initial_px): a pixel off, edges along +u and +v.
-      corner.position_px = truth + Eigen::Vector2d(0.7, -0.5);
-      corner.edges[0].direction = {1, 0};
-      corner.edges[1].direction = {0, 1};
+      corner = roughStart(truth);
     } else {
       r.max_motion_px = std::max(r.max_motion_px, (truth - last_truth).norm());
     }
@@ -115,21 +133,14 @@ TEST_P(CornerPath, IsUnbiasedOnAFineRendering) {
   // The path's residual is the renderer's: with 12×12 rays per edge pixel (coverage in 1/12-px
   // steps, ±1/24 px per edge) the same start frame is found to well under the 0.1 px goal.
   FingerKinematics finger;
-  sim::SceneState state;
-  state.joints_rad = {0.1, 0.6, -0.9};
+  const sim::SceneState state = boxScene();
   sim::CameraRenderer renderer(sim::SceneLayout{}, 7);
-  sim::RenderOptions options;
-  options.noise_sigma = 0;
-  options.antialias = 12;
-  options.render_finger = false;
+  const sim::RenderOptions options = boxRendering(0, 12);
   const CameraModel& camera = DefaultRig::rig().camera[GetParam()];
   Image image;
   renderer.render(camera, finger, state, options, 0, image);
   const Eigen::Vector2d truth = *camera.projectPoint(sim::featurePoints(finger, state).object_corner);
-  vision::Corner corner;
-  corner.position_px = truth + Eigen::Vector2d(0.7, -0.5);
-  corner.edges[0].direction = {1, 0};
-  corner.edges[1].direction = {0, 1};
+  const vision::Corner corner = roughStart(truth);
   double contrast = 0;
   auto found = vision::trackCorner(vision::asMat(image), corner, vision::EdgeSearch{}, &contrast);
   ASSERT_TRUE(found);
@@ -143,20 +154,14 @@ INSTANTIATE_TEST_SUITE_P(BothCameras, CornerPath, ::testing::Values(0, 1));
 
 TEST(CornerTracker, ReportsACornerThatIsNotThereAsLost) {
   FingerKinematics finger;
-  sim::SceneState state;
-  state.joints_rad = {0.1, 0.6, -0.9};
+  sim::SceneState state = boxScene();
   sim::CameraRenderer renderer(sim::SceneLayout{}, 7);
-  sim::RenderOptions options;
-  options.noise_sigma = 2.0;
-  options.render_finger = false;
+  const sim::RenderOptions options = boxRendering(2.0, 3);
   const CameraModel& camera = DefaultRig::rig().camera[0];
   const vision::EdgeSearch search;
   Image image;
   renderer.render(camera, finger, state, options, 0, image);
-  vision::Corner corner;
-  corner.position_px = *camera.projectPoint(sim::featurePoints(finger, state).object_corner) + Eigen::Vector2d(0.7, -0.5);
-  corner.edges[0].direction = {1, 0};
-  corner.edges[1].direction = {0, 1};
+  const vision::Corner corner = roughStart(*camera.projectPoint(sim::featurePoints(finger, state).object_corner));
   double contrast = 0;
   const auto locked = vision::trackCorner(vision::asMat(image), corner, search, &contrast);
   ASSERT_TRUE(locked);
