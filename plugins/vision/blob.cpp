@@ -91,8 +91,10 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
       Colour b = background;
       if (r > 0.5) {
         for (double t = 1.0; t <= 6.0; t += 0.5) {
-          const int bx = static_cast<int>(std::floor(x + t * dx / r + 0.5)), by = static_cast<int>(std::floor(y + t * dy / r + 0.5));
-          if (bx < 0 || by < 0 || bx >= image.cols || by >= image.rows) break;
+          const double fx = x + t * dx / r + 0.5, fy = y + t * dy / r + 0.5;  // rounded by truncation, ≥ 0
+          if (fx < 0 || fy < 0) break;
+          const int bx = static_cast<int>(fx), by = static_cast<int>(fy);
+          if (bx >= image.cols || by >= image.rows) break;
           const int rx = bx - near.x, ry = by - near.y;
           if (rx >= 0 && ry >= 0 && rx < near.width && ry < near.height && region.at<std::uint8_t>(ry, rx)) continue;
           b = pixelAt<C>(image, bx, by);

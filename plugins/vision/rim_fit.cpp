@@ -18,8 +18,11 @@ using Colour = Eigen::Matrix<double, C, 1>;
 /// Bilinear colour at (x, y), pixel centres at integers; false outside the image.
 template <int C>
 bool sampleAt(const cv::Mat& im, double x, double y, Colour<C>& out) {
-  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= im.cols || y0 + 1 >= im.rows) return false;
+  // Truncation is floor for x, y ≥ 0, and unlike std::floor never a library call (x86-64's
+  // baseline has no SSE4.1 round instruction): this is the rim fit's innermost loop.
+  if (!(x >= 0 && y >= 0)) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  if (x0 + 1 >= im.cols || y0 + 1 >= im.rows) return false;
   const double ax = x - x0, ay = y - y0;
   const std::uint8_t* r0 = im.ptr<std::uint8_t>(y0) + C * x0;
   const std::uint8_t* r1 = im.ptr<std::uint8_t>(y0 + 1) + C * x0;
@@ -192,10 +195,15 @@ std::optional<Conic> fitRobust(const std::vector<Eigen::Vector2d>& points, const
 
 template <int C>
 std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, double r0, const Colour<C>& level) {
-  auto direction = [](int k) {
-    const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
-    return Eigen::Vector2d(std::cos(phi), std::sin(phi));
-  };
+  static const std::array<Eigen::Vector2d, kRimRays> directions = [] {
+    std::array<Eigen::Vector2d, kRimRays> d;
+    for (int k = 0; k < kRimRays; ++k) {
+      const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
+      d[k] = {std::cos(phi), std::sin(phi)};
+    }
+    return d;
+  }();
+  auto direction = [](int k) { return directions[k]; };
   const double t_in = std::max(r0 - kInside, 0.0);
   std::array<RayProfile<C>, kRimRays> rays;
   for (int k = 0; k < kRimRays; ++k) rays[k] = readRay<C>(image, c0, t_in, direction(k), level);

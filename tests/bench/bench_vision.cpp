@@ -7,6 +7,7 @@
 
 #include "blob.hpp"
 #include "edge_tracker.hpp"
+#include "rim_fit.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "rhecs/domain/triangulation.hpp"
 #include "scene.hpp"
@@ -69,6 +70,14 @@ void TrackingWindowDetection(benchmark::State& state) {
   state.SetLabel(centreLabel(state));
 }
 BENCHMARK(TrackingWindowDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+void RimFitAlone(benchmark::State& state) {
+  // The rim fit's share of the tracking window: from the component's centroid and area.
+  const cv::Mat grey = vision::asMat(scene().image);
+  const Eigen::Vector2d at = scene().truth(scene().finger.forward(scene().state.joints_rad)) + Eigen::Vector2d(0.3, -0.2);
+  for (auto _ : state) benchmark::DoNotOptimize(vision::fitRim(grey, at, 6.5, Eigen::Vector3d(250, 0, 0)));
+}
+BENCHMARK(RimFitAlone)->Unit(benchmark::kMicrosecond);
 
 void CornerTracking(benchmark::State& state) {
   const cv::Mat grey = vision::asMat(scene().image);
