@@ -158,8 +158,13 @@ std::optional<double> rimAlong(const RayProfile<C>& ray, const Colour<C>& level)
     if (c > 0.2 && c < 0.8) ramp_begin = std::min(ramp_begin, t), ramp_end = std::max(ramp_end, t);
   }
   // ... and one ramp, not two: a strip of a third surface between marker and background (the
-  // table's edge seen just past the rim) shows as a plateau of partial coverage.
+  // table's edge seen just past the rim, the table between the ball and the finger) shows as a
+  // plateau of partial coverage: wide, or flat over 0.75 px where a clean ramp falls by ≥ 0.35.
   if (ramp_end - ramp_begin > 1.5) return std::nullopt;
+  for (int j = 0; j + 3 < kSamples; ++j) {
+    const auto [lo, hi] = std::minmax({coverage[j], coverage[j + 1], coverage[j + 2], coverage[j + 3]});
+    if (lo > 0.1 && hi < 0.9 && hi - lo < 0.07) return std::nullopt;
+  }
   // The rim's distance: the integral of the coverage along the ray (trapezoid rule). It preserves
   // area, so unlike the ½ crossing of the interpolated profile it does not depend on where the
   // edge falls between pixel centres; and it is linear in the pixels.
