@@ -65,6 +65,16 @@ add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eva
 
 add_executable(bench_vision bench/bench_vision.cpp)
 target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_sim_model benchmark::benchmark)
+# The vpDot2 comparison, only where ViSP is installed: it is a peer to measure, not a dependency.
+find_package(VISP QUIET)
+if(VISP_FOUND)
+  add_library(bench_visp_dot2 STATIC bench/visp_dot2.cpp)
+  set_target_properties(bench_visp_dot2 PROPERTIES CXX_STANDARD 17)  # ViSP 3.5's headers are not C++20
+  target_include_directories(bench_visp_dot2 SYSTEM PRIVATE ${VISP_INCLUDE_DIRS})
+  target_link_libraries(bench_visp_dot2 PRIVATE ${VISP_LIBRARIES})
+  target_compile_definitions(bench_vision PRIVATE RHECS_HAVE_VISP)
+  target_link_libraries(bench_vision PRIVATE bench_visp_dot2)
+endif()
 
 rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp)
 target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)

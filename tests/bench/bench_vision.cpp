@@ -1,9 +1,17 @@
 // bench_vision: the perception stages' costs on a rendered 640×480 frame.
 //
 //   build/bin/bench_vision
+//
+// With ViSP installed (libvisp-dev; found by find_package(VISP), never required), the same run
+// also times vpDot2::track on the same frames.
 #include <benchmark/benchmark.h>
 
 #include <opencv2/imgproc.hpp>
+#include <vector>
+
+#ifdef RHECS_HAVE_VISP
+#include "visp_dot2.hpp"
+#endif
 
 #include "blob.hpp"
 #include "edge_tracker.hpp"
@@ -70,6 +78,71 @@ void TrackingWindowDetection(benchmark::State& state) {
   state.SetLabel(centreLabel(state));
 }
 BENCHMARK(TrackingWindowDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+/// 32 frames (σ = 2) of the fingertip moving 1–2 px per frame, and its true pixel in each.
+struct Sequence {
+  std::vector<Image> frames;
+  std::vector<Eigen::Vector2d> truth;
+  Sequence() {
+    const StereoRig rig = DefaultRig::rig();
+    const FingerKinematics finger;
+    sim::CameraRenderer r(sim::SceneLayout{}, 3);
+    for (int f = 0; f < 32; ++f) {
+      sim::SceneState s;
+      s.joints_rad = {0.1 + 0.004 * f, 0.6, -0.9 + 0.006 * f};
+      frames.emplace_back();
+      r.render(rig.camera[0], finger, s, sim::RenderOptions{}, static_cast<std::uint64_t>(f), frames.back());
+      truth.push_back(*rig.camera[0].projectPoint(finger.forward(s.joints_rad)));
+    }
+  }
+};
+const Sequence& sequence() {
+  static Sequence s;
+  return s;
+}
+
+void TrackingAlongASequence(benchmark::State& state) {
+  // What vision.threshold does per camera and frame when tracking: a 49×49 window around the
+  // last position. Time per frame, and the RMS error against the truth as a counter.
+  const Sequence& seq = sequence();
+  const vision::BlobRules rules = tipRules(state);
+  double sum_sq = 0;
+  long n = 0;
+  for (auto _ : state) {
+    Eigen::Vector2d last = seq.truth[0];
+    for (std::size_t f = 0; f < seq.frames.size(); ++f) {
+      const auto blob = vision::findBlob(vision::asMat(seq.frames[f]),
+                                         cv::Rect(static_cast<int>(last.x()) - 24, static_cast<int>(last.y()) - 24, 49, 49), rules);
+      if (!blob) state.SkipWithError("lost");
+      last = blob->centre_px;
+      sum_sq += (last - seq.truth[f]).squaredNorm(), ++n;
+    }
+  }
+  state.SetItemsProcessed(n);
+  state.counters["rms_px"] = std::sqrt(sum_sq / static_cast<double>(n));
+  state.SetLabel(std::string(centreLabel(state)) + ", 32 frames per iteration");
+}
+BENCHMARK(TrackingAlongASequence)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+#ifdef RHECS_HAVE_VISP
+void VispDot2AlongASequence(benchmark::State& state) {
+  // The peer: ViSP's vpDot2::track on the same frames, initialised on the true first position.
+  const Sequence& seq = sequence();
+  std::vector<const std::uint8_t*> frames;
+  for (const Image& im : seq.frames) frames.push_back(im.pixels.data());
+  const VispDot2Sequence dot(frames, seq.frames[0].width, seq.frames[0].height);
+  double sum_sq = 0;
+  long n = 0;
+  for (auto _ : state) {
+    const std::vector<std::array<double, 2>> cogs = dot.track(seq.truth[0].x(), seq.truth[0].y());
+    for (std::size_t f = 0; f < cogs.size(); ++f) sum_sq += (Eigen::Vector2d(cogs[f][0], cogs[f][1]) - seq.truth[f]).squaredNorm(), ++n;
+  }
+  state.SetItemsProcessed(n);
+  state.counters["rms_px"] = std::sqrt(sum_sq / static_cast<double>(n));
+  state.SetLabel("32 frames per iteration");
+}
+BENCHMARK(VispDot2AlongASequence)->Unit(benchmark::kMicrosecond);
+#endif
 
 void RimFitAlone(benchmark::State& state) {
   // The rim fit's share of the tracking window: from the component's centroid and area.
