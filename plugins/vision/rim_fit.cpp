@@ -15,22 +15,6 @@ namespace {
 template <int C>
 using Colour = Eigen::Matrix<double, C, 1>;
 
-/// Bilinear colour at (x, y), pixel centres at integers; false outside the image.
-template <int C>
-bool sampleAt(const cv::Mat& im, double x, double y, Colour<C>& out) {
-  // Truncation is floor for x, y ≥ 0, and unlike std::floor never a library call (x86-64's
-  // baseline has no SSE4.1 round instruction): this is the rim fit's innermost loop.
-  if (!(x >= 0 && y >= 0)) return false;
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  if (x0 + 1 >= im.cols || y0 + 1 >= im.rows) return false;
-  const double ax = x - x0, ay = y - y0;
-  const std::uint8_t* r0 = im.ptr<std::uint8_t>(y0) + C * x0;
-  const std::uint8_t* r1 = im.ptr<std::uint8_t>(y0 + 1) + C * x0;
-  const double w00 = (1 - ax) * (1 - ay), w10 = ax * (1 - ay), w01 = (1 - ax) * ay, w11 = ax * ay;
-  for (int c = 0; c < C; ++c) out[c] = w00 * r0[c] + w10 * r0[C + c] + w01 * r1[c] + w11 * r1[C + c];
-  return true;
-}
-
 struct Conic {
   // a x² + b xy + c y² + d x + e y + f = 0, in coordinates relative to the guess.
   double a = 1, b = 0, c = 1, d = 0, e = 0, f = -1;
@@ -117,9 +101,29 @@ template <int C>
 RayProfile<C> readRay(const cv::Mat& image, const Eigen::Vector2d& c0, double t_in, const Eigen::Vector2d& dir,
                       const Colour<C>& level) {
   RayProfile<C> ray;
-  for (int j = 0; j < kSamples; ++j) {
-    const Eigen::Vector2d q = c0 + (t_in + j * kStep) * dir;
-    if (!sampleAt<C>(image, q.x(), q.y(), ray.colour[j])) return ray;
+  // The ray is a straight segment: inside the image (with the pixel right of and below each
+  // sample) if both its ends are.
+  const Eigen::Vector2d first = c0 + t_in * dir, last = c0 + (t_in + (kSamples - 1) * kStep) * dir;
+  auto inside = [&](const Eigen::Vector2d& q) {
+    return q.x() >= 0 && q.y() >= 0 && q.x() < image.cols - 1.001 && q.y() < image.rows - 1.001;
+  };
+  if (!inside(first) || !inside(last)) return ray;
+  // Bilinear samples in 16.16 fixed point stepped along the ray, weights to 1/4096 px. Integer
+  // arithmetic: this is the rim fit's innermost loop, and converting and flooring doubles was
+  // most of its cost.
+  constexpr int kOne = 1 << 16;
+  int x = static_cast<int>(first.x() * kOne + 0.5), y = static_cast<int>(first.y() * kOne + 0.5);
+  const int step_x = static_cast<int>(std::lround(kStep * dir.x() * kOne)), step_y = static_cast<int>(std::lround(kStep * dir.y() * kOne));
+  const std::size_t row_step = image.step1();
+  const std::uint8_t* base = image.ptr<std::uint8_t>(0);
+  for (int j = 0; j < kSamples; ++j, x += step_x, y += step_y) {
+    const int fx = (x >> 4) & 4095, fy = (y >> 4) & 4095;
+    const std::uint8_t* p0 = base + static_cast<std::size_t>(y >> 16) * row_step + C * (x >> 16);
+    const std::uint8_t* p1 = p0 + row_step;
+    for (int c = 0; c < C; ++c) {
+      const std::int64_t top = p0[c] * (4096 - fx) + p0[C + c] * fx, bottom = p1[c] * (4096 - fx) + p1[C + c] * fx;
+      ray.colour[j][c] = static_cast<double>(top * (4096 - fy) + bottom * fy) * (1.0 / (4096.0 * 4096.0));
+    }
   }
   ray.background = Colour<C>::Zero();
   for (int j = kFirstBackground; j < kSamples; ++j) ray.background += ray.colour[j];
