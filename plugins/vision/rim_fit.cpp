@@ -142,7 +142,15 @@ std::optional<double> rimAlong(const RayProfile<C>& ray, const Colour<C>& level)
   const Colour<C> span = level - ray.background;
   const double contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
   std::array<double, kSamples> coverage;  // the pixel as a mix of marker (1) and background (0)
-  for (int j = 0; j < kSamples; ++j) coverage[j] = (ray.colour[j] - ray.background).dot(span) / (contrast * contrast);
+  for (int j = 0; j < kSamples; ++j) {
+    const Colour<C> p = ray.colour[j] - ray.background;
+    coverage[j] = p.dot(span) / (contrast * contrast);
+    // In colour a pixel may project onto the marker–background line without being a mix of the
+    // two (the table seen between a red ball and a dark finger looks 80 % red in that projection):
+    // every sample must lie on the line.
+    if constexpr (C > 1)
+      if ((p - coverage[j] * span).norm() > flatTolerance(contrast)) return std::nullopt;
+  }
   // The last crossing of coverage ½ before the background: where the rim is, roughly.
   double t_half = -1;
   for (int j = kFirstBackground - 1; j > 0 && t_half < 0; --j)

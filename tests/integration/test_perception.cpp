@@ -61,5 +61,10 @@ TEST(Perception, ColourSegmentationFindsTheSameMarkers) {
   EXPECT_LT(m["errors.object_marker.cam2.max_px"], 0.05);
   EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
   EXPECT_EQ(m["errors.fingertip.cam2.detected"], 1.0);
-  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.3);  // the rim against the dark finger: open work, as for thresholding
+  // The red ball by its rim fit, each sample required to be a mix of ball and background colour:
+  // 0.014 / 0.013 px RMS, 0.054 / 0.040 px max measured noise-free.
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.03);
+  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.03);
+  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.1);
+  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.1);
 }
