@@ -158,12 +158,14 @@ std::optional<double> rimAlong(const RayProfile<C>& ray, const Colour<C>& level)
       t_half = (j - 1 + (coverage[j - 1] - 0.5) / (coverage[j - 1] - coverage[j])) * kStep;
   if (t_half < 0) return std::nullopt;
   // A clean rim: marker inside, the ray's background outside, right up to the anti-aliased ramp
-  // (±1 px after interpolation). A third surface touching the rim (a far edge, the finger) shows
-  // as a dip or a bump there ...
+  // (1 px inside the ½ point, 1.25 px outside). A third surface touching the rim (a far edge, the
+  // finger) shows as a dip or a bump there; a strip of table between the ball and the finger,
+  // lighter than the finger, moves the ½ point out to the finger and shows as coverage short of 1
+  // within a pixel inside it ...
   double ramp_begin = 1e9, ramp_end = -1e9;
   for (int j = 0; j < kSamples; ++j) {
     const double t = j * kStep, c = coverage[j];
-    const bool clean = t <= t_half - 1.25 ? c >= 1 - tolerance
+    const bool clean = t <= t_half - 1.0 ? c >= 1 - tolerance
                        : t >= t_half + 1.25 ? std::abs(c) <= tolerance
                                             : c >= -tolerance && c <= 1 + tolerance;
     if (!clean) return std::nullopt;
