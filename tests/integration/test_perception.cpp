@@ -1,6 +1,8 @@
 // The perception chain on the simulator, against its ground truth.
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
 #include <map>
 
 #include "pipeline_helpers.hpp"
@@ -67,4 +69,26 @@ TEST(Perception, ColourSegmentationFindsTheSameMarkers) {
   EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.03);
   EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.1);
   EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.1);
+}
+
+TEST(Perception, TheCornerTrackerStartsFromASeedDetection) {
+  // start: seed, the seed being the oracle detector's true pixels of the corner (a stand-in for
+  // any detector that names the feature): locked from the first frame in both cameras, as
+  // accurate as when started from initial_px (0.10 / 0.03 px noise-free).
+  std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_track_corner.yaml");
+  std::string yaml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string oracle = "  oracle:      { type: eval.truth_features, in: { truth: cameras.truth } }\nrun:";
+  yaml.replace(yaml.find("run:"), 4, oracle);
+  auto l = rhecs::loadPipelineText(yaml, "sim_track_corner (seeded)", rhecs::test::projectPlugins(),
+                                   {"run.frames=120", "stages.cameras.params.noise_sigma=0", "stages.marker.params.start=seed",
+                                    "stages.marker.params.initial_px=", "stages.marker.in.seed=oracle.features"});
+  ASSERT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
+  rhecs::Engine engine(*l.pipeline);
+  const rhecs::RunResult r = engine.run();
+  ASSERT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  auto m = rhecs::test::summaries(r);
+  EXPECT_EQ(m["errors.object_corner.cam1.detected"], 1.0);
+  EXPECT_EQ(m["errors.object_corner.cam2.detected"], 1.0);
+  EXPECT_LT(m["errors.object_corner.cam1.rms_px"], 0.15);
+  EXPECT_LT(m["errors.object_corner.cam2.rms_px"], 0.1);
 }
