@@ -110,8 +110,8 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
   return Blob{{m10 / m00, m01 / m00}, static_cast<double>(comp.area_px), inner};
 }
 
-/// From a 0/255 mask over `roi` (OpenCV's components): the largest component within the area
-/// limits, opened first if asked, and its centre.
+/// From a 0/255 mask over `roi` (OpenCV's components): the component within the area limits
+/// that the rules pick, opened first if asked, and its centre.
 template <int C>
 std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules) {
   if (rules.open_radius_px > 0) {
@@ -121,9 +121,12 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
   int best = -1, best_area = 0;
+  auto centroid = [&](int i) { return Eigen::Vector2d(centroids.at<double>(i, 0), centroids.at<double>(i, 1)); };
   for (int i = 1; i < n; ++i) {
     const int area = stats.at<int>(i, cv::CC_STAT_AREA);
-    if (area >= rules.min_area_px && area <= rules.max_area_px && area > best_area) best = i, best_area = area;
+    if (area >= rules.min_area_px && area <= rules.max_area_px &&
+        (best < 0 || betterPick(rules.pick, area, centroid(i), best_area, centroid(best))))
+      best = i, best_area = area;
   }
   if (best < 0) return std::nullopt;
   Component comp;
@@ -137,13 +140,14 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
   }, rules.centre);
 }
 
-/// The grey fast path: the largest 8-connected component of pixels in [lo, hi] within `roi`.
+/// The grey fast path: the 8-connected component of pixels in [lo, hi] within `roi` that the
+/// rules pick.
 /// Seeds are looked for on a grid of step `step` (any component with an inscribed disc of
 /// radius ≥ step/√2 has a grid point inside it), then flood-filled. A stamp image marks the
 /// pixels of the component being filled; it is kept between calls so that nothing is cleared.
 class GreyComponents {
  public:
-  std::optional<Component> largest(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
+  std::optional<Component> pick(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
                                    int step) {
     if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
     std::optional<Component> best;
@@ -153,13 +157,14 @@ class GreyComponents {
       for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
         if (row[x] < lo || row[x] > hi || seen(static_cast<std::size_t>(y) * grey.cols + x)) continue;
         const Component c = fill(grey, roi, lo, hi, x, y);
-        if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px && (!best || c.area_px > best->area_px))
+        if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px &&
+            (!best || betterPick(rules.pick, c.area_px, c.centroid_px, best->area_px, best->centroid_px)))
           best = c, best_generation_ = generation_;
       }
     }
     return best;
   }
-  /// Whether (x, y) belongs to the component last returned by largest().
+  /// Whether (x, y) belongs to the component last returned by pick().
   bool inBest(const cv::Mat& grey, int x, int y) const {
     return x >= 0 && y >= 0 && x < grey.cols && y < grey.rows && stamp_[static_cast<std::size_t>(y) * grey.cols + x] == best_generation_;
   }
@@ -225,7 +230,7 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   // that area has radius √(A/π) and holds a grid point if the step is ≤ √2 times that).
   const int step = std::max(1, static_cast<int>(std::floor(std::sqrt(2.0 * c.min_area_px / std::numbers::pi))));
   thread_local GreyComponents components;
-  const auto comp = components.largest(grey, roi, lo, rules.intensity_max, c, step);
+  const auto comp = components.pick(grey, roi, lo, rules.intensity_max, c, step);
   if (!comp) return std::nullopt;
   return measure<1>(grey, *comp, [&](int x, int y) { return components.inBest(grey, x, y); }, c.centre);
 }

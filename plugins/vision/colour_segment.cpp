@@ -9,8 +9,8 @@ class ColourSegment : public Stage {
  public:
   static StageContract contract() {
     StageContract c = StageContract("vision.colour_segment",
-                         "One named feature per camera: BGR pixels within HSV ranges, opened, the largest component within "
-                         "the area limits; its centre by moments or rim fit (coverage read off the colour).");
+                         "One named feature per camera: BGR pixels within HSV ranges, opened, the component within "
+                         "the area limits that `pick` chooses; its centre by moments or rim fit (coverage read off the colour).");
     declareDetectorPorts(c, 3)
         .param("hue_min", 0, "lowest hue (OpenCV: 0–180); above hue_max the range wraps through red").range(0, 180)
         .param("hue_max", 10, "highest hue").range(0, 180)

@@ -10,7 +10,7 @@ class Threshold : public Stage {
   static StageContract contract() {
     StageContract c = StageContract("vision.threshold",
                          "One named feature per camera: pixels in an intensity window (or above Otsu's threshold), "
-                         "opened, the largest component within the area limits; its centre by moments or rim fit.");
+                         "opened, the component within the area limits that `pick` chooses (largest, or by position); its centre by moments or rim fit.");
     declareDetectorPorts(c, 1)
         .param("intensity_min", 200, "lowest grey level of the marker").range(0, 255)
         .param("intensity_max", 255, "highest grey level of the marker").range(0, 255)

@@ -92,3 +92,14 @@ TEST(Perception, TheCornerTrackerStartsFromASeedDetection) {
   EXPECT_LT(m["errors.object_corner.cam1.rms_px"], 0.15);
   EXPECT_LT(m["errors.object_corner.cam2.rms_px"], 0.1);
 }
+
+TEST(Perception, ADetectorSearchesOnlyItsRegion) {
+  // The finger moves in the middle of both images: a region left of it finds nothing (never a
+  // blob elsewhere), one around it finds the ball in every frame.
+  auto outside = run("sim_track.yaml", {"run.frames=30", "stages.tip.params.region_px=[0, 0, 200, 480, 0, 0, 200, 480]"});
+  EXPECT_EQ(outside["errors.fingertip.cam1.detected"], 0.0);
+  EXPECT_EQ(outside["errors.fingertip.cam2.detected"], 0.0);
+  auto around = run("sim_track.yaml", {"run.frames=30", "stages.tip.params.region_px=[200, 100, 440, 300, 200, 100, 440, 300]"});
+  EXPECT_EQ(around["errors.fingertip.cam1.detected"], 1.0);
+  EXPECT_EQ(around["errors.fingertip.cam2.detected"], 1.0);
+}

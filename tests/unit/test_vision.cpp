@@ -190,3 +190,34 @@ TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
   // The noise does not bias the centre either: the mean stays within 3 standard errors.
   EXPECT_LT((mean - c0->centre_px).norm(), 3 * theory.norm() / std::sqrt(frames) + 0.005);
 }
+
+TEST(BlobRules, PositionRulesPickAmongBlobsOfTheSameIntensity) {
+  // Three bright discs on a grey ground: a big one in the middle, a small one high and left, a
+  // small one low and right. Each rule picks its disc (to 0.05 px: moments of exact coverage),
+  // in both the grid-seeded path and OpenCV's (with an opening), and a region narrows the search.
+  cv::Mat im(120, 160, CV_8U, cv::Scalar(100));
+  const Eigen::Vector2d big(80.3, 60.6), high_left(30.2, 20.7), low_right(130.6, 100.4);
+  for (const auto& [c, r] : {std::pair{big, 9.0}, std::pair{high_left, 5.0}, std::pair{low_right, 5.0}}) {
+    // Drawn in a 64×64 tile around (32 + fraction), its middle 32×32 pasted so the centre lands on c.
+    const Eigen::Vector2d whole = c.array().floor(), in_tile = c - whole + Eigen::Vector2d(32, 32);
+    const cv::Mat disc = syntheticDisc(in_tile, r, r, 250, 100);
+    disc(cv::Rect(16, 16, 32, 32)).copyTo(im(cv::Rect(static_cast<int>(whole.x()) - 16, static_cast<int>(whole.y()) - 16, 32, 32)));
+  }
+  for (int open_radius : {0, 1}) {
+    vision::BlobRules rules;
+    rules.intensity_min = 200;
+    rules.component.open_radius_px = open_radius;
+    auto found = [&](vision::Pick pick, const cv::Rect& roi) {
+      rules.component.pick = pick;
+      const auto b = vision::findBlob(im, roi, rules);
+      return b ? b->centre_px : Eigen::Vector2d(-1, -1);
+    };
+    const cv::Rect all(0, 0, im.cols, im.rows);
+    EXPECT_LT((found(vision::Pick::Largest, all) - big).norm(), 0.05) << open_radius;
+    EXPECT_LT((found(vision::Pick::Highest, all) - high_left).norm(), 0.05) << open_radius;
+    EXPECT_LT((found(vision::Pick::Leftmost, all) - high_left).norm(), 0.05) << open_radius;
+    EXPECT_LT((found(vision::Pick::Lowest, all) - low_right).norm(), 0.05) << open_radius;
+    EXPECT_LT((found(vision::Pick::Rightmost, all) - low_right).norm(), 0.05) << open_radius;
+    EXPECT_LT((found(vision::Pick::Largest, cv::Rect(100, 70, 60, 50)) - low_right).norm(), 0.05) << open_radius;
+  }
+}
