@@ -42,30 +42,38 @@ struct Conic {
 };
 
 /// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
-/// depend on the rotation of the axes), or a circle (a = c = 1, b = 0).
+/// depend on the rotation of the axes), or a circle (a = c = 1, b = 0). Solved by the normal
+/// equations of fixed size, on coordinates divided by their RMS radius so that x², x and 1 are
+/// of one order: at most 48 points, and this runs three times per marker per frame.
 std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse) {
-  const int n = static_cast<int>(p.size());
+  double r2 = 0;
+  for (const auto& q : p) r2 += q.squaredNorm();
+  const double scale = std::sqrt(r2 / static_cast<double>(p.size()));
+  if (!(scale > 0)) return std::nullopt;
   Conic k;
   if (ellipse) {
-    Eigen::MatrixXd A(n, 5);
-    Eigen::VectorXd rhs(n);
-    for (int i = 0; i < n; ++i) {
-      const double x = p[i].x(), y = p[i].y();
-      A.row(i) << x * x - y * y, x * y, x, y, 1;
-      rhs[i] = -y * y;
+    Eigen::Matrix<double, 5, 5> AtA = Eigen::Matrix<double, 5, 5>::Zero();
+    Eigen::Matrix<double, 5, 1> Atb = Eigen::Matrix<double, 5, 1>::Zero();
+    for (const auto& q : p) {
+      const double x = q.x() / scale, y = q.y() / scale;
+      const Eigen::Matrix<double, 5, 1> row(x * x - y * y, x * y, x, y, 1);
+      AtA.selfadjointView<Eigen::Lower>().rankUpdate(row);
+      Atb += row * (-y * y);
     }
-    const Eigen::VectorXd s = A.colPivHouseholderQr().solve(rhs);
-    k = Conic{s[0], s[1], 1 - s[0], s[2], s[3], s[4]};
+    const Eigen::Matrix<double, 5, 1> s = AtA.selfadjointView<Eigen::Lower>().ldlt().solve(Atb);
+    // Back to pixels: x = scale · x' multiplies the linear terms by scale, the constant by scale².
+    k = Conic{s[0], s[1], 1 - s[0], s[2] * scale, s[3] * scale, s[4] * scale * scale};
     if (!k.isEllipse()) return std::nullopt;
   } else {
-    Eigen::MatrixXd A(n, 3);
-    Eigen::VectorXd rhs(n);
-    for (int i = 0; i < n; ++i) {
-      A.row(i) << p[i].x(), p[i].y(), 1;
-      rhs[i] = -p[i].squaredNorm();
+    Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
+    for (const auto& q : p) {
+      const Eigen::Vector3d row(q.x() / scale, q.y() / scale, 1);
+      AtA.selfadjointView<Eigen::Lower>().rankUpdate(row);
+      Atb += row * (-(q / scale).squaredNorm());
     }
-    const Eigen::Vector3d s = A.colPivHouseholderQr().solve(rhs);
-    k = Conic{1, 0, 1, s[0], s[1], s[2]};
+    const Eigen::Vector3d s = AtA.selfadjointView<Eigen::Lower>().ldlt().solve(Atb);
+    k = Conic{1, 0, 1, s[0] * scale, s[1] * scale, s[2] * scale * scale};
   }
   if (!k.centre().allFinite()) return std::nullopt;
   return k;
