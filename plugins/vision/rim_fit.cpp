@@ -13,38 +13,36 @@ namespace rhecs::vision {
 namespace {
 
 template <int C>
-using Colour = Eigen::Matrix<double, C, 1>;
+using Colour = Eigen::Matrix<float, C, 1>;
 
 struct Conic {
   // a x² + b xy + c y² + d x + e y + f = 0, in coordinates relative to the guess.
   double a = 1, b = 0, c = 1, d = 0, e = 0, f = -1;
   Eigen::Vector2d centre() const {
-    Eigen::Matrix2d m;
-    m << 2 * a, b, b, 2 * c;
-    return m.inverse() * Eigen::Vector2d(-d, -e);
+    const double det = 4 * a * c - b * b;
+    return {(b * e - 2 * c * d) / det, (b * d - 2 * a * e) / det};
   }
   bool isEllipse() const { return 4 * a * c - b * b > 1e-9 * (a * a + c * c); }
   /// Distance of p from the curve, to first order: F(p) / |∇F(p)|.
   double distance(const Eigen::Vector2d& p) const {
     const double x = p.x(), y = p.y();
     const double F = a * x * x + b * x * y + c * y * y + d * x + e * y + f;
-    const Eigen::Vector2d g(2 * a * x + b * y + d, b * x + 2 * c * y + e);
-    return F / std::max(g.norm(), 1e-12);
+    const double gx = 2 * a * x + b * y + d, gy = b * x + 2 * c * y + e;
+    return F / std::max(std::sqrt(gx * gx + gy * gy), 1e-12);
   }
   Eigen::Vector2d semiAxes() const {
-    Eigen::Matrix2d m;
-    m << a, b / 2, b / 2, c;
     const Eigen::Vector2d o = centre();
     const double k = -(a * o.x() * o.x() + b * o.x() * o.y() + c * o.y() * o.y() + d * o.x() + e * o.y() + f);
-    const Eigen::Vector2d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(m).eigenvalues();
-    return {std::sqrt(std::max(k / ev[1], 0.0)), std::sqrt(std::max(k / ev[0], 0.0))};
+    // The eigenvalues of [[a, b/2], [b/2, c]], the larger first.
+    const double mean = (a + c) / 2, half = std::sqrt((a - c) * (a - c) / 4 + b * b / 4);
+    return {std::sqrt(std::max(k / (mean - half), 0.0)), std::sqrt(std::max(k / (mean + half), 0.0))};
   }
 };
 
 /// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
 /// depend on the rotation of the axes), or a circle (a = c = 1, b = 0). Solved by the normal
 /// equations of fixed size, on coordinates divided by their RMS radius so that x², x and 1 are
-/// of one order: at most 48 points, and this runs three times per marker per frame.
+/// of one order: this runs three times per marker per frame.
 std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse) {
   double r2 = 0;
   for (const auto& q : p) r2 += q.squaredNorm();
@@ -57,10 +55,10 @@ std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellips
     for (const auto& q : p) {
       const double x = q.x() / scale, y = q.y() / scale;
       const Eigen::Matrix<double, 5, 1> row(x * x - y * y, x * y, x, y, 1);
-      AtA.selfadjointView<Eigen::Lower>().rankUpdate(row);
-      Atb += row * (-y * y);
+      AtA.noalias() += row * row.transpose();
+      Atb.noalias() += row * (-y * y);
     }
-    const Eigen::Matrix<double, 5, 1> s = AtA.selfadjointView<Eigen::Lower>().ldlt().solve(Atb);
+    const Eigen::Matrix<double, 5, 1> s = AtA.ldlt().solve(Atb);
     // Back to pixels: x = scale · x' multiplies the linear terms by scale, the constant by scale².
     k = Conic{s[0], s[1], 1 - s[0], s[2] * scale, s[3] * scale, s[4] * scale * scale};
     if (!k.isEllipse()) return std::nullopt;
@@ -69,204 +67,228 @@ std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellips
     Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
     for (const auto& q : p) {
       const Eigen::Vector3d row(q.x() / scale, q.y() / scale, 1);
-      AtA.selfadjointView<Eigen::Lower>().rankUpdate(row);
-      Atb += row * (-(q / scale).squaredNorm());
+      AtA.noalias() += row * row.transpose();
+      Atb.noalias() += row * (-(q / scale).squaredNorm());
     }
-    const Eigen::Vector3d s = AtA.selfadjointView<Eigen::Lower>().ldlt().solve(Atb);
+    const Eigen::Vector3d s = AtA.ldlt().solve(Atb);
     k = Conic{1, 0, 1, s[0] * scale, s[1] * scale, s[2] * scale * scale};
   }
   if (!k.centre().allFinite()) return std::nullopt;
   return k;
 }
 
-/// The largest angular gap between the rays used, rad.
-double largestGap(std::vector<double> angles) {
-  std::sort(angles.begin(), angles.end());
+/// The largest angular gap between the points used, rad; `angles` ascending.
+double largestGap(const std::vector<double>& angles) {
   double gap = 2 * std::numbers::pi - (angles.back() - angles.front());
   for (std::size_t i = 1; i < angles.size(); ++i) gap = std::max(gap, angles[i] - angles[i - 1]);
   return gap;
 }
 
 /// How far from its mean a flat background may stray (noise, shading), grey levels.
-double flatTolerance(double contrast) { return std::max(8.0, 0.12 * contrast); }
+float flatTolerance(float contrast) { return std::max(8.0f, 0.12f * contrast); }
 
-// Each ray is sampled every kStep px from 2 px inside the guessed rim to 4 px outside it; its
-// background is read over the last 2 px. The guess is good to ±1 px, the anti-aliased ramp is
-// ±1 px wide after interpolation: the ramp always lies in front of the background samples.
-constexpr double kStep = 0.25;
-constexpr double kInside = 2.0, kBackground0 = 2.0, kBackground1 = 4.0;
-constexpr int kSamples = static_cast<int>((kInside + kBackground1) / kStep) + 1;
-constexpr int kFirstBackground = static_cast<int>((kInside + kBackground0) / kStep);
+// A run is 9 pixels from 3 inside the guessed rim to 5 outside (the guess is good to ±1 px).
+// A straight edge at up to 45° to the run covers at most two of its pixels partly: the two pixels
+// after those are the run's background, the surface just outside the rim. Whatever lies beyond
+// them (the finger, 2 px past the top of the fingertip ball) does not matter.
+constexpr int kRunPixels = 9, kRunInside = 3, kBackgroundPixels = 2;
 
 template <int C>
-struct RayProfile {
-  std::array<Colour<C>, kSamples> colour;
+struct Run {
+  int x = 0, y = 0;          ///< the first pixel, inside the marker
+  int step_x = 0, step_y = 0;  ///< one pixel outwards: (±1, 0) along a row, (0, ±1) along a column
+  std::array<Colour<C>, kRunPixels> colour;
+  int length = 0;       ///< the pixels up to the end of the background
   Colour<C> background;
   bool usable = false;  ///< inside the image, with a flat background of enough contrast
+  double rim = -1;      ///< the rim's distance from the first pixel's centre; < 0: not found
 };
 
 template <int C>
-RayProfile<C> readRay(const cv::Mat& image, const Eigen::Vector2d& c0, double t_in, const Eigen::Vector2d& dir,
-                      const Colour<C>& level) {
-  RayProfile<C> ray;
-  // The ray is a straight segment: inside the image (with the pixel right of and below each
-  // sample) if both its ends are.
-  const Eigen::Vector2d first = c0 + t_in * dir, last = c0 + (t_in + (kSamples - 1) * kStep) * dir;
-  auto inside = [&](const Eigen::Vector2d& q) {
-    return q.x() >= 0 && q.y() >= 0 && q.x() < image.cols - 1.001 && q.y() < image.rows - 1.001;
-  };
-  if (!inside(first) || !inside(last)) return ray;
-  // Bilinear samples in 16.16 fixed point stepped along the ray, weights to 1/4096 px. Integer
-  // arithmetic: this is the rim fit's innermost loop, and converting and flooring doubles was
-  // most of its cost.
-  constexpr int kOne = 1 << 16;
-  int x = static_cast<int>(first.x() * kOne + 0.5), y = static_cast<int>(first.y() * kOne + 0.5);
-  const int step_x = static_cast<int>(std::lround(kStep * dir.x() * kOne)), step_y = static_cast<int>(std::lround(kStep * dir.y() * kOne));
-  const std::size_t row_step = image.step1();
-  const std::uint8_t* base = image.ptr<std::uint8_t>(0);
-  for (int j = 0; j < kSamples; ++j, x += step_x, y += step_y) {
-    const int fx = (x >> 4) & 4095, fy = (y >> 4) & 4095;
-    const std::uint8_t* p0 = base + static_cast<std::size_t>(y >> 16) * row_step + C * (x >> 16);
-    const std::uint8_t* p1 = p0 + row_step;
-    for (int c = 0; c < C; ++c) {
-      const std::int64_t top = p0[c] * (4096 - fx) + p0[C + c] * fx, bottom = p1[c] * (4096 - fx) + p1[C + c] * fx;
-      ray.colour[j][c] = static_cast<double>(top * (4096 - fy) + bottom * fy) * (1.0 / (4096.0 * 4096.0));
-    }
-  }
-  ray.background = Colour<C>::Zero();
-  for (int j = kFirstBackground; j < kSamples; ++j) ray.background += ray.colour[j];
-  ray.background /= kSamples - kFirstBackground;
-  const double contrast = (level - ray.background).norm();
-  ray.usable = contrast >= 20;
-  for (int j = kFirstBackground; j < kSamples && ray.usable; ++j)
-    ray.usable = (ray.colour[j] - ray.background).norm() <= flatTolerance(contrast);
-  return ray;
+void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
+  const int last_x = run.x + (kRunPixels - 1) * run.step_x, last_y = run.y + (kRunPixels - 1) * run.step_y;
+  if (std::min(run.x, last_x) < 0 || std::min(run.y, last_y) < 0 || std::max(run.x, last_x) >= image.cols ||
+      std::max(run.y, last_y) >= image.rows)
+    return;
+  const std::ptrdiff_t stride = static_cast<std::ptrdiff_t>(run.step_y * image.step1()) + C * run.step_x;
+  const std::uint8_t* p = image.ptr<std::uint8_t>(run.y) + C * run.x;
+  for (int j = 0; j < kRunPixels; ++j, p += stride)
+    for (int c = 0; c < C; ++c) run.colour[j][c] = p[c];
+  // The ramp begins at the first pixel that is not the marker's colour (within the tolerance for
+  // the largest contrast the run shows); the background is the two pixels after the ramp.
+  const float marker_tolerance = flatTolerance((level - run.colour[kRunPixels - 1]).norm());
+  int ramp = 1;
+  while (ramp < kRunPixels && (run.colour[ramp] - level).norm() <= marker_tolerance) ++ramp;
+  const int first_background = ramp + 2;
+  if (first_background + kBackgroundPixels > kRunPixels) return;
+  run.length = first_background + kBackgroundPixels;
+  run.background = Colour<C>::Zero();
+  for (int j = first_background; j < run.length; ++j) run.background += run.colour[j];
+  run.background /= static_cast<float>(kBackgroundPixels);
+  const float contrast = (level - run.background).norm();
+  run.usable = contrast >= 20;
+  for (int j = first_background; j < run.length && run.usable; ++j)
+    run.usable = (run.colour[j] - run.background).norm() <= flatTolerance(contrast);
 }
 
-/// The rim's distance from the ray's start, or nothing when the ray does not cross one clean
-/// edge from the marker to its background.
+/// The rim's distance from the run's first pixel, or nothing when the run does not cross one
+/// clean edge from the marker to its background.
 template <int C>
-std::optional<double> rimAlong(const RayProfile<C>& ray, const Colour<C>& level) {
-  const Colour<C> span = level - ray.background;
-  const double contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
-  std::array<double, kSamples> coverage;  // the pixel as a mix of marker (1) and background (0)
-  for (int j = 0; j < kSamples; ++j) {
-    const Colour<C> p = ray.colour[j] - ray.background;
+std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
+  const Colour<C> span = level - run.background;
+  const float contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
+  std::array<float, kRunPixels> coverage;  // the pixel as a mix of marker (1) and background (0)
+  const int n = run.length;
+  for (int j = 0; j < n; ++j) {
+    const Colour<C> p = run.colour[j] - run.background;
     coverage[j] = p.dot(span) / (contrast * contrast);
     // In colour a pixel may project onto the marker–background line without being a mix of the
     // two (the table seen between a red ball and a dark finger looks 80 % red in that projection):
-    // every sample must lie on the line.
+    // every pixel must lie on the line.
     if constexpr (C > 1)
       if ((p - coverage[j] * span).norm() > flatTolerance(contrast)) return std::nullopt;
   }
   // The last crossing of coverage ½ before the background: where the rim is, roughly.
-  double t_half = -1;
-  for (int j = kFirstBackground - 1; j > 0 && t_half < 0; --j)
-    if (coverage[j - 1] >= 0.5 && coverage[j] < 0.5)
-      t_half = (j - 1 + (coverage[j - 1] - 0.5) / (coverage[j - 1] - coverage[j])) * kStep;
+  float t_half = -1;
+  for (int j = n - kBackgroundPixels - 1; j > 0 && t_half < 0; --j)
+    if (coverage[j - 1] >= 0.5f && coverage[j] < 0.5f)
+      t_half = static_cast<float>(j - 1) + (coverage[j - 1] - 0.5f) / (coverage[j - 1] - coverage[j]);
   if (t_half < 0) return std::nullopt;
-  // A clean rim: marker inside, the ray's background outside, right up to the anti-aliased ramp
-  // (1 px inside the ½ point, 1.25 px outside). A third surface touching the rim (a far edge, the
-  // finger) shows as a dip or a bump there; a strip of table between the ball and the finger,
+  // A clean rim: marker inside and the run's background outside, right up to the ramp (a straight
+  // edge at ≤ 45° leaves every pixel 1 px inside its ½ point whole, and every one 1 px outside
+  // empty; 1.25 px allows for the rim's curvature). A third surface touching the rim (a far edge,
+  // the finger) shows as a dip or a bump there; a strip of table between the ball and the finger,
   // lighter than the finger, moves the ½ point out to the finger and shows as coverage short of 1
-  // within a pixel inside it ...
-  double ramp_begin = 1e9, ramp_end = -1e9;
-  for (int j = 0; j < kSamples; ++j) {
-    const double t = j * kStep, c = coverage[j];
-    const bool clean = t <= t_half - 1.0 ? c >= 1 - tolerance
-                       : t >= t_half + 1.25 ? std::abs(c) <= tolerance
-                                            : c >= -tolerance && c <= 1 + tolerance;
-    if (!clean) return std::nullopt;
-    if (c > 0.2 && c < 0.8) ramp_begin = std::min(ramp_begin, t), ramp_end = std::max(ramp_end, t);
+  // within a pixel inside it. Pixels judged whole or empty count as exactly that: their noise
+  // does not move the rim.
+  float sum = 0;
+  int partial = 0;
+  for (int j = 0; j < n; ++j) {
+    const float d = static_cast<float>(j) - t_half, c = coverage[j];
+    if (d <= -1.0f) {
+      if (c < 1 - tolerance) return std::nullopt;
+      sum += 1;
+    } else if (d >= 1.25f) {
+      if (std::abs(c) > tolerance) return std::nullopt;
+    } else {
+      if (c < -tolerance || c > 1 + tolerance) return std::nullopt;
+      sum += c;
+      partial += c > 0.2f && c < 0.8f;
+    }
   }
-  // ... and one ramp, not two: a strip of a third surface between marker and background (the
-  // table's edge seen just past the rim, the table between the ball and the finger) shows as a
-  // plateau of partial coverage: wide, or flat over 0.75 px where a clean ramp falls by ≥ 0.35.
-  if (ramp_end - ramp_begin > 1.5) return std::nullopt;
-  for (int j = 0; j + 3 < kSamples; ++j) {
-    const auto [lo, hi] = std::minmax({coverage[j], coverage[j + 1], coverage[j + 2], coverage[j + 3]});
-    if (lo > 0.1 && hi < 0.9 && hi - lo < 0.07) return std::nullopt;
-  }
-  // The rim's distance: the integral of the coverage along the ray (trapezoid rule). It preserves
-  // area, so unlike the ½ crossing of the interpolated profile it does not depend on where the
-  // edge falls between pixel centres; and it is linear in the pixels.
-  double area = 0;
-  for (int j = 0; j + 1 < kSamples; ++j) area += 0.5 * (coverage[j] + coverage[j + 1]) * kStep;
-  return area;
+  // ... and one ramp, not two: a straight edge leaves at most one pixel of a row between 0.2 and
+  // 0.8 covered; a strip of a third surface between marker and background (the table's edge seen
+  // just past the rim, the table between the ball and the finger) leaves two or more.
+  if (partial > 1) return std::nullopt;
+  // The rim: pixels 0 … k−1 whole and the rest empty put it at k − ½, the coverage summed less ½.
+  return sum - 0.5;
 }
 
 /// A conic through the rim points, robustly: two rounds judge outliers against a circle (stiff:
-/// a few bad rays cannot bend it their way) and drop those over 2.5 robust σ; the final fit is an
-/// ellipse when enough rays spread round the rim allow its five parameters (off the optical axis
-/// a ball's image is elongated radially by 1/cos of the angle off the axis).
-std::optional<Conic> fitRobust(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles,
-                               std::vector<Eigen::Vector2d>& kept) {
-  kept = points;
-  std::vector<double> kept_angles = angles, residual(points.size());
-  for (int round = 0; round < 3; ++round) {
-    if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
-    const bool ellipse = round == 2 && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
-    std::optional<Conic> conic = fitConic(kept, ellipse);
-    if (!conic && ellipse) conic = fitConic(kept, false);
-    if (!conic || round == 2) return conic;
-    for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
-    std::vector<double> sorted(residual);
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
-    const double limit = std::max(0.045, 2.5 * 1.4826 * sorted[sorted.size() / 2]);
-    kept.clear(), kept_angles.clear();
-    for (std::size_t i = 0; i < points.size(); ++i)
-      if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+/// a few bad points cannot bend it their way) and drop those over 2.5 robust σ; the final fit is
+/// an ellipse when enough points spread round the rim allow its five parameters (off the optical
+/// axis a ball's image is elongated radially by 1/cos of the angle off the axis).
+struct RobustFit {
+  std::vector<Eigen::Vector2d> kept;
+  std::vector<double> kept_angles, residual, sorted;
+
+  std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles) {
+    kept = points, kept_angles = angles;
+    residual.resize(points.size());
+    for (int round = 0; round < 3; ++round) {
+      if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
+      const bool ellipse = round == 2 && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
+      std::optional<Conic> conic = fitConic(kept, ellipse);
+      if (!conic && ellipse) conic = fitConic(kept, false);
+      if (!conic || round == 2) return conic;
+      for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
+      sorted = residual;
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+      const double limit = std::max(0.045, 2.5 * 1.4826 * sorted[sorted.size() / 2]);
+      kept.clear(), kept_angles.clear();
+      for (std::size_t i = 0; i < points.size(); ++i)
+        if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+    }
+    return std::nullopt;
   }
-  return std::nullopt;
+};
+
+/// The runs across the guessed rim, in order round it (angles ascending from −45°, image y down):
+/// rows on the right, columns along the bottom, rows on the left, columns along the top.
+template <int C>
+void placeRuns(const Eigen::Vector2d& c0, double r0, std::vector<Run<C>>& runs) {
+  runs.clear();
+  const double h = r0 * std::numbers::sqrt2 / 2;  // where the rim turns through 45°
+  auto add = [&](int x, int y, int step_x, int step_y) {
+    Run<C>& r = runs.emplace_back();
+    r.x = x, r.y = y, r.step_x = step_x, r.step_y = step_y;
+  };
+  auto across = [&](double offset) { return std::sqrt(std::max(r0 * r0 - offset * offset, 0.0)); };
+  const int y0 = static_cast<int>(std::ceil(c0.y() - h)), y1 = static_cast<int>(std::floor(c0.y() + h));
+  // Columns strictly inside ±h, so that a pixel at exactly 45° is crossed once.
+  const int x0 = static_cast<int>(std::floor(c0.x() - h)) + 1, x1 = static_cast<int>(std::ceil(c0.x() + h)) - 1;
+  for (int y = y0; y <= y1; ++y) add(static_cast<int>(std::lround(c0.x() + across(y - c0.y()))) - kRunInside, y, 1, 0);
+  for (int x = x1; x >= x0; --x) add(x, static_cast<int>(std::lround(c0.y() + across(x - c0.x()))) - kRunInside, 0, 1);
+  for (int y = y1; y >= y0; --y) add(static_cast<int>(std::lround(c0.x() - across(y - c0.y()))) + kRunInside, y, -1, 0);
+  for (int x = x0; x <= x1; ++x) add(x, static_cast<int>(std::lround(c0.y() - across(x - c0.x()))) + kRunInside, 0, -1);
 }
 
 template <int C>
+struct Workspace {
+  std::vector<Run<C>> runs;
+  std::vector<Eigen::Vector2d> points;
+  std::vector<double> angles;
+  RobustFit robust;
+};
+
+template <int C>
 std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, double r0, const Colour<C>& level) {
-  static const std::array<Eigen::Vector2d, kRimRays> directions = [] {
-    std::array<Eigen::Vector2d, kRimRays> d;
-    for (int k = 0; k < kRimRays; ++k) {
-      const double phi = 2 * std::numbers::pi * (k + 0.5) / kRimRays;
-      d[k] = {std::cos(phi), std::sin(phi)};
-    }
-    return d;
-  }();
-  auto direction = [](int k) { return directions[k]; };
-  const double t_in = std::max(r0 - kInside, 0.0);
-  std::array<RayProfile<C>, kRimRays> rays;
-  for (int k = 0; k < kRimRays; ++k) rays[k] = readRay<C>(image, c0, t_in, direction(k), level);
-  // The rim along each usable ray whose neighbours see the same background: no boundary between
+  thread_local Workspace<C> w;
+  std::vector<Run<C>>& runs = w.runs;
+  placeRuns<C>(c0, r0, runs);
+  const int n = static_cast<int>(runs.size());
+  if (n < 8) return std::nullopt;
+  for (Run<C>& run : runs) readRun<C>(image, level, run);
+  // The rim along each usable run whose neighbours see the same background: no boundary between
   // two backgrounds (where the finger meets the table) lies at the rim.
-  std::array<double, kRimRays> rim_px;  // along each ray from the guess; −1: not found
-  rim_px.fill(-1);
-  for (int k = 0; k < kRimRays; ++k) {
-    const RayProfile<C>& ray = rays[k];
-    const double tolerance = flatTolerance((level - ray.background).norm());
-    bool same_background = ray.usable;
-    for (int n : {-1, 1}) {
-      const RayProfile<C>& other = rays[(k + n + kRimRays) % kRimRays];
-      same_background = same_background && other.usable && (other.background - ray.background).norm() <= tolerance;
+  for (int k = 0; k < n; ++k) {
+    Run<C>& run = runs[k];
+    const float tolerance = flatTolerance((level - run.background).norm());
+    bool same_background = run.usable;
+    for (int m : {-1, 1}) {
+      const Run<C>& other = runs[(k + m + n) % n];
+      same_background = same_background && other.usable && (other.background - run.background).norm() <= tolerance;
     }
     if (!same_background) continue;
-    if (const auto t = rimAlong<C>(ray, level)) rim_px[k] = t_in + *t;
+    if (const auto t = rimAlong<C>(run, level)) run.rim = *t;
   }
-  // A ray next to one that failed is not trusted either: whatever spoilt that one (the finger's
+  // A run next to one that failed is not trusted either: whatever spoilt that one (the finger's
   // edge, a third surface) may reach into the pixels this one crosses.
-  std::vector<Eigen::Vector2d> points, kept;
-  std::vector<double> angles;
-  for (int k = 0; k < kRimRays; ++k) {
-    if (rim_px[k] < 0 || rim_px[(k + 1) % kRimRays] < 0 || rim_px[(k + kRimRays - 1) % kRimRays] < 0) continue;
-    points.push_back(rim_px[k] * direction(k));  // relative to the guess: the conic is better conditioned
-    angles.push_back(2 * std::numbers::pi * (k + 0.5) / kRimRays);
+  w.points.clear(), w.angles.clear();
+  for (int k = 0; k < n; ++k) {
+    const Run<C>& run = runs[k];
+    if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
+    // Relative to the guess: the conic is better conditioned.
+    const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
+    double angle = std::atan2(p.y(), p.x());
+    if (angle < -0.75 * std::numbers::pi) angle += 2 * std::numbers::pi;  // the runs start at −45°
+    w.points.push_back(p), w.angles.push_back(angle);
   }
-  const std::optional<Conic> conic = fitRobust(points, angles, kept);
+  // Where the rim is far from the guess, two points either side of a change from rows to columns
+  // may come out of order: put them back (insertion sort, the rest is in order already).
+  for (std::size_t i = 1; i < w.angles.size(); ++i)
+    for (std::size_t j = i; j > 0 && w.angles[j - 1] > w.angles[j]; --j)
+      std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
+  const std::optional<Conic> conic = w.robust(w.points, w.angles);
   if (!conic) return std::nullopt;
   double ss = 0;
-  for (const auto& p : kept) ss += conic->distance(p) * conic->distance(p);
+  for (const auto& p : w.robust.kept) ss += conic->distance(p) * conic->distance(p);
   RimFit r;
   r.centre_px = c0 + conic->centre();
   r.semi_axes_px = conic->semiAxes();
-  r.rays_used = static_cast<int>(kept.size());
-  r.rms_residual_px = std::sqrt(ss / kept.size());
+  r.runs_read = n;
+  r.runs_used = static_cast<int>(w.robust.kept.size());
+  r.rms_residual_px = std::sqrt(ss / static_cast<double>(w.robust.kept.size()));
   if (!r.centre_px.allFinite() || (r.centre_px - c0).norm() > 0.5 * r0 + 1) return std::nullopt;
   return r;
 }
@@ -275,9 +297,9 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
 
 std::optional<RimFit> fitRim(const cv::Mat& image, const Eigen::Vector2d& centre_guess_px, double radius_guess_px,
                              const Eigen::Vector3d& level) {
-  if (image.depth() != CV_8U || radius_guess_px <= 0) return std::nullopt;
-  if (image.channels() == 1) return fit<1>(image, centre_guess_px, radius_guess_px, level.head<1>());
-  if (image.channels() == 3) return fit<3>(image, centre_guess_px, radius_guess_px, level);
+  if (image.depth() != CV_8U || !(radius_guess_px > 0)) return std::nullopt;
+  if (image.channels() == 1) return fit<1>(image, centre_guess_px, radius_guess_px, level.head<1>().cast<float>());
+  if (image.channels() == 3) return fit<3>(image, centre_guess_px, radius_guess_px, level.cast<float>());
   return std::nullopt;
 }
 

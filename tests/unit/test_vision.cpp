@@ -68,7 +68,7 @@ TEST(RimFit, FindsTheCentreOfAnAntiAliasedDiscAndEllipse) {
 }
 
 TEST(RimFit, IgnoresTheSideOfTheRimThatTouchesSomethingElse) {
-  // A dark bar (the finger) 7 px wide cutting ~1 px into the top of the rim: the rays there
+  // A dark bar (the finger) 7 px wide cutting ~1 px into the top of the rim: the runs there
   // are dropped (their backgrounds differ from their neighbours', or they sit off the circle
   // the others agree on), and the centre stays within 0.02 px.
   const Eigen::Vector2d c(31.3, 32.6);
@@ -78,7 +78,7 @@ TEST(RimFit, IgnoresTheSideOfTheRimThatTouchesSomethingElse) {
   const auto fit = vision::fitRim(im, {31, 33}, 6.3, Eigen::Vector3d(250, 0, 0));
   ASSERT_TRUE(fit);
   EXPECT_LT((fit->centre_px - c).norm(), 0.02);
-  EXPECT_LT(fit->rays_used, vision::kRimRays);
+  EXPECT_LT(fit->runs_used, fit->runs_read);
 }
 
 TEST(RimFit, SaysNothingWithoutARim) {
@@ -135,7 +135,7 @@ TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
   // Theory: for independent pixel noise of std σ, to first order the centre's covariance is
   // σ² Σᵢ (∂c/∂Iᵢ)(∂c/∂Iᵢ)ᵀ over the pixels Iᵢ the estimate depends on. The derivatives are
   // taken on the noise-free image by central differences (±3 grey levels, where the estimate
-  // is linear: it integrates coverage along rays). Measured: the std over 300 frames of σ = 2
+  // is linear: it sums coverage along pixel runs). Measured: the std over 300 frames of σ = 2
   // noise (the renderer's, which adds round(σ N(0,1)), variance σ² + 1/12). Goal: within 50 %.
   const FingerKinematics finger;
   const CameraModel cam = DefaultRig::rig().camera[0];
