@@ -3,6 +3,7 @@
 #include "rim_fit.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
@@ -41,6 +42,7 @@ struct Component {
   cv::Rect box;  ///< image coordinates
   int area_px = 0;
   Eigen::Vector2d centroid_px{0, 0};
+  std::optional<double> median_grey;  ///< of its pixels, when the search already knows it
 };
 
 /// The component's sub-pixel centre. Rim fit: see rim_fit.hpp. Moments: each pixel of the
@@ -55,10 +57,15 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
   const cv::Rect frame(0, 0, image.cols, image.rows), inner = comp.box;
   thread_local std::vector<Colour> blob_pixels, ring;
   blob_pixels.clear(), ring.clear();
-  for (int y = inner.y; y < inner.y + inner.height; ++y)
-    for (int x = inner.x; x < inner.x + inner.width; ++x)
-      if (inComponent(x, y)) blob_pixels.push_back(pixelAt<C>(image, x, y));
-  const Colour level = medianColour<C>(blob_pixels);
+  Colour level;
+  if constexpr (C == 1)
+    if (comp.median_grey) level[0] = *comp.median_grey;
+  if (C > 1 || !comp.median_grey) {
+    for (int y = inner.y; y < inner.y + inner.height; ++y)
+      for (int x = inner.x; x < inner.x + inner.width; ++x)
+        if (inComponent(x, y)) blob_pixels.push_back(pixelAt<C>(image, x, y));
+    level = medianColour<C>(blob_pixels);
+  }
   const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
   if (method == CentreMethod::RimFit) {
     // The component holds the pixels more than (threshold) covered: its radius is a little
@@ -143,12 +150,13 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
 /// The grey fast path: the 8-connected component of pixels in [lo, hi] within `roi` that the
 /// rules pick.
 /// Seeds are looked for on a grid of step `step` (any component with an inscribed disc of
-/// radius ≥ step/√2 has a grid point inside it), then flood-filled. A stamp image marks the
-/// pixels of the component being filled; it is kept between calls so that nothing is cleared.
+/// radius ≥ step/√2 has a grid point inside it), then flood-filled a row span at a time. A stamp
+/// image marks the pixels of the component being filled; it is kept between calls so that nothing
+/// is cleared. The fill also counts the grey levels, for the component's median.
 class GreyComponents {
  public:
   std::optional<Component> pick(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
-                                   int step) {
+                                int step) {
     if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
     std::optional<Component> best;
     filled_.clear();
@@ -156,10 +164,12 @@ class GreyComponents {
       const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
       for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
         if (row[x] < lo || row[x] > hi || seen(static_cast<std::size_t>(y) * grey.cols + x)) continue;
-        const Component c = fill(grey, roi, lo, hi, x, y);
+        Component c = fill(grey, roi, lo, hi, x, y);
         if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px &&
-            (!best || betterPick(rules.pick, c.area_px, c.centroid_px, best->area_px, best->centroid_px)))
+            (!best || betterPick(rules.pick, c.area_px, c.centroid_px, best->area_px, best->centroid_px))) {
+          c.median_grey = median(lo, hi, c.area_px);
           best = c, best_generation_ = generation_;
+        }
       }
     }
     return best;
@@ -171,34 +181,54 @@ class GreyComponents {
 
  private:
   /// The 8-connected component of pixels in [lo, hi] within `roi` that holds (x, y), its pixels
-  /// stamped with a new generation.
+  /// stamped with a new generation and their grey levels counted.
   Component fill(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int x, int y) {
     if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;  // wrapped round
     filled_.push_back(generation_);
-    const int W = grey.cols;
+    std::fill(histogram_.begin() + lo, histogram_.begin() + hi + 1, 0);
+    const int W = grey.cols, left = roi.x, right = roi.x + roi.width - 1;
+    auto inRange = [&](const std::uint8_t* row, int at) { return row[at] >= lo && row[at] <= hi; };
     Component c;
     int x0 = x, x1 = x, y0 = y, y1 = y;
     double sx = 0, sy = 0;
     stack_.assign(1, {x, y});
-    stamp_[static_cast<std::size_t>(y) * W + x] = generation_;
     while (!stack_.empty()) {
       const auto [px, py] = stack_.back();
       stack_.pop_back();
-      ++c.area_px, sx += px, sy += py;
-      x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
-      for (int ny = std::max(py - 1, roi.y); ny <= std::min(py + 1, roi.y + roi.height - 1); ++ny) {
-        const std::uint8_t* row = grey.ptr<std::uint8_t>(ny);
-        for (int nx = std::max(px - 1, roi.x); nx <= std::min(px + 1, roi.x + roi.width - 1); ++nx) {
-          std::uint32_t& stamp = stamp_[static_cast<std::size_t>(ny) * W + nx];
-          if (stamp == generation_ || row[nx] < lo || row[nx] > hi) continue;
-          stamp = generation_;
-          stack_.push_back({nx, ny});
+      std::uint32_t* stamps = &stamp_[static_cast<std::size_t>(py) * W];
+      if (stamps[px] == generation_) continue;  // reached by another span since it was pushed
+      const std::uint8_t* row = grey.ptr<std::uint8_t>(py);
+      // The span of the row through (px, py).
+      int a = px, b = px;
+      while (a > left && inRange(row, a - 1)) --a;
+      while (b < right && inRange(row, b + 1)) ++b;
+      for (int i = a; i <= b; ++i) stamps[i] = generation_, ++histogram_[row[i]];
+      const int n = b - a + 1;
+      c.area_px += n, sx += 0.5 * (a + b) * n, sy += static_cast<double>(py) * n;
+      x0 = std::min(x0, a), x1 = std::max(x1, b), y0 = std::min(y0, py), y1 = std::max(y1, py);
+      // One seed for each run of the rows above and below that touches the span (8-connected:
+      // one pixel beyond each end). A run is stamped whole or not at all.
+      for (const int ny : {py - 1, py + 1}) {
+        if (ny < roi.y || ny >= roi.y + roi.height) continue;
+        const std::uint8_t* next = grey.ptr<std::uint8_t>(ny);
+        const std::uint32_t* next_stamps = &stamp_[static_cast<std::size_t>(ny) * W];
+        for (int i = std::max(a - 1, left); i <= std::min(b + 1, right); ++i) {
+          if (!inRange(next, i)) continue;
+          if (next_stamps[i] != generation_) stack_.push_back({i, ny});
+          while (i + 1 <= std::min(b + 1, right) && inRange(next, i + 1)) ++i;
         }
       }
     }
     c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
     c.centroid_px = {sx / c.area_px, sy / c.area_px};
     return c;
+  }
+  /// The median grey level of the component last filled, of `area_px` pixels in [lo, hi].
+  double median(int lo, int hi, int area_px) const {
+    int below = 0;
+    for (int v = lo; v <= hi; ++v)
+      if ((below += histogram_[v]) * 2 > area_px) return v;
+    return hi;
   }
   /// Whether the pixel belongs to a component already filled in this call.
   bool seen(std::size_t at) const { return std::find(filled_.begin(), filled_.end(), stamp_[at]) != filled_.end(); }
@@ -207,6 +237,7 @@ class GreyComponents {
   std::uint32_t generation_ = 0, best_generation_ = 0;
   std::vector<std::uint32_t> filled_;  // the generations given out in this call
   std::vector<std::pair<int, int>> stack_;
+  std::array<int, 256> histogram_{};
 };
 
 }  // namespace

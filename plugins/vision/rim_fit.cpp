@@ -63,14 +63,16 @@ std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellips
     k = Conic{s[0], s[1], 1 - s[0], s[2] * scale, s[3] * scale, s[4] * scale * scale};
     if (!k.isEllipse()) return std::nullopt;
   } else {
-    Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d Atb = Eigen::Vector3d::Zero();
+    // Kåsa's circle: x² + y² + d x + e y + f = 0 by linear least squares, its 3×3 normal
+    // equations summed by hand.
+    double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0, sxz = 0, syz = 0, sz = 0;
     for (const auto& q : p) {
-      const Eigen::Vector3d row(q.x() / scale, q.y() / scale, 1);
-      AtA.noalias() += row * row.transpose();
-      Atb.noalias() += row * (-(q / scale).squaredNorm());
+      const double x = q.x() / scale, y = q.y() / scale, z = x * x + y * y;
+      sxx += x * x, sxy += x * y, syy += y * y, sx += x, sy += y, sxz += x * z, syz += y * z, sz += z;
     }
-    const Eigen::Vector3d s = AtA.ldlt().solve(Atb);
+    Eigen::Matrix3d AtA;
+    AtA << sxx, sxy, sx, sxy, syy, sy, sx, sy, static_cast<double>(p.size());
+    const Eigen::Vector3d s = AtA.ldlt().solve(Eigen::Vector3d(-sxz, -syz, -sz));
     k = Conic{1, 0, 1, s[0] * scale, s[1] * scale, s[2] * scale * scale};
   }
   if (!k.centre().allFinite()) return std::nullopt;
@@ -82,6 +84,31 @@ double largestGap(const std::vector<double>& angles) {
   double gap = 2 * std::numbers::pi - (angles.back() - angles.front());
   for (std::size_t i = 1; i < angles.size(); ++i) gap = std::max(gap, angles[i] - angles[i - 1]);
   return gap;
+}
+
+/// The distance between two colours (grey: the difference's magnitude, without a square root).
+template <int C>
+float distance(const Colour<C>& a, const Colour<C>& b) {
+  if constexpr (C == 1) return std::abs(a[0] - b[0]);
+  else return (a - b).norm();
+}
+
+/// atan2 to within 1e-5 rad (Abramowitz & Stegun 4.4.49 on the octant), rad in (−π, π]: the rim points'
+/// angles only judge how much of the rim the fit saw.
+double roughAngle(double y, double x) {
+  const double ax = std::abs(x), ay = std::abs(y), lo = std::min(ax, ay), hi = std::max(ax, ay);
+  if (hi == 0) return 0;
+  const double t = lo / hi, t2 = t * t;
+  double a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332 - 0.01172120 * t2)))));
+  if (ay > ax) a = std::numbers::pi / 2 - a;
+  if (x < 0) a = std::numbers::pi - a;
+  return y < 0 ? -a : a;
+}
+
+/// The nearest integer (halves up), without a call into libm.
+int nearestInt(double v) {
+  const int i = static_cast<int>(v + 0.5);
+  return i - (static_cast<double>(i) > v + 0.5);
 }
 
 /// How far from its mean a flat background may stray (noise, shading), grey levels.
@@ -116,19 +143,19 @@ void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
     for (int c = 0; c < C; ++c) run.colour[j][c] = p[c];
   // The ramp begins at the first pixel that is not the marker's colour (within the tolerance for
   // the largest contrast the run shows); the background is the two pixels after the ramp.
-  const float marker_tolerance = flatTolerance((level - run.colour[kRunPixels - 1]).norm());
+  const float marker_tolerance = flatTolerance(distance<C>(level, run.colour[kRunPixels - 1]));
   int ramp = 1;
-  while (ramp < kRunPixels && (run.colour[ramp] - level).norm() <= marker_tolerance) ++ramp;
+  while (ramp < kRunPixels && distance<C>(run.colour[ramp], level) <= marker_tolerance) ++ramp;
   const int first_background = ramp + 2;
   if (first_background + kBackgroundPixels > kRunPixels) return;
   run.length = first_background + kBackgroundPixels;
   run.background = Colour<C>::Zero();
   for (int j = first_background; j < run.length; ++j) run.background += run.colour[j];
   run.background /= static_cast<float>(kBackgroundPixels);
-  const float contrast = (level - run.background).norm();
+  const float contrast = distance<C>(level, run.background);
   run.usable = contrast >= 20;
   for (int j = first_background; j < run.length && run.usable; ++j)
-    run.usable = (run.colour[j] - run.background).norm() <= flatTolerance(contrast);
+    run.usable = distance<C>(run.colour[j], run.background) <= flatTolerance(contrast);
 }
 
 /// The rim's distance from the run's first pixel, or nothing when the run does not cross one
@@ -136,7 +163,7 @@ void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
 template <int C>
 std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
   const Colour<C> span = level - run.background;
-  const float contrast = span.norm(), tolerance = flatTolerance(contrast) / contrast;
+  const float contrast = distance<C>(level, run.background), tolerance = flatTolerance(contrast) / contrast;
   std::array<float, kRunPixels> coverage;  // the pixel as a mix of marker (1) and background (0)
   const int n = run.length;
   for (int j = 0; j < n; ++j) {
@@ -189,18 +216,20 @@ std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
 /// an ellipse when enough points spread round the rim allow its five parameters (off the optical
 /// axis a ball's image is elongated radially by 1/cos of the angle off the axis).
 struct RobustFit {
+  static constexpr int kCircleRounds = 2;
   std::vector<Eigen::Vector2d> kept;
   std::vector<double> kept_angles, residual, sorted;
 
   std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles) {
     kept = points, kept_angles = angles;
     residual.resize(points.size());
-    for (int round = 0; round < 3; ++round) {
+    for (int round = 0; round <= kCircleRounds; ++round) {
       if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
-      const bool ellipse = round == 2 && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
+      const bool last = round == kCircleRounds;
+      const bool ellipse = last && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
       std::optional<Conic> conic = fitConic(kept, ellipse);
       if (!conic && ellipse) conic = fitConic(kept, false);
-      if (!conic || round == 2) return conic;
+      if (!conic || last) return conic;
       for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
       sorted = residual;
       std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
@@ -227,10 +256,10 @@ void placeRuns(const Eigen::Vector2d& c0, double r0, std::vector<Run<C>>& runs) 
   const int y0 = static_cast<int>(std::ceil(c0.y() - h)), y1 = static_cast<int>(std::floor(c0.y() + h));
   // Columns strictly inside ±h, so that a pixel at exactly 45° is crossed once.
   const int x0 = static_cast<int>(std::floor(c0.x() - h)) + 1, x1 = static_cast<int>(std::ceil(c0.x() + h)) - 1;
-  for (int y = y0; y <= y1; ++y) add(static_cast<int>(std::lround(c0.x() + across(y - c0.y()))) - kRunInside, y, 1, 0);
-  for (int x = x1; x >= x0; --x) add(x, static_cast<int>(std::lround(c0.y() + across(x - c0.x()))) - kRunInside, 0, 1);
-  for (int y = y1; y >= y0; --y) add(static_cast<int>(std::lround(c0.x() - across(y - c0.y()))) + kRunInside, y, -1, 0);
-  for (int x = x0; x <= x1; ++x) add(x, static_cast<int>(std::lround(c0.y() - across(x - c0.x()))) + kRunInside, 0, -1);
+  for (int y = y0; y <= y1; ++y) add(nearestInt(c0.x() + across(y - c0.y())) - kRunInside, y, 1, 0);
+  for (int x = x1; x >= x0; --x) add(x, nearestInt(c0.y() + across(x - c0.x())) - kRunInside, 0, 1);
+  for (int y = y1; y >= y0; --y) add(nearestInt(c0.x() - across(y - c0.y())) + kRunInside, y, -1, 0);
+  for (int x = x0; x <= x1; ++x) add(x, nearestInt(c0.y() - across(x - c0.x())) + kRunInside, 0, -1);
 }
 
 template <int C>
@@ -253,11 +282,11 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   // two backgrounds (where the finger meets the table) lies at the rim.
   for (int k = 0; k < n; ++k) {
     Run<C>& run = runs[k];
-    const float tolerance = flatTolerance((level - run.background).norm());
+    const float tolerance = flatTolerance(distance<C>(level, run.background));
     bool same_background = run.usable;
     for (int m : {-1, 1}) {
       const Run<C>& other = runs[(k + m + n) % n];
-      same_background = same_background && other.usable && (other.background - run.background).norm() <= tolerance;
+      same_background = same_background && other.usable && distance<C>(other.background, run.background) <= tolerance;
     }
     if (!same_background) continue;
     if (const auto t = rimAlong<C>(run, level)) run.rim = *t;
@@ -270,12 +299,17 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
     // Relative to the guess: the conic is better conditioned.
     const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
-    double angle = std::atan2(p.y(), p.x());
-    if (angle < -0.75 * std::numbers::pi) angle += 2 * std::numbers::pi;  // the runs start at −45°
+    // Unwrapped: the runs go round the rim once, in order.
+    double angle = roughAngle(p.y(), p.x());
+    if (!w.angles.empty()) {
+      const double turn = angle - w.angles.back();
+      angle = w.angles.back() + (turn > std::numbers::pi ? turn - 2 * std::numbers::pi : turn < -std::numbers::pi ? turn + 2 * std::numbers::pi : turn);
+    }
     w.points.push_back(p), w.angles.push_back(angle);
   }
   // Where the rim is far from the guess, two points either side of a change from rows to columns
-  // may come out of order: put them back (insertion sort, the rest is in order already).
+  // may come out of order: put them back (insertion sort, the rest is in order already). Points
+  // that went more than once round (a rim far from the guess) leave no gap: the fit judges them.
   for (std::size_t i = 1; i < w.angles.size(); ++i)
     for (std::size_t j = i; j > 0 && w.angles[j - 1] > w.angles[j]; --j)
       std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
