@@ -120,7 +120,8 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
 /// From a 0/255 mask over `roi` (OpenCV's components): the component within the area limits
 /// that the rules pick, opened first if asked, and its centre.
 template <int C>
-std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules) {
+std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::Rect& roi, const ComponentRules& rules,
+                                 const std::optional<Eigen::Vector2d>& near) {
   if (rules.open_radius_px > 0) {
     const int k = 2 * rules.open_radius_px + 1;
     cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
@@ -129,12 +130,19 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
   const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
   int best = -1, best_area = 0;
   auto centroid = [&](int i) { return Eigen::Vector2d(centroids.at<double>(i, 0), centroids.at<double>(i, 1)); };
-  for (int i = 1; i < n; ++i) {
+  auto withinLimits = [&](int i) {
     const int area = stats.at<int>(i, cv::CC_STAT_AREA);
-    if (area >= rules.min_area_px && area <= rules.max_area_px &&
-        (best < 0 || betterPick(rules.pick, area, centroid(i), best_area, centroid(best))))
-      best = i, best_area = area;
+    return area >= rules.min_area_px && area <= rules.max_area_px;
+  };
+  if (near) {  // the component under `near` first
+    const cv::Point at(static_cast<int>(std::lround(near->x())) - roi.x, static_cast<int>(std::lround(near->y())) - roi.y);
+    if (cv::Rect(0, 0, labels.cols, labels.rows).contains(at) && labels.at<int>(at) > 0 && withinLimits(labels.at<int>(at)))
+      best = labels.at<int>(at), best_area = stats.at<int>(best, cv::CC_STAT_AREA);
   }
+  const bool chosen = best >= 0;
+  for (int i = 1; i < n && !chosen; ++i)
+    if (withinLimits(i) && (best < 0 || betterPick(rules.pick, stats.at<int>(i, cv::CC_STAT_AREA), centroid(i), best_area, centroid(best))))
+      best = i, best_area = stats.at<int>(i, cv::CC_STAT_AREA);
   if (best < 0) return std::nullopt;
   Component comp;
   comp.box = cv::Rect(stats.at<int>(best, cv::CC_STAT_LEFT) + roi.x, stats.at<int>(best, cv::CC_STAT_TOP) + roi.y,
@@ -156,10 +164,18 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
 class GreyComponents {
  public:
   std::optional<Component> pick(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
-                                int step) {
+                                int step, const std::optional<cv::Point>& near) {
     if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
     std::optional<Component> best;
     filled_.clear();
+    if (near && roi.contains(*near) && grey.at<std::uint8_t>(*near) >= lo && grey.at<std::uint8_t>(*near) <= hi) {
+      Component c = fill(grey, roi, lo, hi, near->x, near->y);
+      if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px) {
+        c.median_grey = median(lo, hi, c.area_px);
+        best_generation_ = generation_;
+        return c;
+      }
+    }
     for (int y = roi.y + step / 2; y < roi.y + roi.height; y += step) {
       const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
       for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
@@ -242,7 +258,8 @@ class GreyComponents {
 
 }  // namespace
 
-std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const BlobRules& rules) {
+std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const BlobRules& rules,
+                             const std::optional<Eigen::Vector2d>& near) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, grey.cols, grey.rows);
   if (roi.area() == 0) return std::nullopt;
   const cv::Mat view = grey(roi);
@@ -255,18 +272,21 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   if (c.open_radius_px > 0) {  // opening needs the whole mask: OpenCV's path
     cv::Mat mask;
     cv::inRange(view, cv::Scalar(lo), cv::Scalar(rules.intensity_max), mask);
-    return blobFromMask<1>(grey, mask, roi, c);
+    return blobFromMask<1>(grey, mask, roi, c, near);
   }
   // A grid fine enough to hit every component of min_area_px that is roughly round (a disc of
   // that area has radius √(A/π) and holds a grid point if the step is ≤ √2 times that).
   const int step = std::max(1, static_cast<int>(std::floor(std::sqrt(2.0 * c.min_area_px / std::numbers::pi))));
   thread_local GreyComponents components;
-  const auto comp = components.pick(grey, roi, lo, rules.intensity_max, c, step);
+  std::optional<cv::Point> near_px;
+  if (near) near_px = cv::Point(static_cast<int>(std::lround(near->x())), static_cast<int>(std::lround(near->y())));
+  const auto comp = components.pick(grey, roi, lo, rules.intensity_max, c, step, near_px);
   if (!comp) return std::nullopt;
   return measure<1>(grey, *comp, [&](int x, int y) { return components.inBest(grey, x, y); }, c.centre);
 }
 
-std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r) {
+std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,
+                                   const std::optional<Eigen::Vector2d>& near) {
   const cv::Rect roi = roi_in & cv::Rect(0, 0, bgr.cols, bgr.rows);
   if (roi.area() == 0) return std::nullopt;
   cv::Mat hsv, mask;
@@ -279,7 +299,7 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, c
     cv::inRange(hsv, cv::Scalar(0, r.saturation_min, r.value_min), cv::Scalar(r.hue_max, r.saturation_max, r.value_max), b);
     mask = a | b;
   }
-  return blobFromMask<3>(bgr, mask, roi, r.component);
+  return blobFromMask<3>(bgr, mask, roi, r.component, near);
 }
 
 }  // namespace rhecs::vision

@@ -69,7 +69,8 @@ struct ColourRules {
 
 /// The blob of BGR pixels within the HSV ranges that the rules pick; its centre as for findBlob, with the
 /// coverage of each edge pixel read off the colour (a mix of marker and background colours).
-std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, const ColourRules& rules);
+std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, const ColourRules& rules,
+                                   const std::optional<Eigen::Vector2d>& near = std::nullopt);
 
 /// The blob within `roi` whose pixels lie in the intensity window, whose area obeys the rules,
 /// that the rules pick (the largest, or by position); its centre by the rules' CentreMethod.
@@ -77,7 +78,11 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 /// of that area always holds a grid point; a thin one may be missed) and flood-filled, so that
 /// the cost follows the grid, not the image.
 /// With an opening, OpenCV's morphology and connected components do the work instead.
-std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules);
+/// `near` (tracking: where the feature was last seen): the component under that pixel, if there
+/// is one within the area limits, is the feature, whatever the pick rule says; so a tracker
+/// follows what it found and need not search its window.
+std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules,
+                             const std::optional<Eigen::Vector2d>& near = std::nullopt);
 
 /// The parameters every blob detector shares: area limits, opening, centre method, tracking window.
 inline StageContract& declareBlobParams(StageContract& c) {
@@ -93,7 +98,8 @@ inline StageContract& declareBlobParams(StageContract& c) {
              "moments: coverage-weighted moments (any shape); rim_fit: an ellipse fitted to the rim (round markers; "
              "unbiased where the marker touches other objects)")
       .choices({"moments", "rim_fit"})
-      .param("tracking", true, "after a detection, search only a window around it; the full frame when lost")
+      .param("tracking", true, "after a detection, follow the component under its last position, within a window around it "
+             "(by the pick rule if none is there); the full frame when lost")
       .param("window_px", 24, "half-size of the tracking window").range(4, 320);
 }
 
@@ -120,7 +126,8 @@ inline StageContract& declareDetectorPorts(StageContract& c, int channels) {
 }
 
 /// One named feature in both views: in a window around its last position when tracking (the
-/// whole image on the first frame and whenever it is lost), found by `find(image, roi)`. The
+/// whole image on the first frame and whenever it is lost), found by `find(image, roi, near)`
+/// (`near`: the last position when tracking). The
 /// shared body of the detector stages declared with declareDetectorPorts and declareBlobParams.
 class FeatureTracker {
  public:
@@ -163,8 +170,8 @@ class FeatureTracker {
       std::optional<Blob> blob;
       if (tracking_ && last_[i])
         blob = find(view, searched & cv::Rect(static_cast<int>(last_[i]->x()) - window_, static_cast<int>(last_[i]->y()) - window_,
-                                              2 * window_ + 1, 2 * window_ + 1));
-      if (!blob) blob = find(view, searched);
+                                              2 * window_ + 1, 2 * window_ + 1), last_[i]);
+      if (!blob) blob = find(view, searched, std::nullopt);
       if (blob) p.at[i] = blob->centre_px, p.valid[i] = true, p.quality[i] = blob->area_px, last_[i] = blob->centre_px;
       else last_[i].reset();
     }

@@ -29,7 +29,9 @@ class ColourSegment : public Stage {
   }
 
   void process(Frame& f) override {
-    tracker_.detect(f, [&](const cv::Mat& bgr, const cv::Rect& roi) { return findColourBlob(bgr, roi, rules_); });
+    tracker_.detect(f, [&](const cv::Mat& bgr, const cv::Rect& roi, const std::optional<Eigen::Vector2d>& near) {
+      return findColourBlob(bgr, roi, rules_, near);
+    });
   }
 
  private:

@@ -164,11 +164,12 @@ template <int C>
 std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
   const Colour<C> span = level - run.background;
   const float contrast = distance<C>(level, run.background), tolerance = flatTolerance(contrast) / contrast;
+  const float per_contrast2 = 1 / (contrast * contrast);
   std::array<float, kRunPixels> coverage;  // the pixel as a mix of marker (1) and background (0)
   const int n = run.length;
   for (int j = 0; j < n; ++j) {
     const Colour<C> p = run.colour[j] - run.background;
-    coverage[j] = p.dot(span) / (contrast * contrast);
+    coverage[j] = p.dot(span) * per_contrast2;
     // In colour a pixel may project onto the marker–background line without being a mix of the
     // two (the table seen between a red ball and a dark finger looks 80 % red in that projection):
     // every pixel must lie on the line.
@@ -188,21 +189,21 @@ std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
   // lighter than the finger, moves the ½ point out to the finger and shows as coverage short of 1
   // within a pixel inside it. Pixels judged whole or empty count as exactly that: their noise
   // does not move the rim.
+  // (Without branches: which case a pixel falls in depends on the noise, and mispredicted
+  // branches were most of this function's cost.)
   float sum = 0;
   int partial = 0;
+  bool clean = true;
   for (int j = 0; j < n; ++j) {
     const float d = static_cast<float>(j) - t_half, c = coverage[j];
-    if (d <= -1.0f) {
-      if (c < 1 - tolerance) return std::nullopt;
-      sum += 1;
-    } else if (d >= 1.25f) {
-      if (std::abs(c) > tolerance) return std::nullopt;
-    } else {
-      if (c < -tolerance || c > 1 + tolerance) return std::nullopt;
-      sum += c;
-      partial += c > 0.2f && c < 0.8f;
-    }
+    const bool whole = d <= -1.0f, empty = d >= 1.25f, ramp = !whole && !empty;
+    clean &= !whole || c >= 1 - tolerance;
+    clean &= !empty || std::abs(c) <= tolerance;
+    clean &= !ramp || (c >= -tolerance && c <= 1 + tolerance);
+    sum += whole ? 1.0f : ramp ? c : 0.0f;
+    partial += ramp && c > 0.2f && c < 0.8f;
   }
+  if (!clean) return std::nullopt;
   // ... and one ramp, not two: a straight edge leaves at most one pixel of a row between 0.2 and
   // 0.8 covered; a strip of a third surface between marker and background (the table's edge seen
   // just past the rim, the table between the ball and the finger) leaves two or more.
@@ -224,9 +225,10 @@ struct RobustFit {
     kept = points, kept_angles = angles;
     residual.resize(points.size());
     for (int round = 0; round <= kCircleRounds; ++round) {
-      if (kept.size() < 8 || largestGap(kept_angles) > std::numbers::pi) return std::nullopt;
+      const double gap = kept.size() < 8 ? 2 * std::numbers::pi : largestGap(kept_angles);
+      if (gap > std::numbers::pi) return std::nullopt;
       const bool last = round == kCircleRounds;
-      const bool ellipse = last && kept.size() >= 20 && largestGap(kept_angles) < 0.85 * std::numbers::pi;
+      const bool ellipse = last && kept.size() >= 20 && gap < 0.85 * std::numbers::pi;
       std::optional<Conic> conic = fitConic(kept, ellipse);
       if (!conic && ellipse) conic = fitConic(kept, false);
       if (!conic || last) return conic;
@@ -315,14 +317,11 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
       std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
   const std::optional<Conic> conic = w.robust(w.points, w.angles);
   if (!conic) return std::nullopt;
-  double ss = 0;
-  for (const auto& p : w.robust.kept) ss += conic->distance(p) * conic->distance(p);
   RimFit r;
   r.centre_px = c0 + conic->centre();
   r.semi_axes_px = conic->semiAxes();
   r.runs_read = n;
   r.runs_used = static_cast<int>(w.robust.kept.size());
-  r.rms_residual_px = std::sqrt(ss / static_cast<double>(w.robust.kept.size()));
   if (!r.centre_px.allFinite() || (r.centre_px - c0).norm() > 0.5 * r0 + 1) return std::nullopt;
   return r;
 }

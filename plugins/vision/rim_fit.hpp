@@ -18,7 +18,6 @@ struct RimFit {
   Eigen::Vector2d semi_axes_px;
   int runs_read = 0;          ///< rows and columns read across the rim
   int runs_used = 0;          ///< of those, the ones whose rim point the final fit kept
-  double rms_residual_px = 0;
 };
 
 /// Fits the rim of a marker of colour `level` (grey: first component; BGR: all three) whose

@@ -30,7 +30,9 @@ class Threshold : public Stage {
   }
 
   void process(Frame& f) override {
-    tracker_.detect(f, [&](const cv::Mat& grey, const cv::Rect& roi) { return findBlob(grey, roi, rules_); });
+    tracker_.detect(f, [&](const cv::Mat& grey, const cv::Rect& roi, const std::optional<Eigen::Vector2d>& near) {
+      return findBlob(grey, roi, rules_, near);
+    });
   }
 
  private:

@@ -74,7 +74,7 @@ void TrackingWindowDetection(benchmark::State& state) {
   const Eigen::Vector2d at = scene().truth(scene().finger.forward(scene().state.joints_rad));
   const cv::Rect window(static_cast<int>(at.x()) - 24, static_cast<int>(at.y()) - 24, 49, 49);
   const vision::BlobRules rules = tipRules(state);
-  for (auto _ : state) benchmark::DoNotOptimize(vision::findBlob(grey, window, rules));
+  for (auto _ : state) benchmark::DoNotOptimize(vision::findBlob(grey, window, rules, at));
   state.SetLabel(centreLabel(state));
 }
 BENCHMARK(TrackingWindowDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
@@ -102,8 +102,8 @@ const Sequence& sequence() {
 }
 
 void TrackingAlongASequence(benchmark::State& state) {
-  // What vision.threshold does per camera and frame when tracking: a 49×49 window around the
-  // last position. Time per frame, and the RMS error against the truth as a counter.
+  // What vision.threshold does per camera and frame when tracking: the component under the last
+  // position, in a 49×49 window around it. Time per frame, and the RMS error against the truth as a counter.
   const Sequence& seq = sequence();
   const vision::BlobRules rules = tipRules(state);
   double sum_sq = 0;
@@ -112,7 +112,7 @@ void TrackingAlongASequence(benchmark::State& state) {
     Eigen::Vector2d last = seq.truth[0];
     for (std::size_t f = 0; f < seq.frames.size(); ++f) {
       const auto blob = vision::findBlob(vision::asMat(seq.frames[f]),
-                                         cv::Rect(static_cast<int>(last.x()) - 24, static_cast<int>(last.y()) - 24, 49, 49), rules);
+                                         cv::Rect(static_cast<int>(last.x()) - 24, static_cast<int>(last.y()) - 24, 49, 49), rules, last);
       if (!blob) state.SkipWithError("lost");
       last = blob->centre_px;
       sum_sq += (last - seq.truth[f]).squaredNorm(), ++n;
