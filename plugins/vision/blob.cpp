@@ -28,13 +28,27 @@ Eigen::Matrix<double, C, 1> pixelAt(const cv::Mat& im, int x, int y) {
 template <int C>
 Eigen::Matrix<double, C, 1> medianColour(std::vector<Eigen::Matrix<double, C, 1>>& v) {
   Eigen::Matrix<double, C, 1> m;
-  std::vector<double> channel(v.size());
+  thread_local std::vector<double> channel;
+  channel.resize(v.size());
   for (int c = 0; c < C; ++c) {
     for (std::size_t i = 0; i < v.size(); ++i) channel[i] = v[i][c];
     std::nth_element(channel.begin(), channel.begin() + static_cast<long>(channel.size() / 2), channel.end());
     m[c] = channel.empty() ? 0 : channel[channel.size() / 2];
   }
   return m;
+}
+
+/// The 3×3 dilation (or erosion) of a 0/1 mask stored with a border of one zero pixel all round
+/// (`stride` = its width + 2), outside it 0; separable: rows, then columns. The border stays 0.
+void morph3x3(const std::vector<std::uint8_t>& in, int stride, bool dilate, std::vector<std::uint8_t>& out) {
+  thread_local std::vector<std::uint8_t> rows;
+  rows.assign(in.size(), 0), out.assign(in.size(), 0);
+  const std::size_t n = in.size(), s = static_cast<std::size_t>(stride);
+  for (std::size_t i = 1; i + 1 < n; ++i) rows[i] = dilate ? (in[i - 1] | in[i] | in[i + 1]) : (in[i - 1] & in[i] & in[i + 1]);
+  for (std::size_t i = s; i + s < n; ++i) {
+    if (i % s == 0 || i % s == s - 1) continue;  // the border
+    out[i] = dilate ? (rows[i - s] | rows[i] | rows[i + s]) : (rows[i - s] & rows[i] & rows[i + s]);
+  }
 }
 
 /// One connected component of the mask: where it is, how big, and its plain centroid.
@@ -84,26 +98,35 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
       if (!near.contains({x, y})) ring.push_back(pixelAt<C>(image, x, y));
   const Colour background = medianColour<C>(ring);
   if ((level - background).norm() < 1) return std::nullopt;
-  // The component and the ring of pixels touching it: only they can be partly covered by it.
-  cv::Mat region = cv::Mat::zeros(near.height, near.width, CV_8U);
-  for (int y = near.y; y < near.y + near.height; ++y)
-    for (int x = near.x; x < near.x + near.width; ++x)
-      if (inComponent(x, y)) region.at<std::uint8_t>(y - near.y, x - near.x) = 255;
-  cv::dilate(region, region, cv::Mat::ones(3, 3, CV_8U));
+  // The component and the ring of pixels touching it (its 3×3 dilation over `near`): only they
+  // can be partly covered by it. Its 3×3 erosion, the core, has no edge within a pixel: the
+  // marker covers it whole, and the ring's median is as good a background there as any.
+  const int W = near.width + 2, H = near.height + 2;  // with a border of one pixel
+  thread_local std::vector<std::uint8_t> in, region, core;
+  in.assign(static_cast<std::size_t>(W) * H, 0);
+  for (int y = 0; y < near.height; ++y)
+    for (int x = 0; x < near.width; ++x) in[static_cast<std::size_t>(y + 1) * W + x + 1] = inComponent(near.x + x, near.y + y);
+  morph3x3(in, W, true, region);
+  morph3x3(in, W, false, core);
+  // (x, y) relative to near's corner, as far as one pixel outside it.
+  auto inRegion = [&](int x, int y) {
+    return x >= -1 && y >= -1 && x <= near.width && y <= near.height && region[static_cast<std::size_t>(y + 1) * W + x + 1];
+  };
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
-      if (!region.at<std::uint8_t>(y - near.y, x - near.x)) continue;
-      const double dx = x - cx, dy = y - cy, r = std::sqrt(dx * dx + dy * dy);
+      const std::size_t at = static_cast<std::size_t>(y - near.y + 1) * W + (x - near.x + 1);
+      if (!region[at]) continue;
       Colour b = background;
-      if (r > 0.5) {
+      const double dx = x - cx, dy = y - cy, r = std::sqrt(dx * dx + dy * dy);
+      if (!core[at] && r > 0.5) {
+        const double ux = dx / r, uy = dy / r;
         for (double t = 1.0; t <= 6.0; t += 0.5) {
-          const double fx = x + t * dx / r + 0.5, fy = y + t * dy / r + 0.5;  // rounded by truncation, ≥ 0
+          const double fx = x + t * ux + 0.5, fy = y + t * uy + 0.5;  // rounded by truncation, ≥ 0
           if (fx < 0 || fy < 0) break;
           const int bx = static_cast<int>(fx), by = static_cast<int>(fy);
           if (bx >= image.cols || by >= image.rows) break;
-          const int rx = bx - near.x, ry = by - near.y;
-          if (rx >= 0 && ry >= 0 && rx < near.width && ry < near.height && region.at<std::uint8_t>(ry, rx)) continue;
+          if (inRegion(bx - near.x, by - near.y)) continue;
           b = pixelAt<C>(image, bx, by);
           break;
         }

@@ -41,13 +41,10 @@ struct Conic {
 
 /// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
 /// depend on the rotation of the axes), or a circle (a = c = 1, b = 0). Solved by the normal
-/// equations of fixed size, on coordinates divided by their RMS radius so that x², x and 1 are
-/// of one order: this runs three times per marker per frame.
-std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse) {
-  double r2 = 0;
-  for (const auto& q : p) r2 += q.squaredNorm();
-  const double scale = std::sqrt(r2 / static_cast<double>(p.size()));
-  if (!(scale > 0)) return std::nullopt;
+/// equations of fixed size, on coordinates divided by `scale` (about the points' distance from
+/// the origin) so that x², x and 1 are of one order: this runs up to three times per marker per
+/// frame.
+std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse, double scale) {
   Conic k;
   if (ellipse) {
     Eigen::Matrix<double, 5, 5> AtA = Eigen::Matrix<double, 5, 5>::Zero();
@@ -221,7 +218,9 @@ struct RobustFit {
   std::vector<Eigen::Vector2d> kept;
   std::vector<double> kept_angles, residual, sorted;
 
-  std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles) {
+  /// `points` relative to a guess of the centre, about `radius` from it.
+  std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles,
+                                  double radius) {
     kept = points, kept_angles = angles;
     residual.resize(points.size());
     for (int round = 0; round <= kCircleRounds; ++round) {
@@ -229,16 +228,19 @@ struct RobustFit {
       if (gap > std::numbers::pi) return std::nullopt;
       const bool last = round == kCircleRounds;
       const bool ellipse = last && kept.size() >= 20 && gap < 0.85 * std::numbers::pi;
-      std::optional<Conic> conic = fitConic(kept, ellipse);
-      if (!conic && ellipse) conic = fitConic(kept, false);
+      std::optional<Conic> conic = fitConic(kept, ellipse, radius);
+      if (!conic && ellipse) conic = fitConic(kept, false, radius);
       if (!conic || last) return conic;
       for (std::size_t i = 0; i < points.size(); ++i) residual[i] = std::abs(conic->distance(points[i]));
       sorted = residual;
       std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
       const double limit = std::max(0.045, 2.5 * 1.4826 * sorted[sorted.size() / 2]);
+      const std::size_t before = kept.size();
       kept.clear(), kept_angles.clear();
       for (std::size_t i = 0; i < points.size(); ++i)
         if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+      // The same points again would give the same circle: straight to the last fit.
+      if (kept.size() == before && round < kCircleRounds - 1) round = kCircleRounds - 1;
     }
     return std::nullopt;
   }
@@ -315,7 +317,7 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   for (std::size_t i = 1; i < w.angles.size(); ++i)
     for (std::size_t j = i; j > 0 && w.angles[j - 1] > w.angles[j]; --j)
       std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
-  const std::optional<Conic> conic = w.robust(w.points, w.angles);
+  const std::optional<Conic> conic = w.robust(w.points, w.angles, r0);
   if (!conic) return std::nullopt;
   RimFit r;
   r.centre_px = c0 + conic->centre();
