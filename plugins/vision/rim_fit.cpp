@@ -282,42 +282,68 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   const int n = static_cast<int>(runs.size());
   if (n < 8) return std::nullopt;
   for (Run<C>& run : runs) readRun<C>(image, level, run);
-  // The rim along each usable run whose neighbours see the same background: no boundary between
-  // two backgrounds (where the finger meets the table) lies at the rim.
-  for (int k = 0; k < n; ++k) {
-    Run<C>& run = runs[k];
-    const float tolerance = flatTolerance(distance<C>(level, run.background));
-    bool same_background = run.usable;
-    for (int m : {-1, 1}) {
-      const Run<C>& other = runs[(k + m + n) % n];
-      same_background = same_background && other.usable && distance<C>(other.background, run.background) <= tolerance;
+  // The marker's background: the one most of its rim is seen against (the median of the runs'
+  // backgrounds, channel by channel). Where another one shows (the finger, attached by its stalk
+  // at the top of the fingertip ball), something touches the marker: the pixels at the rim there
+  // may hold a third surface (the stalk, a strip of table) that no two-colour mix explains.
+  Colour<C> background;
+  {
+    thread_local std::vector<float> channel;
+    for (int c = 0; c < C; ++c) {
+      channel.clear();
+      for (const Run<C>& run : runs)
+        if (run.usable) channel.push_back(run.background[c]);
+      if (channel.empty()) return std::nullopt;
+      std::nth_element(channel.begin(), channel.begin() + static_cast<long>(channel.size() / 2), channel.end());
+      background[c] = channel[channel.size() / 2];
     }
-    if (!same_background) continue;
-    if (const auto t = rimAlong<C>(run, level)) run.rim = *t;
   }
-  // A run next to one that failed is not trusted either: whatever spoilt that one (the finger's
-  // edge, a third surface) may reach into the pixels this one crosses.
-  w.points.clear(), w.angles.clear();
-  for (int k = 0; k < n; ++k) {
-    const Run<C>& run = runs[k];
-    if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
-    // Relative to the guess: the conic is better conditioned.
-    const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
-    // Unwrapped: the runs go round the rim once, in order.
-    double angle = roughAngle(p.y(), p.x());
-    if (!w.angles.empty()) {
-      const double turn = angle - w.angles.back();
-      angle = w.angles.back() + (turn > std::numbers::pi ? turn - 2 * std::numbers::pi : turn < -std::numbers::pi ? turn + 2 * std::numbers::pi : turn);
+  // The rim along each usable run that sees the marker's background, as its neighbours do: no
+  // boundary between two backgrounds lies at the rim. Where that leaves too little rim to fit,
+  // the runs against the other backgrounds are taken too.
+  std::optional<Conic> conic;
+  for (const bool only_the_marker_background : {true, false}) {
+    bool left_out = false;
+    for (int k = 0; k < n; ++k) {
+      Run<C>& run = runs[k];
+      run.rim = -1;
+      const float tolerance = flatTolerance(distance<C>(level, run.background));
+      bool same_background = run.usable;
+      if (only_the_marker_background && same_background && distance<C>(run.background, background) > tolerance)
+        same_background = false, left_out = true;
+      for (int m : {-1, 1}) {
+        const Run<C>& other = runs[(k + m + n) % n];
+        same_background = same_background && other.usable && distance<C>(other.background, run.background) <= tolerance;
+      }
+      if (!same_background) continue;
+      if (const auto t = rimAlong<C>(run, level)) run.rim = *t;
     }
-    w.points.push_back(p), w.angles.push_back(angle);
+    // A run next to one that failed is not trusted either: whatever spoilt that one (the finger's
+    // edge, a third surface) may reach into the pixels this one crosses.
+    w.points.clear(), w.angles.clear();
+    for (int k = 0; k < n; ++k) {
+      const Run<C>& run = runs[k];
+      if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
+      // Relative to the guess: the conic is better conditioned.
+      const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
+      // Unwrapped: the runs go round the rim once, in order.
+      double angle = roughAngle(p.y(), p.x());
+      if (!w.angles.empty()) {
+        const double turn = angle - w.angles.back();
+        angle = w.angles.back() + (turn > std::numbers::pi ? turn - 2 * std::numbers::pi : turn < -std::numbers::pi ? turn + 2 * std::numbers::pi : turn);
+      }
+      w.points.push_back(p), w.angles.push_back(angle);
+    }
+    // Where the rim is far from the guess, two points either side of a change from rows to
+    // columns may come out of order: put them back (insertion sort, the rest is in order
+    // already). Points that went more than once round (a rim far from the guess) leave no gap:
+    // the fit judges them.
+    for (std::size_t i = 1; i < w.angles.size(); ++i)
+      for (std::size_t j = i; j > 0 && w.angles[j - 1] > w.angles[j]; --j)
+        std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
+    conic = w.robust(w.points, w.angles, r0);
+    if (conic || !left_out) break;
   }
-  // Where the rim is far from the guess, two points either side of a change from rows to columns
-  // may come out of order: put them back (insertion sort, the rest is in order already). Points
-  // that went more than once round (a rim far from the guess) leave no gap: the fit judges them.
-  for (std::size_t i = 1; i < w.angles.size(); ++i)
-    for (std::size_t j = i; j > 0 && w.angles[j - 1] > w.angles[j]; --j)
-      std::swap(w.angles[j - 1], w.angles[j]), std::swap(w.points[j - 1], w.points[j]);
-  const std::optional<Conic> conic = w.robust(w.points, w.angles, r0);
   if (!conic) return std::nullopt;
   RimFit r;
   r.centre_px = c0 + conic->centre();
