@@ -37,12 +37,13 @@ TEST(Perception, ThresholdingFindsTheMarkersToSubPixelAccuracy) {
   EXPECT_LT(m["errors.object_marker.max_mm"], 0.2);
   EXPECT_EQ(m["errors.object_marker.cam1.detected"], 1.0);
   // The fingertip ball, whose rim meets both the table and the dark finger, by its rim fit:
-  // 0.017 / 0.019 px RMS measured along the path. The few frames where the finger's links pass
-  // right by the ball (11 of 360 over 0.05 px) reach 0.10 px.
-  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.03);
-  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.03);
-  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.15);
-  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.15);
+  // 0.013 / 0.015 px RMS measured along the path, 0.042 / 0.065 px at worst, where the finger's
+  // links pass right by the ball. (Before the fit preferred the ball's own background, frames
+  // with the stalk and link at the rim reached 0.24 px.)
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.02);
+  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.02);
+  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.08);
+  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.08);
   EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
 }
 
@@ -63,12 +64,12 @@ TEST(Perception, ColourSegmentationFindsTheSameMarkers) {
   EXPECT_LT(m["errors.object_marker.cam2.max_px"], 0.05);
   EXPECT_EQ(m["errors.fingertip.cam1.detected"], 1.0);
   EXPECT_EQ(m["errors.fingertip.cam2.detected"], 1.0);
-  // The red ball by its rim fit, each sample required to be a mix of ball and background colour:
-  // 0.014 / 0.013 px RMS, 0.054 / 0.040 px max measured noise-free.
-  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.03);
-  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.03);
-  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.1);
-  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.1);
+  // The red ball by its rim fit, each pixel required to be a mix of ball and background colour:
+  // 0.010 / 0.013 px RMS, 0.046 / 0.049 px max measured noise-free.
+  EXPECT_LT(m["errors.fingertip.cam1.rms_px"], 0.02);
+  EXPECT_LT(m["errors.fingertip.cam2.rms_px"], 0.02);
+  EXPECT_LT(m["errors.fingertip.cam1.max_px"], 0.08);
+  EXPECT_LT(m["errors.fingertip.cam2.max_px"], 0.08);
 }
 
 TEST(Perception, TheCornerTrackerStartsFromASeedDetection) {

@@ -194,7 +194,8 @@ TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
 TEST(BlobRules, PositionRulesPickAmongBlobsOfTheSameIntensity) {
   // Three bright discs on a grey ground: a big one in the middle, a small one high and left, a
   // small one low and right. Each rule picks its disc (to 0.05 px: moments of exact coverage),
-  // in both the grid-seeded path and OpenCV's (with an opening), and a region narrows the search.
+  // in both the grid-seeded path and OpenCV's (with an opening), a region narrows the search and
+  // a tracker keeps the disc it follows.
   cv::Mat im(120, 160, CV_8U, cv::Scalar(100));
   const Eigen::Vector2d big(80.3, 60.6), high_left(30.2, 20.7), low_right(130.6, 100.4);
   for (const auto& [c, r] : {std::pair{big, 9.0}, std::pair{high_left, 5.0}, std::pair{low_right, 5.0}}) {
@@ -219,5 +220,14 @@ TEST(BlobRules, PositionRulesPickAmongBlobsOfTheSameIntensity) {
     EXPECT_LT((found(vision::Pick::Lowest, all) - low_right).norm(), 0.05) << open_radius;
     EXPECT_LT((found(vision::Pick::Rightmost, all) - low_right).norm(), 0.05) << open_radius;
     EXPECT_LT((found(vision::Pick::Largest, cv::Rect(100, 70, 60, 50)) - low_right).norm(), 0.05) << open_radius;
+    // Tracking: the component under the last position, whatever the pick rule says; the rule
+    // again where that position is on the ground.
+    rules.component.pick = vision::Pick::Largest;
+    const auto tracked = vision::findBlob(im, all, rules, Eigen::Vector2d(31.4, 19.6));
+    ASSERT_TRUE(tracked);
+    EXPECT_LT((tracked->centre_px - high_left).norm(), 0.05) << open_radius;
+    const auto lost = vision::findBlob(im, all, rules, Eigen::Vector2d(60, 100));
+    ASSERT_TRUE(lost);
+    EXPECT_LT((lost->centre_px - big).norm(), 0.05) << open_radius;
   }
 }
