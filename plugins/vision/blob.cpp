@@ -43,12 +43,13 @@ Eigen::Matrix<double, C, 1> medianColour(std::vector<Eigen::Matrix<double, C, 1>
 void morph3x3(const std::vector<std::uint8_t>& in, int stride, bool dilate, std::vector<std::uint8_t>& out) {
   thread_local std::vector<std::uint8_t> rows;
   rows.assign(in.size(), 0), out.assign(in.size(), 0);
-  const std::size_t n = in.size(), s = static_cast<std::size_t>(stride);
-  for (std::size_t i = 1; i + 1 < n; ++i) rows[i] = dilate ? (in[i - 1] | in[i] | in[i + 1]) : (in[i - 1] & in[i] & in[i + 1]);
-  for (std::size_t i = s; i + s < n; ++i) {
-    if (i % s == 0 || i % s == s - 1) continue;  // the border
-    out[i] = dilate ? (rows[i - s] | rows[i] | rows[i + s]) : (rows[i - s] & rows[i] & rows[i + s]);
-  }
+  const std::size_t s = static_cast<std::size_t>(stride), height = in.size() / s;
+  for (std::size_t y = 1; y + 1 < height; ++y)
+    for (std::size_t i = y * s + 1; i < (y + 1) * s - 1; ++i)
+      rows[i] = dilate ? (in[i - 1] | in[i] | in[i + 1]) : (in[i - 1] & in[i] & in[i + 1]);
+  for (std::size_t y = 1; y + 1 < height; ++y)
+    for (std::size_t i = y * s + 1; i < (y + 1) * s - 1; ++i)
+      out[i] = dilate ? (rows[i - s] | rows[i] | rows[i + s]) : (rows[i - s] & rows[i] & rows[i + s]);
 }
 
 /// One connected component of the mask: where it is, how big, and its plain centroid.
