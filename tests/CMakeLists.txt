@@ -36,7 +36,7 @@ rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/tes
 target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
 rhecs_test(test_cli integration/test_cli.cpp)
 rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp)
-target_link_libraries(test_domain PRIVATE opencv_core opencv_calib3d)
+target_link_libraries(test_domain PRIVATE rhecs_geometry_model opencv_calib3d)
 
 # A plugin built out of tree against the installed package, run by the installed tool.
 add_test(NAME out_of_tree_plugin
@@ -64,7 +64,7 @@ rhecs_test(test_perception integration/test_perception.cpp)
 add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eval)
 
 add_executable(bench_vision bench/bench_vision.cpp)
-target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_sim_model benchmark::benchmark)
+target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_geometry_model rhecs_sim_model benchmark::benchmark)
 # The vpDot2 comparison, only where ViSP is installed: it is a peer to measure, not a dependency.
 find_package(VISP QUIET)
 if(VISP_FOUND)

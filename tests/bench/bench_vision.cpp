@@ -14,6 +14,7 @@
 #endif
 
 #include "blob.hpp"
+#include "dlt.hpp"
 #include "edge_tracker.hpp"
 #include "rim_fit.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
@@ -170,15 +171,18 @@ void Triangulation(benchmark::State& state) {
   const Eigen::Vector4d g = *rig.observe(DefaultRig::workspaceCentre());
   const Eigen::Vector2d s1 = undistortSensor(rig.camera[0].pixelToSensor(g.head<2>()), rig.camera[0].intrinsics().kappa_per_m2);
   const Eigen::Vector2d s2 = undistortSensor(rig.camera[1].pixelToSensor(g.tail<2>()), rig.camera[1].intrinsics().kappa_per_m2);
+  const geometry::DltTriangulation dlt(rig);
   for (auto _ : state) {
     if (state.range(0) == 0)
       benchmark::DoNotOptimize(triangulateMidpoint(rig.camera[0].rayThroughSensor(s1), rig.camera[1].rayThroughSensor(s2)));
-    else
+    else if (state.range(0) == 1)
       benchmark::DoNotOptimize(triangulateOptimal(rig, s1, s2));
+    else
+      benchmark::DoNotOptimize(dlt(s1, s2));
   }
-  state.SetLabel(state.range(0) == 0 ? "midpoint" : "optimal (Lindstrom niter2)");
+  state.SetLabel(state.range(0) == 0 ? "midpoint" : state.range(0) == 1 ? "optimal (Lindstrom niter2)" : "dlt (cv::triangulatePoints)");
 }
-BENCHMARK(Triangulation)->Arg(0)->Arg(1);
+BENCHMARK(Triangulation)->Arg(0)->Arg(1)->Arg(2);
 
 }  // namespace
 

@@ -4,6 +4,7 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "dlt.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "rhecs/domain/triangulation.hpp"
 
@@ -42,19 +43,17 @@ TEST(Triangulation, ExactPixelsThroughTheExactRigGiveThePoint) {
   }
 }
 
-TEST(Triangulation, MidpointAgreesWithOpenCvDlt) {
+TEST(Triangulation, MidpointAndRhecsDltAgreeWithOpenCvDlt) {
   const StereoRig rig = DefaultRig::rig();
-  // OpenCV's projection matrices in normalised coordinates: P = [R_cv | t] with R_cv = Rᵀ.
-  cv::Matx34d P[2];
-  for (int c = 0; c < 2; ++c)
-    for (int r = 0; r < 3; ++r) {
-      for (int k = 0; k < 3; ++k) P[c](r, k) = rig.camera[c].pose().R(k, r);
-      P[c](r, 3) = rig.camera[c].pose().T[r];
-    }
+  // OpenCV's projection matrices in normalised coordinates: P = [R_cv | t] with R_cv = Rᵀ; 300
+  // points through cv::triangulatePoints at once, against the midpoint and against
+  // geometry.triangulate_dlt's own DLT (which must be OpenCV's, to rounding).
+  const cv::Matx34d P[2] = {geometry::normalisedProjection(rig.camera[0]), geometry::normalisedProjection(rig.camera[1])};
+  const geometry::DltTriangulation rhecs_dlt(rig);
   std::normal_distribution<double> noise(0, 0.3);  // px
   for (double sigma : {0.0, 1.0}) {
     std::vector<cv::Point2d> a, b;
-    std::vector<Eigen::Vector3d> mids;
+    std::vector<Eigen::Vector3d> mids, ours;
     for (int i = 0; i < 300; ++i) {
       const Eigen::Vector4d g = *rig.observe(workspacePoint()) + sigma * Eigen::Vector4d(noise(rng), noise(rng), noise(rng), noise(rng));
       const Eigen::Vector2d s1 = sensorOf(rig.camera[0], g.head<2>()), s2 = sensorOf(rig.camera[1], g.tail<2>());
@@ -62,6 +61,7 @@ TEST(Triangulation, MidpointAgreesWithOpenCvDlt) {
       a.emplace_back(s1.x() / f, s1.y() / f);
       b.emplace_back(s2.x() / f, s2.y() / f);
       mids.push_back(*triangulateMidpoint(rig.camera[0].rayThroughSensor(s1), rig.camera[1].rayThroughSensor(s2)).point_m);
+      ours.push_back(*rhecs_dlt(s1, s2).point_m);
     }
     cv::Mat X;
     cv::triangulatePoints(P[0], P[1], a, b, X);
@@ -71,6 +71,8 @@ TEST(Triangulation, MidpointAgreesWithOpenCvDlt) {
       // Exact data: the same point. Noisy data: different criteria (algebraic vs geometric),
       // the same point to well within the error itself (~0.1 mm per 0.3 px here).
       EXPECT_LT((dlt - mids[i]).norm(), sigma == 0 ? 1e-9 : 2e-5);
+      // The same algorithm: the same point to rounding (1e-12 m, a point 1 m away).
+      EXPECT_LT((dlt - ours[i]).norm(), 1e-12);
     }
   }
 }
@@ -121,4 +123,15 @@ TEST(Triangulation, ParallelRaysAndPointsBehindAreErrorsNotNaN) {
   t = triangulateMidpoint(e, f);
   EXPECT_FALSE(t.ok());
   EXPECT_EQ(t.reason, "the rays meet behind a camera");
+  // The DLT on the rig, with both sensor points looking along one world direction: no point.
+  const StereoRig rig = DefaultRig::rig();
+  const Eigen::Vector3d along(-1, 0.05, -0.3);
+  Eigen::Vector2d s[2];
+  for (int c = 0; c < 2; ++c) {
+    const Eigen::Vector3d in_camera = rig.camera[c].pose().R.transpose() * along;  // directions ignore T
+    s[c] = rig.camera[c].intrinsics().focal_m * in_camera.head<2>() / in_camera.z();
+  }
+  t = geometry::DltTriangulation(rig)(s[0], s[1]);
+  EXPECT_FALSE(t.ok());
+  EXPECT_EQ(t.reason, "point at infinity");
 }
