@@ -14,6 +14,7 @@ add_library(rhecs_core SHARED
   src/domain/finger_kinematics_io.cpp
   src/domain/stereo_rig.cpp
   src/domain/triangulation.cpp
+  src/domain/control.cpp
 )
 add_library(rhecs::core ALIAS rhecs_core)
 set_target_properties(rhecs_core PROPERTIES OUTPUT_NAME rhecs_core EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION 0)

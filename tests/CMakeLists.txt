@@ -35,7 +35,8 @@ endfunction()
 rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
 target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
 rhecs_test(test_cli integration/test_cli.cpp)
-rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp)
+rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp
+  unit/test_control.cpp)
 target_link_libraries(test_domain PRIVATE rhecs_geometry_model opencv_calib3d)
 
 # A plugin built out of tree against the installed package, run by the installed tool.
