@@ -127,11 +127,13 @@ class Sink : public Recorded {
         .optionalInput<std::int64_t>("extra", "optional second value")
         .param("throw_at", -1, "throw on this frame (-1: never)")
         .param("sigint_at", -1, "raise SIGINT on this frame (-1: never)")
+        .param("end_at", -1, "end the run after this frame (-1: never)")
         .param("sleep_us", 0.0, "sleep per frame").min(0).unit("us")
         .param("hold_first_until_in_flight", 0, "on frame 0, wait (up to 5 s) until this many frames are in flight").min(0);
   }
   explicit Sink(const Config& c)
       : Recorded(c), throw_at_(c.param<std::int64_t>("throw_at")), sigint_at_(c.param<std::int64_t>("sigint_at")),
+        end_at_(c.param<std::int64_t>("end_at")),
         sleep_us_(c.param<double>("sleep_us")), hold_(c.param<int>("hold_first_until_in_flight")) {}
   void process(Frame& f) override {
     Probe::get().seen(name_, f.index(), f.time_s());
@@ -146,12 +148,13 @@ class Sink : public Recorded {
     if (static_cast<std::int64_t>(f.index()) == sigint_at_) std::raise(SIGINT);
     if (static_cast<std::int64_t>(f.index()) == throw_at_)
       throw std::runtime_error("boom at frame " + std::to_string(f.index()));
+    if (static_cast<std::int64_t>(f.index()) == end_at_) f.endOfStream();
     ++count_;
   }
   Metrics summary() const override { return {{"frames_seen", static_cast<double>(count_)}}; }
 
  private:
-  std::int64_t throw_at_, sigint_at_;
+  std::int64_t throw_at_, sigint_at_, end_at_;
   double sleep_us_;
   int hold_;
   std::uint64_t count_ = 0;

@@ -152,6 +152,22 @@ TEST(Engine, SourceEndOfStreamEndsTheRun) {
   EXPECT_EQ(Probe::get().order("sink"), iota(25));
 }
 
+TEST(Engine, AnyStageCanEndTheRunAfterItsFrame) {
+  // A task that is done: its last frame goes on downstream, no new frame starts. With frames in
+  // flight, those already admitted finish (at most max_in_flight − 1 more).
+  for (int in_flight : {1, 4}) {
+    RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  mid:  { type: test.sink, in: { in: src.value }, params: { end_at: 10 } }
+run: { frames: 0, max_in_flight: )" + std::to_string(in_flight) + " }\n");
+    ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+    const auto seen = Probe::get().order("mid");
+    ASSERT_GE(seen.size(), 11u) << in_flight;
+    EXPECT_LE(seen.size(), 11u + static_cast<std::size_t>(in_flight - 1)) << in_flight;
+    EXPECT_EQ(seen, iota(seen.size())) << in_flight;
+  }
+}
+
 TEST(Engine, AnExceptionStopsTheRunAndEveryStageAndResourceGetsItsSafeStop) {
   for (int in_flight : {1, 8}) {
     RunResult r = runWithDeadline(R"(resources:

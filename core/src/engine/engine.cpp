@@ -216,6 +216,7 @@ struct Engine::Impl {
       rt.latency_us.push_back(static_cast<float>(dt * 1e6));
     }
     if (end_of_stream) *end_of_stream = frame.isEndOfStream();
+    else if (frame.isEndOfStream()) source_ended = true;  // a stage ended the run: no new frames
     out.outputs = std::move(outputs);
     return out;
   }

@@ -195,7 +195,7 @@ RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
     double d;
     if (e.key == "frames") {
       if (n.IsScalar() && Checker::parseInt(n.Scalar(), i) && i >= 0) r.frames = static_cast<std::uint64_t>(i);
-      else c.error(e.value.loc, "run.frames expects a whole number >= 0 (0: until the source ends), got " + Checker::describe(n));
+      else c.error(e.value.loc, "run.frames expects a whole number >= 0 (0: until a stage ends the run), got " + Checker::describe(n));
     } else if (e.key == "max_in_flight") {
       if (n.IsScalar() && Checker::parseInt(n.Scalar(), i) && i >= 1 && i <= 64) r.max_in_flight = static_cast<int>(i);
       else c.error(e.value.loc, "run.max_in_flight expects a whole number in [1, 64], got " + Checker::describe(n));

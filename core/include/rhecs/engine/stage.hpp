@@ -69,7 +69,9 @@ class Frame {
     outputs_[i] = std::move(packet);
   }
 
-  /// Sources only: there are no more frames; this frame's outputs are discarded.
+  /// The run ends. From a source: there are no more frames, and this frame's outputs are
+  /// discarded. From any other stage (a task is done): this frame's outputs go on downstream,
+  /// and no new frame is started.
   void endOfStream() { end_of_stream_ = true; }
   bool isEndOfStream() const { return end_of_stream_; }
 
