@@ -10,4 +10,5 @@ rhecs_add_plugin(rhecs_sim LIBRARIES rhecs_sim_model TBB::tbb SOURCES
   hand.cpp
   joint_script.cpp
   pan_tilt.cpp
+  encoders.cpp
 )

@@ -14,7 +14,7 @@ FeaturePoints featurePoints(const FingerKinematics& finger, const SceneState& s)
   const double h = s.object_size_m / 2;
   FeaturePoints f;
   f.fingertip = finger.forward(s.joints_rad);
-  f.object_marker = s.object_centre_m + Eigen::Vector3d(h, 0, 0);      // centre of the face towards the cameras
+  f.object_marker = s.object_centre_m + Eigen::Vector3d(h + s.marker_standoff_m, 0, 0);  // on (or in front of) the face towards the cameras
   f.object_corner = s.object_centre_m + Eigen::Vector3d(h, -h, h);     // top front corner, camera-1 side
   f.pad = s.pad_centre_m;
   return f;
@@ -119,6 +119,7 @@ struct CameraRenderer::Primitives {
   Eigen::Vector3d box_lo, box_hi, marker_centre;
   Eigen::Vector3d link1_centre, link2_centre, box_centre;  // bounding spheres, for quick rejection
   double link1_reach, link2_reach, box_reach;
+  double standoff = 0;  // of the marker disc from the box's face
   bool links;
   Rect rect[4];  // tip, link 1, link 2, box
 
@@ -138,11 +139,12 @@ struct CameraRenderer::Primitives {
     const Eigen::Vector3d half = Eigen::Vector3d::Constant(s.object_size_m / 2);
     box_lo = s.object_centre_m - half;
     box_hi = s.object_centre_m + half;
-    marker_centre = s.object_centre_m + Eigen::Vector3d(half.x(), 0, 0);
+    marker_centre = s.object_centre_m + Eigen::Vector3d(half.x() + s.marker_standoff_m, 0, 0);
+    standoff = s.marker_standoff_m;
     link1_centre = (joint2 + elbow) / 2, link2_centre = (elbow + link_end) / 2, box_centre = s.object_centre_m;
     link1_reach = (elbow - joint2).norm() / 2 + L.link_radius_m;
     link2_reach = (link_end - elbow).norm() / 2 + L.link_radius_m;
-    box_reach = half.norm();
+    box_reach = half.norm() + standoff;
   }
   /// Image of a link: its end points (pixels) and a radius that covers it, for a 2-D cull.
   struct Segment2d {
@@ -173,7 +175,7 @@ struct CameraRenderer::Primitives {
     rect[0] = screenBox(cam, tip - m, tip + m);
     rect[1] = links ? screenBox(cam, joint2.cwiseMin(elbow) - r, joint2.cwiseMax(elbow) + r) : Rect{};
     rect[2] = links ? screenBox(cam, elbow.cwiseMin(link_end) - r, elbow.cwiseMax(link_end) + r) : Rect{};
-    rect[3] = screenBox(cam, box_lo, box_hi);
+    rect[3] = screenBox(cam, box_lo, box_hi + Eigen::Vector3d(standoff, 0, 0));
   }
   /// Nearest hit among the primitives in `mask` (bit i: rect i).
   Hit cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned mask) const {
@@ -192,8 +194,13 @@ struct CameraRenderer::Primitives {
       if (t < best.t) {
         const Shade* shade = face == 1 ? &L.box_front : face == 5 ? &L.box_top : &L.box_side;
         int id = 2 + face;
-        if (face == 1 && ((o + t * d) - marker_centre).norm() <= L.object_marker_radius_m) shade = &L.object_marker, id = 9;
+        if (standoff == 0 && face == 1 && ((o + t * d) - marker_centre).norm() <= L.object_marker_radius_m)
+          shade = &L.object_marker, id = 9;
         best = {t, id, shade};
+      }
+      if (standoff > 0 && d.x() != 0) {  // the disc in front of the face, facing +x
+        const double td = (marker_centre.x() - o.x()) / d.x();
+        if (td > 0 && ((o + td * d) - marker_centre).norm() <= L.object_marker_radius_m) consider(td, 9, &L.object_marker);
       }
     }
     return best;

@@ -39,6 +39,7 @@ struct SceneState {
   Eigen::Vector3d joints_rad = Eigen::Vector3d::Zero();  ///< true joint readings
   Eigen::Vector3d object_centre_m{0.10, -0.03, 0.01};    ///< centre of the box
   double object_size_m = 0.02;
+  double marker_standoff_m = 0;  ///< the object's marker disc stands this far in front of its +x face (a grasp tab)
   Eigen::Vector3d pad_centre_m{0.10, 0.04, 0.0};
 };
 

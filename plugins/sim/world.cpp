@@ -26,6 +26,8 @@ ResourceContract SimWorld::contract() {
       .param("tilt_rad", std::vector<double>{0.0, 0.0}, "tilt of heads 1 and 2").size(2).range(-1.0, 1.0).unit("rad")
       .param("object_xy_m", std::vector<double>{0.10, -0.03}, "where the box stands on the table").size(2).range(-0.3, 0.5).unit("m")
       .param("object_size_m", 0.02, "edge of the (cubic) box").range(0.005, 0.06).unit("m")
+      .param("marker_standoff_m", 0.0, "the box's marker disc stands this far in front of its face (a tab to grasp it by)")
+      .range(0, 0.03).unit("m")
       .param("pad_xy_m", std::vector<double>{0.10, 0.04}, "centre of the place pad").size(2).range(-0.3, 0.5).unit("m")
       .param("initial_joints_rad", std::vector<double>{0.0, 0.6, -0.9}, "joint readings at the start").size(3).unit("rad")
       .param("joint_rate_hz", 140.0, "the joint servo loop rate (paper: 140 Hz)").range(1, 10000).unit("Hz")
@@ -85,6 +87,7 @@ SimWorld::SimWorld(const Config& c)
 
   const auto object_xy = c.param<std::vector<double>>("object_xy_m"), pad_xy = c.param<std::vector<double>>("pad_xy_m");
   scene_.object_size_m = c.param<double>("object_size_m");
+  scene_.marker_standoff_m = c.param<double>("marker_standoff_m");
   scene_.object_centre_m = {object_xy[0], object_xy[1], scene_.object_size_m / 2};
   scene_.pad_centre_m = {pad_xy[0], pad_xy[1], 0.0};
   scene_.joints_rad = hand_.link();
@@ -100,6 +103,19 @@ TrueJointState SimWorld::trueJoints() const {
   std::lock_guard lock(mutex_);
   TrueJointState s;
   s.position_rad = hand_.link();
+  s.velocity_rad_s = hand_.velocity();
+  s.grasping = attached_;
+  return s;
+}
+
+JointState SimWorld::measuredJoints() const {
+  std::lock_guard lock(mutex_);
+  return measuredUnlocked();
+}
+
+JointState SimWorld::measuredUnlocked() const {
+  JointState s;
+  s.position_rad = hand_.measured();
   s.velocity_rad_s = hand_.velocity();
   s.grasping = attached_;
   return s;
@@ -145,11 +161,7 @@ JointState SimWorld::drive(const JointCommand& command, double until_s) {
     attached_ = false;
     scene_.object_centre_m.z() = scene_.object_size_m / 2;  // it drops onto the table
   }
-  JointState s;
-  s.position_rad = hand_.measured();
-  s.velocity_rad_s = hand_.velocity();
-  s.grasping = attached_;
-  return s;
+  return measuredUnlocked();
 }
 
 void SimWorld::safeStop() noexcept {

@@ -33,6 +33,8 @@ class SimWorld : public Resource, public StereoRigBelief, public FingerBelief {
   JointState drive(const JointCommand& command, double until_s);
   /// The true joint state now.
   TrueJointState trueJoints() const;
+  /// What the encoders read now (with their noise), and whether an object is held.
+  JointState measuredJoints() const;
   /// Moves the camera heads towards the targets, at most max_head_speed_rad_s, until `until_s`.
   void movePanTilt(const PanTiltCommand& target, double until_s);
 
@@ -46,6 +48,7 @@ class SimWorld : public Resource, public StereoRigBelief, public FingerBelief {
 
  private:
   void followHand();  // attached object moves with the tip; requires the lock
+  JointState measuredUnlocked() const;  // requires the lock
   mutable std::mutex mutex_;
   std::uint64_t seed_;
   SceneLayout layout_;

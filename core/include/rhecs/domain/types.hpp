@@ -114,8 +114,24 @@ struct GroundTruth {
   }
 };
 
+/// Where a task (control.pick_place) stands this frame. The phase's target is named by a
+/// feature and an offset from it (world, m), so that an evaluation stage can find the true target
+/// without knowing the task.
+struct TaskState {
+  std::string phase;          ///< the phase this frame was in, e.g. "reach"
+  std::string next_phase;     ///< the phase of the next frame ("done" or "failed" at the end)
+  int phase_index = 0;
+  std::uint64_t phase_entered_frame = 0;
+  std::string target_feature;  ///< empty: no target this phase (grasp, release)
+  Eigen::Vector3d target_offset_m = Eigen::Vector3d::Zero();
+  double error_px = 0;         ///< the controller's image error, px
+  bool arrived = false;        ///< the phase ended this frame, at its target
+  std::string failure;         ///< why the task failed, when next_phase == "failed"
+};
+
 }  // namespace rhecs
 
+RHECS_PACKET_TYPE(rhecs::TaskState, "task_state");
 RHECS_PACKET_TYPE(rhecs::Image, "image");
 RHECS_PACKET_TYPE(rhecs::StereoImages, "stereo_images");
 RHECS_PACKET_TYPE(rhecs::JointState, "joint_state");

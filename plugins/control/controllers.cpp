@@ -1,0 +1,91 @@
+#include "controllers.hpp"
+
+#include <cmath>
+
+#include "rhecs/domain/triangulation.hpp"
+
+namespace rhecs::control {
+
+std::optional<Eigen::Vector3d> triangulatePixels(const StereoRig& rig, const Eigen::Vector4d& px) {
+  const Triangulated t = triangulateMidpoint(rig.camera[0].backProject(px.head<2>()), rig.camera[1].backProject(px.tail<2>()));
+  return t.point_m;
+}
+
+std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen::Vector4d& seen_px, const Eigen::Vector3d& offset_m) {
+  const auto at = triangulatePixels(rig, seen_px);
+  if (!at) return std::nullopt;
+  const auto from = rig.observe(*at), to = rig.observe(*at + offset_m);
+  if (!from || !to) return std::nullopt;
+  return Eigen::Vector4d(seen_px + (*to - *from));
+}
+
+namespace {
+std::string seconds(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f s", s);
+  return b;
+}
+}  // namespace
+
+void VisualServo::setTarget(const Eigen::Vector4d& target_px) {
+  target_px_ = target_px;
+  law_.reset();
+  error_sum_.setZero(), settled_ = 0, unseen_s_ = 0;
+}
+
+ControlStep VisualServo::step(const Observation& o) {
+  ControlStep s;
+  s.command.mode = JointCommandMode::Velocity;  // zero: hold where it is
+  if (!o.tip_px) {
+    // Lost: hold, and give up after the timeout. The integral is kept for when it is seen again.
+    unseen_s_ += o.dt_s, settled_ = 0, error_sum_.setZero();
+    if (unseen_s_ > arrival_.lost_timeout_s)
+      s.failure = "the fingertip has not been seen by both cameras for " + seconds(unseen_s_);
+    return s;
+  }
+  unseen_s_ = 0;
+  const Eigen::Vector4d e = *o.tip_px - target_px_;
+  // Ĵ at the tip as the believed finger places it: only the transient depends on it.
+  const Eigen::Vector3d v = law_.step(e, rig_.jacobian(finger_.forward(o.joints_rad)), o.dt_s);
+  s.command.value = jointVelocityFor(finger_, o.joints_rad, v, o.dt_s);
+  s.error_px = e.cwiseAbs().maxCoeff();
+  // Arrived: the mean error over the last `frames` frames is within the tolerance (the mean,
+  // so that pixel noise on single frames neither blocks nor fakes it).
+  error_sum_ += e, ++settled_;
+  if (settled_ > arrival_.frames) error_sum_ *= static_cast<double>(arrival_.frames) / settled_, settled_ = arrival_.frames;
+  s.arrived = settled_ >= arrival_.frames && (error_sum_ / settled_).cwiseAbs().maxCoeff() <= arrival_.error_px;
+  return s;
+}
+
+void ModelBased::setTarget(const Eigen::Vector4d& target_px) {
+  target_m_ = triangulatePixels(rig_, target_px);
+  goal_rad_.reset(), settled_ = 0;
+  failure_ = target_m_ ? "" : "the target's rays through the believed rig do not meet";
+}
+
+ControlStep ModelBased::step(const Observation& o) {
+  ControlStep s;
+  s.command.mode = JointCommandMode::Position;
+  s.command.value = goal_rad_.value_or(o.joints_rad);
+  if (!failure_.empty()) {
+    s.failure = failure_;
+    s.command.value = o.joints_rad;
+    return s;
+  }
+  if (!goal_rad_) {
+    const IkSolution ik = finger_.inverseNearest(*target_m_, o.joints_rad);
+    if (!ik.ok()) {
+      failure_ = "the target is unreachable for the believed finger: " + ik.reason;
+      s.failure = failure_;
+      s.command.value = o.joints_rad;  // never commanded: hold
+      return s;
+    }
+    goal_rad_ = *ik.joints_rad;
+    s.command.value = *goal_rad_;
+  }
+  settled_ = (o.joints_rad - *goal_rad_).cwiseAbs().maxCoeff() <= arrival_.joint_rad ? settled_ + 1 : 0;
+  s.arrived = settled_ >= arrival_.frames;
+  return s;
+}
+
+}  // namespace rhecs::control
