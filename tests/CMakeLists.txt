@@ -63,6 +63,8 @@ add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)
 
 rhecs_test(test_perception integration/test_perception.cpp)
 add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eval)
+rhecs_test(test_pick_place integration/test_pick_place.cpp)
+add_dependencies(test_pick_place rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control)
 
 add_executable(bench_vision bench/bench_vision.cpp)
 target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_geometry_model rhecs_sim_model benchmark::benchmark)

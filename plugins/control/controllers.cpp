@@ -46,12 +46,17 @@ ControlStep VisualServo::step(const Observation& o) {
   unseen_s_ = 0;
   const Eigen::Vector4d e = *o.tip_px - target_px_;
   // Ĵ at the tip as the believed finger places it: only the transient depends on it.
-  const Eigen::Vector3d v = law_.step(e, rig_.jacobian(finger_.forward(o.joints_rad)), o.dt_s);
+  const Eigen::Matrix<double, 4, 3> J = rig_.jacobian(finger_.forward(o.joints_rad));
+  const Eigen::Vector3d v = law_.step(e, J, o.dt_s);
   s.command.value = jointVelocityFor(finger_, o.joints_rad, v, o.dt_s);
-  s.error_px = e.cwiseAbs().maxCoeff();
+  // The part of the error the hand can act on, Ĵ Ĵ⁺ e: a target placed through the believed rig
+  // (an offset from what was seen) need not be a pair of image points of any one 3-D point, and
+  // the loop comes to rest where only that inconsistent (epipolar) part is left.
+  const Eigen::Vector4d actionable = J * cartesianError(e, J);
+  s.error_px = actionable.cwiseAbs().maxCoeff();
   // Arrived: the mean error over the last `frames` frames is within the tolerance (the mean,
   // so that pixel noise on single frames neither blocks nor fakes it).
-  error_sum_ += e, ++settled_;
+  error_sum_ += actionable, ++settled_;
   if (settled_ > arrival_.frames) error_sum_ *= static_cast<double>(arrival_.frames) / settled_, settled_ = arrival_.frames;
   s.arrived = settled_ >= arrival_.frames && (error_sum_ / settled_).cwiseAbs().maxCoeff() <= arrival_.error_px;
   return s;

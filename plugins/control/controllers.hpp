@@ -25,13 +25,13 @@ struct Observation {
 
 struct ControlStep {
   JointCommand command;
-  double error_px = 0;   ///< largest image coordinate error (VisualServo), or 0
+  double error_px = 0;   ///< VisualServo: the largest coordinate of the error the hand can act on, Ĵ Ĵ⁺ e; else 0
   bool arrived = false;  ///< at the target, by the controller's own test
   std::string failure;   ///< non-empty: the controller cannot go on (unreachable, lost too long)
 };
 
 struct ArrivalTest {
-  double error_px = 0.15;       ///< the mean image error over `frames` frames, every coordinate
+  double error_px = 0.05;       ///< the mean image error over `frames` frames, every coordinate
   double joint_rad = 0.002;     ///< model-based: every joint within this of its target
   int frames = 10;              ///< frames the test must hold
   double lost_timeout_s = 0.5;  ///< the tip unseen this long: failure

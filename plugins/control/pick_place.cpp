@@ -18,6 +18,17 @@ namespace {
 
 Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
 
+std::string format(const char* f, double v) {
+  char b[48];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+std::string seconds(double s) { return format("%.2f s", s); }
+std::string pixels(double px) { return format("%.3f px", px); }
+std::string radians(const Eigen::Vector3d& q) {
+  return "(" + format("%.3f", q[0]) + ", " + format("%.3f", q[1]) + ", " + format("%.3f", q[2]) + ") rad";
+}
+
 std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& f, const std::string& name) {
   const StereoPoint* p = f.find(name);
   if (!p || !p->bothValid()) return std::nullopt;
@@ -60,7 +71,7 @@ class PickPlace : public Stage {
         .param("k_p_per_s", 12.0, "visual servo: proportional gain").range(0.01, 100).unit("1/s")
         .param("k_i_per_s2", 36.0, "visual servo: integral gain").range(0, 1000).unit("1/s^2")
         .param("max_speed_m_s", 0.05, "visual servo: tip speed limit").range(0.001, 1).unit("m/s")
-        .param("arrive_px", 0.15, "visual servo: arrived when the mean image error over arrive_frames is within this")
+        .param("arrive_px", 0.05, "visual servo: arrived when the mean image error over arrive_frames is within this")
         .range(0.001, 50).unit("px")
         .param("arrive_rad", 0.002, "model based: arrived when every joint is within this of its target").range(1e-5, 1).unit("rad")
         .param("arrive_frames", 10, "frames the arrival test must hold").range(1, 1000)
@@ -106,8 +117,8 @@ class PickPlace : public Stage {
     task.target_offset_m = target_offset_;
     if (phase_ != Phase::Measure && phase_ != Phase::Done && phase_ != Phase::Failed &&
         f.time_s() - entered_s_ > phase_timeout_s_)
-      fail(f, "phase " + std::string(kPhaseNames[static_cast<int>(phase_)]) + " did not finish within " +
-                  std::to_string(phase_timeout_s_) + " s");
+      fail(f, "phase " + std::string(kPhaseNames[static_cast<int>(phase_)]) + " did not finish within " + seconds(phase_timeout_s_) +
+                  " (image error " + pixels(last_error_px_) + ", joints " + radians(joints.position_rad) + ")");
     switch (phase_) {
       case Phase::Measure: {
         const auto object = seenByBoth(features, object_), pad = seenByBoth(features, pad_);
@@ -137,7 +148,7 @@ class PickPlace : public Stage {
         o.dt_s = period_s_;
         const ControlStep s = controller_->step(o);
         command = s.command;
-        task.error_px = s.error_px;
+        task.error_px = last_error_px_ = s.error_px;
         if (!s.failure.empty()) fail(f, s.failure);
         else if (s.arrived) {
           task.arrived = true;
@@ -202,6 +213,7 @@ class PickPlace : public Stage {
   double entered_s_ = 0;
   std::uint64_t entered_frame_ = 0, last_frame_ = 0;
   int failed_in_ = 0;
+  double last_error_px_ = 0;
   Eigen::Vector4d object_px_ = Eigen::Vector4d::Zero(), pad_px_ = Eigen::Vector4d::Zero();
   std::string target_feature_, failure_;
   Eigen::Vector3d target_offset_ = Eigen::Vector3d::Zero();

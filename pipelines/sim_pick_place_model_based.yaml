@@ -1,0 +1,26 @@
+# The paper's experiment (§9): two cameras watch the finger pick the box up by its marker and put
+# it down on the pad. The controller closes the loop on the measured image error (visual
+# servo); the models it uses (rig and finger) carry a `moderate` calibration error, which the
+# closed loop does not see in its result. sim_pick_place_model_based.yaml is the same task with
+# `controller: model_based` (triangulate, IK, move), whose error follows the calibration's.
+name: sim_pick_place_model_based
+resources:
+  world: { type: sim.world, params: { seed: 1, calibration_error: moderate, object_xy_m: [0.075, -0.03], object_size_m: 0.03,
+                                       marker_standoff_m: 0.006,
+                                       pad_xy_m: [0.075, 0.035] } }
+stages:
+  cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 6 } }
+  encoders: { type: sim.encoders, in: { images: cameras.images }, params: { world: world } }
+  tip:      { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
+  object:   { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
+  pad:      { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: pad, intensity_min: 105, intensity_max: 135, min_area_px: 200, max_area_px: 20000 } }
+  features: { type: vision.merge, in: { a: tip.features, b: object.features, c: pad.features } }
+  task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints },
+              params: { rig: world, finger: world, controller: model_based,
+                        grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }
+  hand:     { type: sim.hand, in: { command: task.command }, params: { world: world } }
+  errors:   { type: eval.task_error, in: { truth: cameras.truth, task: task.task }, params: { place_offset_m: [0.021, 0, 0.015] } }
+run: { frames: 0, max_in_flight: 1, clock: simulated, rate_hz: 60 }

@@ -1,0 +1,80 @@
+// The pick-and-place task on the simulator, judged by its ground truth.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iterator>
+#include <map>
+
+#include "pipeline_helpers.hpp"
+
+namespace {
+std::map<std::string, double> run(const std::string& file, const std::vector<std::string>& overrides) {
+  rhecs::RunResult r = rhecs::test::runPipelineFile(file, overrides);
+  EXPECT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  return rhecs::test::summaries(r);
+}
+std::string level(const char* l) { return std::string("resources.world.params.calibration_error=") + l; }
+}  // namespace
+
+TEST(PickPlace, TheVisualServoGraspsToHalfAMillimetreWhateverTheCalibration) {
+  // The closed loop rests where the fingertip and the marker coincide in both images, so the
+  // calibration error of the rig and finger it uses does not reach the result (SPEC §5). Measured
+  // 0.19 / 0.25 / 0.23 mm at none / moderate / large (σ = 2 noise): goal ≤ 0.5 mm, the three
+  // within 0.2 mm of each other.
+  double lo = 1e9, hi = 0;
+  for (const char* l : {"none", "moderate", "large"}) {
+    auto m = run("sim_pick_place.yaml", {level(l)});
+    EXPECT_EQ(m["task.success"], 1.0) << l;
+    EXPECT_EQ(m["errors.success"], 1.0) << l;
+    ASSERT_TRUE(m.count("errors.reach_error_mm")) << l;
+    EXPECT_LT(m["errors.reach_error_mm"], 0.5) << l;
+    lo = std::min(lo, m["errors.reach_error_mm"]), hi = std::max(hi, m["errors.reach_error_mm"]);
+    // The box ends up on the pad; where exactly depends on the model (the place point is an
+    // offset from the pad's marker through the believed rig): 0.03 / 2.3 / 4.4 mm measured.
+    EXPECT_LT(m["errors.object_on_pad_error_mm"], 10.0) << l;
+  }
+  EXPECT_LT(hi - lo, 0.2);
+}
+
+TEST(PickPlace, TheModelBasedTaskIsExactOnlyWithAnExactModel) {
+  // Triangulate, IK, move: exact models give the target to its detection error (0.05 mm
+  // measured); half a milliradian of camera orientation error, a millimetre of position and a
+  // pixel of image centre put it 2.7 mm off; `moderate` errors put the target out of reach.
+  auto exact = run("sim_pick_place_model_based.yaml", {level("none")});
+  EXPECT_EQ(exact["task.success"], 1.0);
+  EXPECT_LT(exact["errors.reach_error_mm"], 0.2);
+  auto mild = run("sim_pick_place_model_based.yaml",
+                  {level("none"), "resources.world.params.error_orientation_rad=0.0005", "resources.world.params.error_position_m=0.001",
+                   "resources.world.params.error_centre_px=1"});
+  EXPECT_EQ(mild["task.success"], 1.0);
+  EXPECT_GT(mild["errors.reach_error_mm"], 1.0);
+  auto moderate = run("sim_pick_place_model_based.yaml", {level("moderate")});
+  EXPECT_EQ(moderate["task.success"], 0.0);
+  EXPECT_LT(moderate["task.frames"], 5.0);  // reported at once, never commanded
+}
+
+TEST(PickPlace, AFingertipThatIsNeverSeenFailsTheTaskAfterTheTimeout) {
+  // No pixel is that bright: the tip detector finds nothing, the servo holds, and after
+  // lost_timeout_s (0.5 s = 30 frames) the task fails and ends the run.
+  auto m = run("sim_pick_place.yaml", {"stages.tip.params.intensity_min=255", "stages.tip.params.min_area_px=100000",
+                                       "stages.tip.params.max_area_px=100000"});
+  EXPECT_EQ(m["task.success"], 0.0);
+  EXPECT_EQ(m["task.phases_done"], 1.0);  // failed in the approach
+  EXPECT_NEAR(m["task.frames"], 32.0, 2.0);
+}
+
+TEST(PickPlace, TheTwoPipelineFilesDifferOnlyInTheController) {
+  auto read = [](const char* f) {
+    std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/pipelines/" + f);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  std::string a = read("sim_pick_place.yaml"), b = read("sim_pick_place_model_based.yaml");
+  ASSERT_FALSE(a.empty());
+  auto replace = [](std::string s, const std::string& from, const std::string& to) {
+    const auto at = s.find(from);
+    return at == std::string::npos ? s : s.replace(at, from.size(), to);
+  };
+  b = replace(replace(b, "controller: model_based,", "controller: visual_servo,"), "name: sim_pick_place_model_based",
+              "name: sim_pick_place");
+  EXPECT_EQ(a, b);
+}
