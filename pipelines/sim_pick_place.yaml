@@ -9,7 +9,7 @@ resources:
                                        marker_standoff_m: 0.006,
                                        pad_xy_m: [0.075, 0.035] } }
 stages:
-  cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 6 } }
+  cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 4 } }
   encoders: { type: sim.encoders, in: { images: cameras.images }, params: { world: world } }
   tip:      { type: vision.threshold, in: { images: cameras.images },
               params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }

@@ -78,3 +78,12 @@ TEST(PickPlace, TheTwoPipelineFilesDifferOnlyInTheController) {
               "name: sim_pick_place");
   EXPECT_EQ(a, b);
 }
+
+TEST(PickPlace, TheReadmesFirstCommandRunsThisTask) {
+  std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/README.md");
+  std::string line;
+  while (std::getline(in, line) && line.rfind("    bash .ci/deps", 0) != 0) {}
+  const std::string tail = "build/bin/rhecs run pipelines/sim_pick_place.yaml";
+  ASSERT_GE(line.size(), tail.size());
+  EXPECT_EQ(line.substr(line.size() - tail.size()), tail);
+}
