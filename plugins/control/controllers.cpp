@@ -93,4 +93,36 @@ ControlStep ModelBased::step(const Observation& o) {
   return s;
 }
 
+std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& f, const std::string& name) {
+  const StereoPoint* p = f.find(name);
+  if (!p || !p->bothValid()) return std::nullopt;
+  return Eigen::Vector4d(p->at[0].x(), p->at[0].y(), p->at[1].x(), p->at[1].y());
+}
+
+StageContract& declareControllerParams(StageContract& c, bool with_servo_gains) {
+  if (with_servo_gains)
+    c.param("k_p_per_s", 12.0, "visual servo: proportional gain").range(0.01, 100).unit("1/s")
+        .param("k_i_per_s2", 36.0, "visual servo: integral gain").range(0, 1000).unit("1/s^2")
+        .param("max_speed_m_s", 0.05, "visual servo: tip speed limit").range(0.001, 1).unit("m/s")
+        .param("arrive_px", 0.05, "visual servo: arrived when the mean image error (the part the hand can act on) over "
+               "arrive_frames is within this").range(0.001, 50).unit("px")
+        .param("lost_timeout_s", 0.5, "visual servo: the fingertip unseen this long is a failure").range(0.01, 100).unit("s");
+  return c.param("arrive_rad", 0.002, "model based: arrived when every joint is within this of its target").range(1e-5, 1).unit("rad")
+      .param("arrive_frames", 10, "frames the arrival test must hold").range(1, 1000);
+}
+
+std::unique_ptr<Controller> makeController(ControllerKind kind, const Config& c, const StereoRig& rig, const FingerKinematics& finger) {
+  ArrivalTest arrival;
+  arrival.joint_rad = c.param<double>("arrive_rad");
+  arrival.frames = c.param<int>("arrive_frames");
+  if (kind == ControllerKind::ModelBased) return std::make_unique<ModelBased>(rig, finger, arrival);
+  arrival.error_px = c.param<double>("arrive_px");
+  arrival.lost_timeout_s = c.param<double>("lost_timeout_s");
+  ServoGains g;
+  g.k_p_per_s = c.param<double>("k_p_per_s");
+  g.k_i_per_s2 = c.param<double>("k_i_per_s2");
+  g.max_speed_m_s = c.param<double>("max_speed_m_s");
+  return std::make_unique<VisualServo>(rig, finger, g, arrival);
+}
+
 }  // namespace rhecs::control

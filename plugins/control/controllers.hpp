@@ -6,6 +6,7 @@
 //     finger, move there (open loop with respect to vision).
 // Both get the same observation each frame and say whether they have arrived.
 #include <Eigen/Core>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -13,6 +14,8 @@
 #include "rhecs/domain/finger_kinematics.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "rhecs/domain/types.hpp"
+#include "rhecs/engine/config.hpp"
+#include "rhecs/engine/contract.hpp"
 
 namespace rhecs::control {
 
@@ -86,5 +89,17 @@ class ModelBased : public Controller {
   std::string failure_;
   int settled_ = 0;
 };
+
+/// The pixel pair of a feature seen by both cameras, (u1, v1, u2, v2); none otherwise.
+std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& features, const std::string& name);
+
+enum class ControllerKind { VisualServo, ModelBased };
+
+/// The parameters every stage that drives the fingertip with a Controller shares: gains, speed
+/// limit, arrival test, lost timeout. Declared in one place, read by makeController.
+StageContract& declareControllerParams(StageContract& c, bool with_servo_gains);
+/// The controller of `kind` over the believed rig and finger, from those parameters.
+std::unique_ptr<Controller> makeController(ControllerKind kind, const Config& c, const StereoRig& rig,
+                                           const FingerKinematics& finger);
 
 }  // namespace rhecs::control

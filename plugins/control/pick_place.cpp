@@ -29,12 +29,6 @@ std::string radians(const Eigen::Vector3d& q) {
   return "(" + format("%.3f", q[0]) + ", " + format("%.3f", q[1]) + ", " + format("%.3f", q[2]) + ") rad";
 }
 
-std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& f, const std::string& name) {
-  const StereoPoint* p = f.find(name);
-  if (!p || !p->bothValid()) return std::nullopt;
-  return Eigen::Vector4d(p->at[0].x(), p->at[0].y(), p->at[1].x(), p->at[1].y());
-}
-
 enum class Phase { Measure, Approach, Reach, Grasp, Lift, Carry, Place, Release, Retreat, Done, Failed };
 constexpr const char* kPhaseNames[] = {"measure", "approach", "reach", "grasp", "lift", "carry", "place", "release", "retreat",
                                        "done", "failed"};
@@ -44,7 +38,7 @@ constexpr const char* kPhaseNames[] = {"measure", "approach", "reach", "grasp", 
 class PickPlace : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("control.pick_place",
+    StageContract c = StageContract("control.pick_place",
                          "Task sequencer: measures the object and pad in both images, then approach, reach, grasp, lift, "
                          "carry, place, release, retreat, each phase ending when the controller has arrived. The controller "
                          "(visual_servo or model_based) is a parameter. Ends the run when done or failed.")
@@ -68,16 +62,9 @@ class PickPlace : public Stage {
         .size(3).unit("m")
         .param("clearance_m", 0.03, "height of the approach, lift, carry and retreat points above the grasp and place points")
         .range(0, 0.2).unit("m")
-        .param("k_p_per_s", 12.0, "visual servo: proportional gain").range(0.01, 100).unit("1/s")
-        .param("k_i_per_s2", 36.0, "visual servo: integral gain").range(0, 1000).unit("1/s^2")
-        .param("max_speed_m_s", 0.05, "visual servo: tip speed limit").range(0.001, 1).unit("m/s")
-        .param("arrive_px", 0.05, "visual servo: arrived when the mean image error over arrive_frames is within this")
-        .range(0.001, 50).unit("px")
-        .param("arrive_rad", 0.002, "model based: arrived when every joint is within this of its target").range(1e-5, 1).unit("rad")
-        .param("arrive_frames", 10, "frames the arrival test must hold").range(1, 1000)
-        .param("lost_timeout_s", 0.5, "the fingertip unseen this long fails the task").range(0.01, 100).unit("s")
         .param("phase_timeout_s", 6.0, "a phase not done within this fails the task").range(0.1, 1000).unit("s")
         .param("end_run", true, "end the run when the task is done or has failed");
+    return declareControllerParams(c, true);
   }
 
   explicit PickPlace(const Config& c)
@@ -87,20 +74,8 @@ class PickPlace : public Stage {
         phase_timeout_s_(c.param<double>("phase_timeout_s")), end_run_(c.param<bool>("end_run")),
         rig_(c.resource<StereoRigBelief>("rig")->believedRig()), period_s_(1.0 / c.run().rate_hz) {
     const FingerKinematics finger = c.resource<FingerBelief>("finger")->believedFinger();
-    ArrivalTest arrival;
-    arrival.error_px = c.param<double>("arrive_px");
-    arrival.joint_rad = c.param<double>("arrive_rad");
-    arrival.frames = c.param<int>("arrive_frames");
-    arrival.lost_timeout_s = c.param<double>("lost_timeout_s");
-    if (c.param<std::string>("controller") == "model_based") {
-      controller_ = std::make_unique<ModelBased>(rig_, finger, arrival);
-    } else {
-      ServoGains g;
-      g.k_p_per_s = c.param<double>("k_p_per_s");
-      g.k_i_per_s2 = c.param<double>("k_i_per_s2");
-      g.max_speed_m_s = c.param<double>("max_speed_m_s");
-      controller_ = std::make_unique<VisualServo>(rig_, finger, g, arrival);
-    }
+    const auto kind = c.param<std::string>("controller") == "model_based" ? ControllerKind::ModelBased : ControllerKind::VisualServo;
+    controller_ = makeController(kind, c, rig_, finger);
   }
 
   void process(Frame& f) override {
