@@ -37,7 +37,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(TBB REQUIRED)
 # Only the modules used are linked (each target names its own); the list is what the project needs.
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
 find_package(Threads REQUIRED)
 
 add_subdirectory(core)

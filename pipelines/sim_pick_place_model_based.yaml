@@ -23,4 +23,7 @@ stages:
                         grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }
   hand:     { type: sim.hand, in: { command: task.command }, params: { world: world } }
   errors:   { type: eval.task_error, in: { truth: cameras.truth, task: task.task }, params: { place_offset_m: [0.021, 0, 0.015] } }
+  record:   { type: io.recorder, in: { joints: encoders.joints, task: task.task, command: task.command, truth: cameras.truth,
+                                      features: features.features, images: cameras.images },
+              params: { csv: recording/sim_pick_place_model_based.csv } }
 run: { frames: 0, max_in_flight: 1, clock: simulated, rate_hz: 60 }

@@ -38,8 +38,9 @@ class TaskError : public Stage {
     const TaskState& task = f.in<TaskState>("task");
     if (task.phase != phase_) {  // a phase begins: where is its target truly?
       phase_ = task.phase, phase_start_ = f.index();
-      target_.reset();
-      if (!task.target_feature.empty()) target_ = world(truth, task.target_feature) + task.target_offset_m;
+      target_ = trueTarget(truth, task);
+      if (!task.target_feature.empty() && !target_)
+        throw std::runtime_error("no ground truth for the task's target feature '" + task.target_feature + "'");
     }
     if (task.arrived && target_) {
       const double mm = (world(truth, tip_) - *target_).norm() * 1e3;

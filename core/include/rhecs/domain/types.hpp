@@ -2,6 +2,7 @@
 // Domain packet types shared by the plugins: images, joint states and commands, ground truth.
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -128,6 +129,15 @@ struct TaskState {
   bool arrived = false;        ///< the phase ended this frame, at its target
   std::string failure;         ///< why the task failed, when next_phase == "failed"
 };
+
+/// Where the task's current target truly is now (its feature's true position plus the phase's
+/// offset); none when the phase has no target or the truth has no such feature.
+inline std::optional<Eigen::Vector3d> trueTarget(const GroundTruth& truth, const TaskState& task) {
+  if (task.target_feature.empty()) return std::nullopt;
+  const FeatureTruth* f = truth.find(task.target_feature);
+  if (!f) return std::nullopt;
+  return Eigen::Vector3d(f->world_m + task.target_offset_m);
+}
 
 }  // namespace rhecs
 

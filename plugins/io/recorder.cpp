@@ -1,0 +1,111 @@
+// io.recorder: one CSV row per frame of what a control pipeline did (phase, image error, joints,
+// command, and the truth when simulated), and optionally a video of the two views with the
+// features and the state drawn on them.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "rhecs/domain/types.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::io {
+
+class Recorder : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("io.recorder",
+                         "Sink: per frame, a CSV row of the task's phase and image error, the measured joints, the command, "
+                         "and (simulation) the true joints and the true distance of the fingertip from the task's target; "
+                         "optionally an MJPG video of both views with the features, phase and error drawn.")
+        .input<JointState>("joints", "measured joint readings")
+        .optionalInput<TaskState>("task", "the task's state")
+        .optionalInput<JointCommand>("command", "the command sent to the hand")
+        .optionalInput<GroundTruth>("truth", "ground truth (simulation only)")
+        .optionalInput<PixelFeatures>("features", "features to draw on the video")
+        .optionalInput<StereoImages>("images", "the views, for the video")
+        .param("csv", std::string("recording/control.csv"), "the CSV file")
+        .param("video", std::string(), "an .avi file (MJPG) of the two views, annotated; empty: none")
+        .param("video_every_n", 1, "put one frame in n into the video").range(1, 1000)
+        .param("tip_feature", std::string("fingertip"), "the fingertip's feature name, for the true error")
+        .evaluation();
+  }
+  explicit Recorder(const Config& c)
+      : csv_path_(c.param<std::string>("csv")), video_path_(c.param<std::string>("video")),
+        every_n_(c.param<std::uint64_t>("video_every_n")), tip_(c.param<std::string>("tip_feature")),
+        fps_(c.run().rate_hz / static_cast<double>(every_n_)) {
+    for (const std::string& path : {csv_path_, video_path_}) {
+      std::error_code ec;
+      if (const auto dir = std::filesystem::path(path).parent_path(); !dir.empty()) std::filesystem::create_directories(dir, ec);
+      if (ec) throw std::runtime_error("cannot create the folder of '" + path + "': " + ec.message());
+    }
+    csv_.open(csv_path_);
+    if (!csv_) throw std::runtime_error("cannot write '" + csv_path_ + "'");
+    csv_ << "frame,time_s,phase,error_px,q1_rad,q2_rad,q3_rad,grasping,command_mode,command1,command2,command3,grip,"
+            "true_q1_rad,true_q2_rad,true_q3_rad,true_tip_to_target_mm\n";
+  }
+
+  void process(Frame& f) override {
+    const JointState& q = f.in<JointState>("joints");
+    const TaskState* task = f.tryIn<TaskState>("task");
+    const JointCommand* cmd = f.tryIn<JointCommand>("command");
+    const GroundTruth* truth = f.tryIn<GroundTruth>("truth");
+    csv_ << f.index() << ',' << f.time_s() << ',' << (task ? task->phase : "") << ',' << (task ? task->error_px : NAN);
+    for (int j = 0; j < 3; ++j) csv_ << ',' << q.position_rad[j];
+    csv_ << ',' << q.grasping << ',' << (cmd ? (cmd->mode == JointCommandMode::Position ? "position" : "velocity") : "");
+    for (int j = 0; j < 3; ++j) csv_ << ',' << (cmd ? cmd->value[j] : NAN);
+    csv_ << ',' << (!cmd ? "" : cmd->grip == GripAction::Grasp ? "grasp" : cmd->grip == GripAction::Release ? "release" : "none");
+    for (int j = 0; j < 3; ++j) csv_ << ',' << (truth ? truth->joints_rad[j] : NAN);
+    double error_mm = NAN;
+    if (truth && task)
+      if (const auto target = trueTarget(*truth, *task); target && truth->find(tip_))
+        error_mm = (truth->find(tip_)->world_m - *target).norm() * 1e3;
+    csv_ << ',' << error_mm << '\n';
+    if (!video_path_.empty() && f.index() % every_n_ == 0)
+      if (const StereoImages* images = f.tryIn<StereoImages>("images")) writeVideo(f, *images, f.tryIn<PixelFeatures>("features"), task);
+  }
+
+  void close() override {
+    csv_.flush();
+    if (!csv_) throw std::runtime_error("writing '" + csv_path_ + "' failed");
+    video_.release();
+  }
+
+ private:
+  void writeVideo(const Frame& f, const StereoImages& s, const PixelFeatures* features, const TaskState* task) {
+    cv::Mat both(s.view[0].height, s.view[0].width * 2, CV_8UC3);
+    for (int i = 0; i < 2; ++i) {
+      const Image& im = s.view[i];
+      cv::Mat view(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
+      cv::Mat out = both(cv::Rect(i * im.width, 0, im.width, im.height));
+      if (im.channels == 3) view.copyTo(out);
+      else cv::cvtColor(view, out, cv::COLOR_GRAY2BGR);
+      if (features)
+        for (const StereoPoint& p : features->points)
+          if (p.valid[i]) {
+            const cv::Point at(static_cast<int>(std::lround(p.at[i].x())), static_cast<int>(std::lround(p.at[i].y())));
+            cv::circle(out, at, 9, {0, 200, 255}, 1, cv::LINE_AA);
+            cv::putText(out, p.name, at + cv::Point(11, -6), cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 200, 255}, 1, cv::LINE_AA);
+          }
+    }
+    char text[160];
+    std::snprintf(text, sizeof text, "frame %llu  %s  image error %.3f px", static_cast<unsigned long long>(f.index()),
+                  task ? task->phase.c_str() : "", task ? task->error_px : 0.0);
+    cv::putText(both, text, {10, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 1, cv::LINE_AA);
+    if (!video_.isOpened() && !video_.open(video_path_, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps_, both.size()))
+      throw std::runtime_error("cannot write the video '" + video_path_ + "' (MJPG .avi)");
+    video_.write(both);
+  }
+
+  std::string csv_path_, video_path_;
+  std::uint64_t every_n_;
+  std::string tip_;
+  double fps_;
+  std::ofstream csv_;
+  cv::VideoWriter video_;
+};
+
+RHECS_REGISTER_STAGE(Recorder);
+
+}  // namespace rhecs::io
