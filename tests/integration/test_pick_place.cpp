@@ -76,6 +76,7 @@ TEST(PickPlace, TheTwoPipelineFilesDifferOnlyInTheController) {
   };
   b = replace(replace(b, "controller: model_based,", "controller: visual_servo,"), "name: sim_pick_place_model_based",
               "name: sim_pick_place");
+  b = replace(b, "sim_pick_place_model_based.csv", "sim_pick_place.csv");
   EXPECT_EQ(a, b);
 }
 
