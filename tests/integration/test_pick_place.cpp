@@ -4,6 +4,9 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <sstream>
+
+#include "rhecs/domain/finger_kinematics.hpp"
 
 #include "pipeline_helpers.hpp"
 
@@ -87,4 +90,52 @@ TEST(PickPlace, TheReadmesFirstCommandRunsThisTask) {
   const std::string tail = "build/bin/rhecs run pipelines/sim_pick_place.yaml";
   ASSERT_GE(line.size(), tail.size());
   EXPECT_EQ(line.substr(line.size() - tail.size()), tail);
+}
+
+TEST(PickPlace, EveryCommandIsWithinTheJointAndSpeedLimits) {
+  // The recorder's row of every frame: a velocity command never over a joint's speed limit, and
+  // never taking a joint past its position limit within the frame (1/60 s); a position target
+  // always within the limits. Both controllers, at the calibration error that stresses them most
+  // (large for the servo; none for the model-based one, which fails at once otherwise).
+  const rhecs::JointLimits limits;  // the default finger's, which the world uses
+  for (const auto& [file, lvl] : {std::pair{"sim_pick_place.yaml", "large"}, std::pair{"sim_pick_place_model_based.yaml", "none"}}) {
+    const std::string csv = std::string(::testing::TempDir()) + "/limits.csv";
+    auto m = run(file, {level(lvl), "stages.record.params.csv=" + csv});
+    EXPECT_EQ(m["task.success"], 1.0) << file;
+    std::ifstream in(csv);
+    std::string line;
+    std::getline(in, line);  // header
+    int rows = 0;
+    while (std::getline(in, line)) {
+      std::vector<std::string> cell;
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cell.push_back(c);
+      ASSERT_GE(cell.size(), 13u) << line;
+      const Eigen::Vector3d q(std::stod(cell[4]), std::stod(cell[5]), std::stod(cell[6]));
+      const Eigen::Vector3d u(std::stod(cell[9]), std::stod(cell[10]), std::stod(cell[11]));
+      if (cell[8] == "velocity") {
+        for (int j = 0; j < 3; ++j) ASSERT_LE(std::abs(u[j]), limits.max_speed_rad_s[j] * (1 + 1e-9)) << file << ": " << line;
+        ASSERT_TRUE(limits.contains(q + u / 60.0, 1e-9)) << file << ": " << line;
+      } else {
+        ASSERT_EQ(cell[8], "position") << line;
+        ASSERT_TRUE(limits.contains(u, 1e-9)) << file << ": " << line;
+      }
+      ++rows;
+    }
+    EXPECT_GT(rows, 100) << file;
+  }
+}
+
+TEST(PickPlace, AnUnreachableTargetIsNeverCommanded) {
+  // The box 25 cm out, beyond the finger's 12.4 cm reach: control.ik holds on every frame, and
+  // control.model_based fails on its first.
+  const std::string far = "resources.world.params.object_xy_m=[0.25, 0.0]";
+  auto ik = run("sim_reach_ik.yaml", {level("none"), far, "run.frames=20"});
+  EXPECT_EQ(ik["ik.frames_commanded"], 0.0);
+  EXPECT_EQ(ik["ik.frames_held"], 20.0);
+  auto mb = run("sim_reach.yaml", {level("none"), far, "stages.reach.type=control.model_based"});
+  EXPECT_EQ(mb["reach.success"], 0.0);
+  auto vs = run("sim_reach.yaml", {level("none")});
+  EXPECT_EQ(vs["reach.success"], 1.0);
+  EXPECT_LT(vs["errors.reach_error_mm"], 0.5);
 }
