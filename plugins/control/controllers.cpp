@@ -30,7 +30,7 @@ std::string seconds(double s) {
 void VisualServo::setTarget(const Eigen::Vector4d& target_px) {
   target_px_ = target_px;
   law_.reset();
-  error_sum_.setZero(), settled_ = 0, unseen_s_ = 0;
+  window_.clear(), unseen_s_ = 0;
 }
 
 ControlStep VisualServo::step(const Observation& o) {
@@ -38,7 +38,7 @@ ControlStep VisualServo::step(const Observation& o) {
   s.command.mode = JointCommandMode::Velocity;  // zero: hold where it is
   if (!o.tip_px) {
     // Lost: hold, and give up after the timeout. The integral is kept for when it is seen again.
-    unseen_s_ += o.dt_s, settled_ = 0, error_sum_.setZero();
+    unseen_s_ += o.dt_s, window_.clear();
     if (unseen_s_ > arrival_.lost_timeout_s)
       s.failure = "the fingertip has not been seen by both cameras for " + seconds(unseen_s_);
     return s;
@@ -54,11 +54,18 @@ ControlStep VisualServo::step(const Observation& o) {
   // the loop comes to rest where only that inconsistent (epipolar) part is left.
   const Eigen::Vector4d actionable = J * cartesianError(e, J);
   s.error_px = actionable.cwiseAbs().maxCoeff();
-  // Arrived: the mean error over the last `frames` frames is within the tolerance (the mean,
-  // so that pixel noise on single frames neither blocks nor fakes it).
-  error_sum_ += actionable, ++settled_;
-  if (settled_ > arrival_.frames) error_sum_ *= static_cast<double>(arrival_.frames) / settled_, settled_ = arrival_.frames;
-  s.arrived = settled_ >= arrival_.frames && (error_sum_ / settled_).cwiseAbs().maxCoeff() <= arrival_.error_px;
+  // Arrived: over the last `frames` frames, the mean error is within the tolerance and it has
+  // stopped changing (means, so that pixel noise on single frames neither blocks nor fakes it).
+  window_.push_back(actionable);
+  if (static_cast<int>(window_.size()) > arrival_.frames) window_.pop_front();
+  const int n = static_cast<int>(window_.size()), half = n / 2;
+  if (n >= arrival_.frames && half > 0) {
+    Eigen::Vector4d all = Eigen::Vector4d::Zero(), older = Eigen::Vector4d::Zero(), newer = Eigen::Vector4d::Zero();
+    for (int i = 0; i < n; ++i) all += window_[i], (i < half ? older : newer) += window_[i];
+    // The halves' centres are n/2 frames apart.
+    const Eigen::Vector4d rate = (newer / (n - half) - older / half) / (0.5 * n * o.dt_s);
+    s.arrived = (all / n).cwiseAbs().maxCoeff() <= arrival_.error_px && rate.cwiseAbs().maxCoeff() <= arrival_.rate_px_s;
+  }
   return s;
 }
 
@@ -106,6 +113,7 @@ StageContract& declareControllerParams(StageContract& c, bool with_servo_gains) 
         .param("max_speed_m_s", 0.05, "visual servo: tip speed limit").range(0.001, 1).unit("m/s")
         .param("arrive_px", 0.05, "visual servo: arrived when the mean image error (the part the hand can act on) over "
                "arrive_frames is within this").range(0.001, 50).unit("px")
+        .param("arrive_rate_px_s", 1.0, "visual servo: ... and its rate of change within this").range(0.001, 1000).unit("px/s")
         .param("lost_timeout_s", 0.5, "visual servo: the fingertip unseen this long is a failure").range(0.01, 100).unit("s");
   return c.param("arrive_rad", 0.002, "model based: arrived when every joint is within this of its target").range(1e-5, 1).unit("rad")
       .param("arrive_frames", 10, "frames the arrival test must hold").range(1, 1000);
@@ -117,6 +125,7 @@ std::unique_ptr<Controller> makeController(ControllerKind kind, const Config& c,
   arrival.frames = c.param<int>("arrive_frames");
   if (kind == ControllerKind::ModelBased) return std::make_unique<ModelBased>(rig, finger, arrival);
   arrival.error_px = c.param<double>("arrive_px");
+  arrival.rate_px_s = c.param<double>("arrive_rate_px_s");
   arrival.lost_timeout_s = c.param<double>("lost_timeout_s");
   ServoGains g;
   g.k_p_per_s = c.param<double>("k_p_per_s");

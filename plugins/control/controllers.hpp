@@ -6,6 +6,7 @@
 //     finger, move there (open loop with respect to vision).
 // Both get the same observation each frame and say whether they have arrived.
 #include <Eigen/Core>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -35,6 +36,7 @@ struct ControlStep {
 
 struct ArrivalTest {
   double error_px = 0.05;       ///< the mean image error over `frames` frames, every coordinate
+  double rate_px_s = 1.0;       ///< and its rate of change over them (the newer half's mean against the older's)
   double joint_rad = 0.002;     ///< model-based: every joint within this of its target
   int frames = 10;              ///< frames the test must hold
   double lost_timeout_s = 0.5;  ///< the tip unseen this long: failure
@@ -68,8 +70,7 @@ class VisualServo : public Controller {
   VisualServoLaw law_;
   ArrivalTest arrival_;
   Eigen::Vector4d target_px_ = Eigen::Vector4d::Zero();
-  Eigen::Vector4d error_sum_ = Eigen::Vector4d::Zero();
-  int settled_ = 0;
+  std::deque<Eigen::Vector4d> window_;  // the last `frames` errors the hand can act on
   double unseen_s_ = 0;
 };
 

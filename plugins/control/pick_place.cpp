@@ -81,6 +81,9 @@ class PickPlace : public Stage {
   void process(Frame& f) override {
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const JointState& joints = f.in<JointState>("joints");
+    // The time since the last frame (a realtime clock may have dropped some).
+    const double dt = last_time_s_ ? f.time_s() - *last_time_s_ : period_s_;
+    last_time_s_ = f.time_s(), last_frame_ = f.index();
     JointCommand command;
     command.mode = JointCommandMode::Velocity;  // zero: hold
     // The frame's phase and target, as they were when it began.
@@ -120,7 +123,7 @@ class PickPlace : public Stage {
         Observation o;
         o.tip_px = seenByBoth(features, tip_);
         o.joints_rad = joints.position_rad;
-        o.dt_s = period_s_;
+        o.dt_s = dt > 0 ? dt : period_s_;
         const ControlStep s = controller_->step(o);
         command = s.command;
         task.error_px = last_error_px_ = s.error_px;
@@ -189,6 +192,7 @@ class PickPlace : public Stage {
   std::uint64_t entered_frame_ = 0, last_frame_ = 0;
   int failed_in_ = 0;
   double last_error_px_ = 0;
+  std::optional<double> last_time_s_;
   Eigen::Vector4d object_px_ = Eigen::Vector4d::Zero(), pad_px_ = Eigen::Vector4d::Zero();
   std::string target_feature_, failure_;
   Eigen::Vector3d target_offset_ = Eigen::Vector3d::Zero();

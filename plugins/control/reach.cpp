@@ -48,6 +48,8 @@ class Reach : public Stage {
   void process(Frame& f) override {
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const JointState& joints = f.in<JointState>("joints");
+    const double dt = last_time_s_ ? f.time_s() - *last_time_s_ : period_s_;  // a realtime clock may drop frames
+    last_time_s_ = f.time_s();
     TaskState task;
     task.phase = phase_;
     task.target_feature = target_;
@@ -66,7 +68,7 @@ class Reach : public Stage {
       Observation o;
       o.tip_px = seenByBoth(features, tip_);
       o.joints_rad = joints.position_rad;
-      o.dt_s = period_s_;
+      o.dt_s = dt > 0 ? dt : period_s_;
       const ControlStep s = controller_->step(o);
       command = s.command;
       task.error_px = s.error_px;
@@ -105,6 +107,7 @@ class Reach : public Stage {
   std::unique_ptr<Controller> controller_;
   std::string phase_ = "wait", failure_;
   double arrived_frame_ = -1;
+  std::optional<double> last_time_s_;
 };
 
 class VisualServoStage : public Reach {

@@ -20,7 +20,8 @@ DltTriangulation::DltTriangulation(const StereoRig& rig)
 Triangulated DltTriangulation::operator()(const Eigen::Vector2d& s1, const Eigen::Vector2d& s2) const {
   // What cv::triangulatePoints does for each point: the rows x P₃ − P₁ and y P₃ − P₂ of both
   // cameras, and the homogeneous point as the right singular vector of their least singular
-  // value. Done here with Eigen's 4×4 SVD: OpenCV's call costs ~6 µs a point in array handling.
+  // value. Done here by inverse iteration (below): OpenCV's call costs 5.7 µs a point in array
+  // handling.
   Eigen::Matrix4d A;
   for (int c = 0; c < 2; ++c) {
     const Eigen::Vector2d x = (c == 0 ? s1 : s2) / rig_.camera[c].intrinsics().focal_m;
@@ -31,12 +32,18 @@ Triangulated DltTriangulation::operator()(const Eigen::Vector2d& s1, const Eigen
   }
   // The right singular vector of A's least singular value is the eigenvector of AᵀA's least
   // eigenvalue λ₄, found by inverse iteration: each solve shrinks the other directions by
-  // λ₄ / λ₃ or less (λ₃ is O(1) here, λ₄ ≈ 0, a residual squared), three solves reach rounding.
+  // λ₄ / λ₃ or less (λ₃ ~ sin² of the rays' angle, 0.1 for this rig; λ₄ ≈ 0, a residual squared):
+  // iterated until the step is at rounding, at most 8 times.
   // The shift of 1e-14 of the trace keeps the matrix invertible when λ₄ = 0 (exact data).
   const Eigen::Matrix4d AtA = A.transpose() * A;
   const Eigen::LDLT<Eigen::Matrix4d> solve(AtA + 1e-14 * AtA.trace() * Eigen::Matrix4d::Identity());
   Eigen::Vector4d X(0, 0, 0, 1);  // not orthogonal to the answer: the point is at a finite distance
-  for (int i = 0; i < 3; ++i) X = solve.solve(X).normalized();
+  for (int i = 0; i < 8; ++i) {
+    const Eigen::Vector4d next = solve.solve(X).normalized();
+    const double step = std::min((next - X).norm(), (next + X).norm());  // the sign is free
+    X = next;
+    if (step < 1e-15) break;
+  }
   if (!(std::abs(X[3]) > 1e-12 * X.head<3>().norm())) return {std::nullopt, 0, "point at infinity"};
   const Eigen::Vector3d x = X.head<3>() / X[3];
   const auto reprojected = rig_.camera[0].projectUndistorted(x);

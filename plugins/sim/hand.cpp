@@ -10,8 +10,9 @@ class Hand : public Stage {
  public:
   static StageContract contract() {
     return StageContract("sim.hand",
-                         "Actuator: joint targets or velocities, executed by the world's joint loop (limits, speed limits, "
-                         "backlash, encoder noise); grasp attaches a box within reach. Safe stop holds position.")
+                         "Actuator: joint targets, or velocities for one frame (the joints move by at most q̇ · period, then "
+                         "hold), executed by the world's joint loop (limits, speed limits, backlash, encoder noise); grasp "
+                         "attaches a box within reach. Safe stop holds position.")
         .input<JointCommand>("command", "position targets (rad) or velocities (rad/s), and grasp/release")
         .output<JointState>("joints", "the measured joint state after the loop has run to the next frame")
         .output<TrueJointState>("true_joints", "the true joint state then (ground truth, for evaluation stages)")
@@ -21,7 +22,7 @@ class Hand : public Stage {
 
   void process(Frame& f) override {
     // The command of frame k acts until frame k+1 is grabbed.
-    f.out("joints", world_->drive(f.in<JointCommand>("command"), f.time_s() + period_s_));
+    f.out("joints", world_->drive(f.in<JointCommand>("command"), f.time_s() + period_s_, period_s_));
     f.out("true_joints", world_->trueJoints());
   }
   void safeStop() noexcept override { world_->safeStop(); }

@@ -139,16 +139,29 @@ void SimWorld::followHand() {
   if (attached_) scene_.object_centre_m = true_finger_.forward(hand_.link()) + attach_offset_;
 }
 
-JointState SimWorld::drive(const JointCommand& command, double until_s) {
+JointState SimWorld::drive(const JointCommand& command, double until_s, double period_s) {
   std::lock_guard lock(mutex_);
-  hand_.command(command);
+  hand_.command(command);  // checks it is finite
   joints_before_ = hand_.link();
+  // A velocity command is the motion of one period: each loop step follows the setpoint
+  // start + q̇·t, t capped at the period. So a command runs out rather than persist, and the
+  // loop's steps (2 or 3 a frame at 140 Hz and 60 Hz) cannot carry a joint further than q̇·period.
+  const bool velocity = command.mode == JointCommandMode::Velocity;
+  const Eigen::Vector3d start = hand_.motor();
+  const double t0 = hand_.time_s();
   // Run the loop step by step so that a carried object follows every step.
   const double dt = 1.0 / hand_.params().loop_rate_hz;
   while (hand_.time_s() + dt <= until_s + 1e-9) {
+    if (velocity) {
+      JointCommand setpoint = command;
+      setpoint.mode = JointCommandMode::Position;
+      setpoint.value = start + command.value * std::min(hand_.time_s() + dt - t0, period_s);
+      hand_.command(setpoint);
+    }
     hand_.advanceTo(hand_.time_s() + dt);
     followHand();
   }
+  if (velocity) hand_.hold();  // what is left of the period: stay
   const Eigen::Vector3d tip = true_finger_.forward(hand_.link());
   if (command.grip == GripAction::Grasp && !attached_) {
     const Eigen::Vector3d half = Eigen::Vector3d::Constant(scene_.object_size_m / 2);

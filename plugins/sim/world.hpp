@@ -29,8 +29,9 @@ class SimWorld : public Resource, public StereoRigBelief, public FingerBelief {
   Snapshot snapshot() const;
 
   /// Sends a command to the joint loop and runs it up to `until_s`; handles grasp and release.
+  /// A velocity command moves the joints by at most q̇ · `period_s` (the frame period), then holds.
   /// Returns the measured joint state.
-  JointState drive(const JointCommand& command, double until_s);
+  JointState drive(const JointCommand& command, double until_s, double period_s = 1.0 / 60);
   /// The true joint state now.
   TrueJointState trueJoints() const;
   /// What the encoders read now (with their noise), and whether an object is held.

@@ -50,7 +50,7 @@ struct BlobRules {
 };
 
 struct Blob {
-  Eigen::Vector2d centre_px;  ///< coverage-weighted centroid (image moments), pixel centres at integers
+  Eigen::Vector2d centre_px;  ///< by the CentreMethod (coverage moments or rim fit), pixel centres at integers
   double area_px = 0;
   cv::Rect box;
 };

@@ -134,7 +134,7 @@ void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
   if (std::min(run.x, last_x) < 0 || std::min(run.y, last_y) < 0 || std::max(run.x, last_x) >= image.cols ||
       std::max(run.y, last_y) >= image.rows)
     return;
-  const std::ptrdiff_t stride = static_cast<std::ptrdiff_t>(run.step_y * image.step1()) + C * run.step_x;
+  const std::ptrdiff_t stride = run.step_y * static_cast<std::ptrdiff_t>(image.step1()) + C * run.step_x;
   const std::uint8_t* p = image.ptr<std::uint8_t>(run.y) + C * run.x;
   for (int j = 0; j < kRunPixels; ++j, p += stride)
     for (int c = 0; c < C; ++c) run.colour[j][c] = p[c];
@@ -358,7 +358,10 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
 
 std::optional<RimFit> fitRim(const cv::Mat& image, const Eigen::Vector2d& centre_guess_px, double radius_guess_px,
                              const Eigen::Vector3d& level) {
-  if (image.depth() != CV_8U || !(radius_guess_px > 0)) return std::nullopt;
+  // A guess far outside the image or absurdly large is no guess (and would overflow the runs' ints).
+  if (image.depth() != CV_8U || !(radius_guess_px > 0) || radius_guess_px > 1000 || !centre_guess_px.allFinite() ||
+      centre_guess_px.cwiseAbs().maxCoeff() > 1e6)
+    return std::nullopt;
   if (image.channels() == 1) return fit<1>(image, centre_guess_px, radius_guess_px, level.head<1>().cast<float>());
   if (image.channels() == 3) return fit<3>(image, centre_guess_px, radius_guess_px, level.cast<float>());
   return std::nullopt;

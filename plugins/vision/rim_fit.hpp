@@ -25,8 +25,9 @@ struct RimFit {
 ///
 /// The rim is crossed by pixel rows where it runs within 45° of vertical and by pixel columns
 /// elsewhere: one run of 9 pixels per row or column, from 3 px inside the guessed rim to 5 px
-/// outside. Each pixel is read once, as it is: no interpolation. A run is used only if its last
-/// 3 pixels (its background) are flat, of enough contrast and the same as its neighbours', it
+/// outside. Each pixel is read once, as it is: no interpolation. A run is used only if the two
+/// pixels right after its ramp (its background) are flat, of enough contrast and the same as its
+/// neighbours' (and, while that leaves enough rim, as most runs'), it
 /// shows one clean ramp from marker to background (no third surface) and its neighbours are used
 /// too. Its rim lies where the sum of the pixels' coverage (each pixel as a mix of marker and that
 /// background) says: area-preserving, and linear in the pixels. An ellipse (a circle if the runs

@@ -22,21 +22,21 @@ std::string level(const char* l) { return std::string("resources.world.params.ca
 TEST(PickPlace, TheVisualServoGraspsToHalfAMillimetreWhateverTheCalibration) {
   // The closed loop rests where the fingertip and the marker coincide in both images, so the
   // calibration error of the rig and finger it uses does not reach the result (SPEC §5). Measured
-  // 0.19 / 0.25 / 0.23 mm at none / moderate / large (σ = 2 noise): goal ≤ 0.5 mm, the three
-  // within 0.2 mm of each other.
+  // 0.037 / 0.044 / 0.043 mm at none / moderate / large (σ = 2 noise): goal ≤ 0.5 mm, the three
+  // within 0.2 mm of each other. Bounds here: 0.2 mm and 0.1 mm, room for other noise draws.
   double lo = 1e9, hi = 0;
   for (const char* l : {"none", "moderate", "large"}) {
     auto m = run("sim_pick_place.yaml", {level(l)});
-    EXPECT_EQ(m["task.success"], 1.0) << l;
-    EXPECT_EQ(m["errors.success"], 1.0) << l;
+    EXPECT_EQ(m.at("task.success"), 1.0) << l;
+    EXPECT_EQ(m.at("errors.success"), 1.0) << l;
     ASSERT_TRUE(m.count("errors.reach_error_mm")) << l;
-    EXPECT_LT(m["errors.reach_error_mm"], 0.5) << l;
-    lo = std::min(lo, m["errors.reach_error_mm"]), hi = std::max(hi, m["errors.reach_error_mm"]);
+    EXPECT_LT(m.at("errors.reach_error_mm"), 0.2) << l;
+    lo = std::min(lo, m.at("errors.reach_error_mm")), hi = std::max(hi, m.at("errors.reach_error_mm"));
     // The box ends up on the pad; where exactly depends on the model (the place point is an
-    // offset from the pad's marker through the believed rig): 0.03 / 2.3 / 4.4 mm measured.
-    EXPECT_LT(m["errors.object_on_pad_error_mm"], 10.0) << l;
+    // offset from the pad's marker through the believed rig): 0.02 / 2.4 / 4.5 mm measured.
+    EXPECT_LT(m.at("errors.object_on_pad_error_mm"), 7.0) << l;
   }
-  EXPECT_LT(hi - lo, 0.2);
+  EXPECT_LT(hi - lo, 0.1);
 }
 
 TEST(PickPlace, TheModelBasedTaskIsExactOnlyWithAnExactModel) {
@@ -44,16 +44,16 @@ TEST(PickPlace, TheModelBasedTaskIsExactOnlyWithAnExactModel) {
   // measured); half a milliradian of camera orientation error, a millimetre of position and a
   // pixel of image centre put it 2.7 mm off; `moderate` errors put the target out of reach.
   auto exact = run("sim_pick_place_model_based.yaml", {level("none")});
-  EXPECT_EQ(exact["task.success"], 1.0);
-  EXPECT_LT(exact["errors.reach_error_mm"], 0.2);
+  EXPECT_EQ(exact.at("task.success"), 1.0);
+  EXPECT_LT(exact.at("errors.reach_error_mm"), 0.2);
   auto mild = run("sim_pick_place_model_based.yaml",
                   {level("none"), "resources.world.params.error_orientation_rad=0.0005", "resources.world.params.error_position_m=0.001",
                    "resources.world.params.error_centre_px=1"});
-  EXPECT_EQ(mild["task.success"], 1.0);
-  EXPECT_GT(mild["errors.reach_error_mm"], 1.0);
+  EXPECT_EQ(mild.at("task.success"), 1.0);
+  EXPECT_GT(mild.at("errors.reach_error_mm"), 1.0);
   auto moderate = run("sim_pick_place_model_based.yaml", {level("moderate")});
-  EXPECT_EQ(moderate["task.success"], 0.0);
-  EXPECT_LT(moderate["task.frames"], 5.0);  // reported at once, never commanded
+  EXPECT_EQ(moderate.at("task.success"), 0.0);
+  EXPECT_LT(moderate.at("task.frames"), 5.0);  // reported at once, never commanded
 }
 
 TEST(PickPlace, AFingertipThatIsNeverSeenFailsTheTaskAfterTheTimeout) {
@@ -61,9 +61,9 @@ TEST(PickPlace, AFingertipThatIsNeverSeenFailsTheTaskAfterTheTimeout) {
   // lost_timeout_s (0.5 s = 30 frames) the task fails and ends the run.
   auto m = run("sim_pick_place.yaml", {"stages.tip.params.intensity_min=255", "stages.tip.params.min_area_px=100000",
                                        "stages.tip.params.max_area_px=100000"});
-  EXPECT_EQ(m["task.success"], 0.0);
-  EXPECT_EQ(m["task.phases_done"], 1.0);  // failed in the approach
-  EXPECT_NEAR(m["task.frames"], 32.0, 2.0);
+  EXPECT_EQ(m.at("task.success"), 0.0);
+  EXPECT_EQ(m.at("task.phases_done"), 1.0);  // failed in the approach
+  EXPECT_NEAR(m.at("task.frames"), 32.0, 2.0);
 }
 
 TEST(PickPlace, TheTwoPipelineFilesDifferOnlyInTheController) {
@@ -101,7 +101,7 @@ TEST(PickPlace, EveryCommandIsWithinTheJointAndSpeedLimits) {
   for (const auto& [file, lvl] : {std::pair{"sim_pick_place.yaml", "large"}, std::pair{"sim_pick_place_model_based.yaml", "none"}}) {
     const std::string csv = std::string(::testing::TempDir()) + "/limits.csv";
     auto m = run(file, {level(lvl), "stages.record.params.csv=" + csv});
-    EXPECT_EQ(m["task.success"], 1.0) << file;
+    EXPECT_EQ(m.at("task.success"), 1.0) << file;
     std::ifstream in(csv);
     std::string line;
     std::getline(in, line);  // header
@@ -131,11 +131,11 @@ TEST(PickPlace, AnUnreachableTargetIsNeverCommanded) {
   // control.model_based fails on its first.
   const std::string far = "resources.world.params.object_xy_m=[0.25, 0.0]";
   auto ik = run("sim_reach_ik.yaml", {level("none"), far, "run.frames=20"});
-  EXPECT_EQ(ik["ik.frames_commanded"], 0.0);
-  EXPECT_EQ(ik["ik.frames_held"], 20.0);
+  EXPECT_EQ(ik.at("ik.frames_commanded"), 0.0);
+  EXPECT_EQ(ik.at("ik.frames_held"), 20.0);
   auto mb = run("sim_reach.yaml", {level("none"), far, "stages.reach.type=control.model_based"});
-  EXPECT_EQ(mb["reach.success"], 0.0);
+  EXPECT_EQ(mb.at("reach.success"), 0.0);
   auto vs = run("sim_reach.yaml", {level("none")});
-  EXPECT_EQ(vs["reach.success"], 1.0);
-  EXPECT_LT(vs["errors.reach_error_mm"], 0.5);
+  EXPECT_EQ(vs.at("reach.success"), 1.0);
+  EXPECT_LT(vs.at("errors.reach_error_mm"), 0.2);  // 0.031 mm measured
 }

@@ -73,11 +73,12 @@ class Delay : public Recorded {
         .param("max_delay_us", 0.0, "upper bound of the sleep").min(0).unit("us")
         .param("skip_every", 0, "emit nothing on frames divisible by this (0: never)").min(0)
         .param("throw_at", -1, "throw on this frame (-1: never)")
+        .param("end_at", -1, "end the run after this frame, its output still emitted (-1: never)")
         .stateless();
   }
   explicit Delay(const Config& c)
       : Recorded(c), max_delay_us_(c.param<double>("max_delay_us")), skip_every_(c.param<std::int64_t>("skip_every")),
-        throw_at_(c.param<std::int64_t>("throw_at")) {}
+        throw_at_(c.param<std::int64_t>("throw_at")), end_at_(c.param<std::int64_t>("end_at")) {}
   void process(Frame& f) override {
     Probe::get().beginWork();
     if (static_cast<std::int64_t>(f.index()) == throw_at_) {
@@ -91,11 +92,12 @@ class Delay : public Recorded {
     Probe::get().endWork();
     if (skip_every_ > 0 && f.index() % static_cast<std::uint64_t>(skip_every_) == 0) return;
     f.out("out", f.in<std::int64_t>("in"));
+    if (static_cast<std::int64_t>(f.index()) == end_at_) f.endOfStream();
   }
 
  private:
   double max_delay_us_;
-  std::int64_t skip_every_, throw_at_;
+  std::int64_t skip_every_, throw_at_, end_at_;
 };
 
 /// Stateless a + b; checks that the join delivered the same frame on both inputs.

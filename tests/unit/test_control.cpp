@@ -39,7 +39,7 @@ TEST(VisualServo, WithTheExactJacobianTheErrorFollowsTheSecondOrderSystem) {
   // 1e-3 of that (its error is O(dt·k_p)).
   ServoGains g;
   g.max_speed_m_s = 10;  // not limited here
-  g.max_integral_m_s = 10;
+  g.max_integral_m_times_s = 10;
   const Eigen::Vector3d x0(0.004, -0.003, 0.002);
   double worst;
   const double final_m = runLoop(rigJacobian(), rigJacobian(), g, x0, 3.0, 1e-4,
@@ -56,7 +56,7 @@ TEST(VisualServo, AWrongJacobianChangesTheTransientNotTheRestingPoint) {
   const Eigen::Matrix<double, 4, 3> J = rigJacobian();
   ServoGains g;
   g.max_speed_m_s = 10;
-  g.max_integral_m_s = 10;
+  g.max_integral_m_times_s = 10;
   for (int trial = 0; trial < 10; ++trial) {
     Eigen::Matrix<double, 4, 3> Jn = J;
     for (int i = 0; i < 4; ++i)
@@ -88,9 +88,13 @@ TEST(VisualServo, TheIntegralRemovesASteadyDisturbance) {
 
 TEST(VisualServo, TheSpeedLimitHoldsAndTheIntegralDoesNotWindUp) {
   // From 10 cm away at 5 cm/s: every command within the limit, and no overshoot beyond 1 mm at
-  // the end of the approach (an unlimited integral would have grown during the 2 s at the limit).
+  // the end of the approach (an integral that grew during the 2 s at the limit would carry the
+  // tip centimetres past). Twice: with the integral's bound, and with conditional integration
+  // alone (the bound out of the way).
   const Eigen::Matrix<double, 4, 3> J = rigJacobian();
+  for (const double bound : {ServoGains{}.max_integral_m_times_s, 10.0}) {
   ServoGains g;
+  g.max_integral_m_times_s = bound;
   VisualServoLaw law(g);
   Eigen::Vector3d r(0.1, 0, 0);
   const double dt = 1.0 / 60;
@@ -98,12 +102,13 @@ TEST(VisualServo, TheSpeedLimitHoldsAndTheIntegralDoesNotWindUp) {
   for (int k = 0; k < 600; ++k) {
     const Eigen::Vector3d v = law.step(J * r, J, dt);
     ASSERT_LE(v.norm(), g.max_speed_m_s * (1 + 1e-12)) << "step " << k;
-    ASSERT_LE(law.integral_m_s().norm(), g.max_integral_m_s * (1 + 1e-12));
+    ASSERT_LE(law.integral_m_times_s().norm(), g.max_integral_m_times_s * (1 + 1e-12));
     r += v * dt;
     closest_x = std::min(closest_x, r.x());
   }
-  EXPECT_GT(closest_x, -0.001);
-  EXPECT_LT(r.norm(), 1e-6);
+  EXPECT_GT(closest_x, -0.001) << bound;
+  EXPECT_LT(r.norm(), 1e-6) << bound;
+  }
 }
 
 TEST(JointVelocity, MovesTheTipAsAskedWithinTheLimits) {
@@ -136,4 +141,27 @@ TEST(JointVelocity, MovesTheTipAsAskedWithinTheLimits) {
     }
   }
   EXPECT_GT(free_cases, 100);
+}
+
+TEST(JointVelocity, KeepsTheDirectionUnderTheSpeedLimitAndNeverPushesPastALimit) {
+  const FingerKinematics finger;
+  const JointLimits& lim = finger.limits();
+  const double dt = 1.0 / 60;
+  // Fast enough that the speed limit binds, from a pose well inside the limits: scaled, not bent.
+  const Eigen::Vector3d q(0.1, 0.5, -0.9), v(2.0, -1.0, 1.5);
+  const Eigen::Vector3d exact = finger.jacobian(q).inverse() * v, qdot = jointVelocityFor(finger, q, v, dt);
+  ASSERT_GT((exact.array().abs() / lim.max_speed_rad_s.array()).maxCoeff(), 1.0);  // it does bind
+  EXPECT_NEAR(qdot.normalized().dot(exact.normalized()), 1.0, 1e-12);
+  EXPECT_NEAR((qdot.array().abs() / lim.max_speed_rad_s.array()).maxCoeff(), 1.0, 1e-12);
+  // A joint at (or, by encoder noise, just past) its limit is never driven further out.
+  for (const double past : {0.0, 1e-3})
+    for (int j = 0; j < 3; ++j)
+      for (const int side : {-1, 1}) {
+        Eigen::Vector3d at = q;
+        at[j] = (side > 0 ? lim.max_rad[j] : lim.min_rad[j]) + side * past;
+        const Eigen::Matrix3d J = finger.jacobian(at);
+        const Eigen::Vector3d outwards = J.col(j) * side * 0.05;  // the tip motion that joint j alone would make outwards
+        const Eigen::Vector3d u = jointVelocityFor(finger, at, outwards, dt);
+        EXPECT_LE(side * u[j], 1e-12) << "joint " << j << " side " << side << " past " << past;
+      }
 }

@@ -159,12 +159,17 @@ TEST(Engine, AnyStageCanEndTheRunAfterItsFrame) {
     RunResult r = runWithDeadline(R"(stages:
   src:  { type: test.source }
   mid:  { type: test.sink, in: { in: src.value }, params: { end_at: 10 } }
+  task: { type: test.delay, in: { in: src.value }, params: { end_at: 10 } }
+  after: { type: test.sink, in: { in: task.out } }
 run: { frames: 0, max_in_flight: )" + std::to_string(in_flight) + " }\n");
     ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
     const auto seen = Probe::get().order("mid");
     ASSERT_GE(seen.size(), 11u) << in_flight;
     EXPECT_LE(seen.size(), 11u + static_cast<std::size_t>(in_flight - 1)) << in_flight;
     EXPECT_EQ(seen, iota(seen.size())) << in_flight;
+    // The ending frame itself still reaches the stages after it.
+    const auto after = Probe::get().order("after");
+    EXPECT_TRUE(std::find(after.begin(), after.end(), 10u) != after.end()) << in_flight;
   }
 }
 

@@ -15,11 +15,12 @@ Eigen::Vector3d cartesianError(const Eigen::Vector4d& error_px, const Eigen::Mat
 
 Eigen::Vector3d VisualServoLaw::step(const Eigen::Vector4d& error_px, const Eigen::Matrix<double, 4, 3>& J, double dt_s) {
   const Eigen::Vector3d x = cartesianError(error_px, J);
+  if (!x.allFinite() || !(dt_s > 0)) return Eigen::Vector3d::Zero();  // nothing to act on: stop, the integral kept
   auto output = [&](const Eigen::Vector3d& z) { return Eigen::Vector3d(-(gains_.k_p_per_s * x + gains_.k_i_per_s2 * z)); };
   // Conditional integration: the integral grows only when the output it gives is not limited
   // (it may always shrink), and never beyond its bound.
   Eigen::Vector3d z = integral_m_s_ + x * dt_s;
-  if (z.norm() > gains_.max_integral_m_s) z *= gains_.max_integral_m_s / z.norm();
+  if (z.norm() > gains_.max_integral_m_times_s) z *= gains_.max_integral_m_times_s / z.norm();
   if (output(z).norm() > gains_.max_speed_m_s && z.norm() > integral_m_s_.norm()) z = integral_m_s_;
   integral_m_s_ = z;
   Eigen::Vector3d v = output(z);
@@ -41,6 +42,7 @@ Eigen::Vector3d jointVelocityFor(const FingerKinematics& finger, const Eigen::Ve
   const double lambda2 = least < kEpsilon ? kLambda0 * kLambda0 * (1 - (least / kEpsilon) * (least / kEpsilon)) : 0.0;
   const Eigen::Vector3d gain = sigma.array() / (sigma.array().square() + lambda2).max(1e-300);
   Eigen::Vector3d qdot = svd.matrixV() * gain.asDiagonal() * svd.matrixU().transpose() * v_m_s;
+  if (!qdot.allFinite() || !q.allFinite() || !(dt_s > 0)) return Eigen::Vector3d::Zero();  // stop rather than guess
   const JointLimits& lim = finger.limits();
   // Speed: scaled as a whole, so the tip keeps its direction.
   double worst = 1.0;

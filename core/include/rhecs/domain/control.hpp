@@ -7,7 +7,9 @@
 // Ĵ⁺ = (ĴᵀĴ)⁻¹Ĵᵀ the pseudo-inverse of the nominal 4×3 image Jacobian. Integrating Ĵ⁺e rather
 // than e keeps the image noise the hand cannot act on (the epipolar component) out of the
 // integrator. With Ĵ = J the error obeys s² + k_p s + k_i = 0; an error in Ĵ changes the
-// transient, not where the loop comes to rest, which is e = 0.
+// transient, not where the loop comes to rest, which is e = 0 — for a target that is the image
+// pair of some point. A target made through a model (an offset from what was seen) may not be:
+// then the loop rests where Ĵᵀe = 0, which Ĵ does move.
 #include <Eigen/Core>
 
 #include "rhecs/domain/finger_kinematics.hpp"
@@ -18,7 +20,7 @@ struct ServoGains {
   double k_p_per_s = 12.0;         ///< proportional gain
   double k_i_per_s2 = 36.0;        ///< integral gain (k_p = 12, k_i = 36: a double pole at −6 /s)
   double max_speed_m_s = 0.05;     ///< the tip's speed limit
-  double max_integral_m_s = 0.0005;  ///< anti-windup: |z| never exceeds this (k_i · it: 1.8 cm/s)
+  double max_integral_m_times_s = 0.0005;  ///< anti-windup: |z| (m·s) never exceeds this; k_i times it is 1.8 cm/s
 };
 
 class VisualServoLaw {
@@ -27,12 +29,13 @@ class VisualServoLaw {
 
   /// One control period of `dt_s`: the image error (px; u1 v1 u2 v2) and the nominal image
   /// Jacobian at the tip's estimated position (px/m). Returns the tip velocity (m/s), within the
-  /// speed limit. While the output is limited, the integral does not grow (anti-windup).
+  /// speed limit. While the output is limited, the integral does not grow (anti-windup). A
+  /// non-finite error or Jacobian gives zero, the integral kept.
   Eigen::Vector3d step(const Eigen::Vector4d& error_px, const Eigen::Matrix<double, 4, 3>& jacobian_px_per_m, double dt_s);
   /// Forgets the integral (a new target).
   void reset() { integral_m_s_.setZero(), saturated_ = false; }
 
-  const Eigen::Vector3d& integral_m_s() const { return integral_m_s_; }
+  const Eigen::Vector3d& integral_m_times_s() const { return integral_m_s_; }
   bool saturated() const { return saturated_; }
   const ServoGains& gains() const { return gains_; }
 
