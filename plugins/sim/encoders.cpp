@@ -10,7 +10,8 @@ namespace rhecs::sim {
 class Encoders : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("sim.encoders", "Reads the simulated finger's joint encoders (with their noise) at the frame's time.")
+    return StageContract("sim.encoders", "Reads the simulated finger's joint encoders (with their noise) when its frame runs: at the frame's "
+                         "time with max_in_flight: 1, as the control pipelines run.")
         .input<StereoImages>("images", "the frame clock: read when the frame is grabbed (the images are not used)")
         .output<JointState>("joints", "measured joint readings, and whether an object is held")
         .resource("world", "sim.world", "the world whose finger this is");
