@@ -94,6 +94,31 @@ class ModelBased : public Controller {
 /// The pixel pair of a feature seen by both cameras, (u1, v1, u2, v2); none otherwise.
 std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& features, const std::string& name);
 
+/// The time since the previous frame a stage saw: the nominal period on the first frame, or when
+/// the clock did not advance; longer when a realtime clock dropped frames.
+class FramePeriod {
+ public:
+  explicit FramePeriod(double nominal_s) : nominal_s_(nominal_s) {}
+  double since(double time_s) {
+    const double dt = last_s_ && time_s > *last_s_ ? time_s - *last_s_ : nominal_s_;
+    last_s_ = time_s;
+    return dt;
+  }
+
+ private:
+  double nominal_s_;
+  std::optional<double> last_s_;
+};
+
+/// A controller's view of the frame: the fingertip's pixels, the joints, the time step.
+inline Observation observe(const PixelFeatures& features, const std::string& tip, const JointState& joints, double dt_s) {
+  Observation o;
+  o.tip_px = seenByBoth(features, tip);
+  o.joints_rad = joints.position_rad;
+  o.dt_s = dt_s;
+  return o;
+}
+
 enum class ControllerKind { VisualServo, ModelBased };
 
 /// The parameters every stage that drives the fingertip with a Controller shares: gains, speed

@@ -26,7 +26,9 @@ std::string format(const char* f, double v) {
 std::string seconds(double s) { return format("%.2f s", s); }
 std::string pixels(double px) { return format("%.3f px", px); }
 std::string radians(const Eigen::Vector3d& q) {
-  return "(" + format("%.3f", q[0]) + ", " + format("%.3f", q[1]) + ", " + format("%.3f", q[2]) + ") rad";
+  char b[96];
+  std::snprintf(b, sizeof b, "(%.3f, %.3f, %.3f) rad", q[0], q[1], q[2]);
+  return b;
 }
 
 enum class Phase { Measure, Approach, Reach, Grasp, Lift, Carry, Place, Release, Retreat, Done, Failed };
@@ -72,7 +74,7 @@ class PickPlace : public Stage {
         pad_(c.param<std::string>("pad_feature")), grasp_offset_(vec3(c.param<std::vector<double>>("grasp_offset_m"))),
         place_offset_(vec3(c.param<std::vector<double>>("place_offset_m"))), up_(0, 0, c.param<double>("clearance_m")),
         phase_timeout_s_(c.param<double>("phase_timeout_s")), end_run_(c.param<bool>("end_run")),
-        rig_(c.resource<StereoRigBelief>("rig")->believedRig()), period_s_(1.0 / c.run().rate_hz) {
+        rig_(c.resource<StereoRigBelief>("rig")->believedRig()), period_(1.0 / c.run().rate_hz) {
     const FingerKinematics finger = c.resource<FingerBelief>("finger")->believedFinger();
     const auto kind = c.param<std::string>("controller") == "model_based" ? ControllerKind::ModelBased : ControllerKind::VisualServo;
     controller_ = makeController(kind, c, rig_, finger);
@@ -81,9 +83,8 @@ class PickPlace : public Stage {
   void process(Frame& f) override {
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const JointState& joints = f.in<JointState>("joints");
-    // The time since the last frame (a realtime clock may have dropped some).
-    const double dt = last_time_s_ ? f.time_s() - *last_time_s_ : period_s_;
-    last_time_s_ = f.time_s(), last_frame_ = f.index();
+    const double dt = period_.since(f.time_s());  // a realtime clock may have dropped frames
+    last_frame_ = f.index();
     JointCommand command;
     command.mode = JointCommandMode::Velocity;  // zero: hold
     // The frame's phase and target, as they were when it began.
@@ -120,11 +121,7 @@ class PickPlace : public Stage {
       case Phase::Failed:
         break;
       default: {
-        Observation o;
-        o.tip_px = seenByBoth(features, tip_);
-        o.joints_rad = joints.position_rad;
-        o.dt_s = dt > 0 ? dt : period_s_;
-        const ControlStep s = controller_->step(o);
+        const ControlStep s = controller_->step(observe(features, tip_, joints, dt));
         command = s.command;
         task.error_px = last_error_px_ = s.error_px;
         if (!s.failure.empty()) fail(f, s.failure);
@@ -185,14 +182,13 @@ class PickPlace : public Stage {
   double phase_timeout_s_;
   bool end_run_;
   StereoRig rig_;
-  double period_s_;
   std::unique_ptr<Controller> controller_;
   Phase phase_ = Phase::Measure;
   double entered_s_ = 0;
   std::uint64_t entered_frame_ = 0, last_frame_ = 0;
   int failed_in_ = 0;
   double last_error_px_ = 0;
-  std::optional<double> last_time_s_;
+  FramePeriod period_;
   Eigen::Vector4d object_px_ = Eigen::Vector4d::Zero(), pad_px_ = Eigen::Vector4d::Zero();
   std::string target_feature_, failure_;
   Eigen::Vector3d target_offset_ = Eigen::Vector3d::Zero();

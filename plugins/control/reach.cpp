@@ -39,7 +39,7 @@ class Reach : public Stage {
   Reach(const Config& c, ControllerKind kind)
       : tip_(c.param<std::string>("tip_feature")), target_(c.param<std::string>("target_feature")),
         follow_(c.param<bool>("follow_target")), timeout_s_(c.param<double>("timeout_s")), end_run_(c.param<bool>("end_run")),
-        rig_(c.resource<StereoRigBelief>("rig")->believedRig()), period_s_(1.0 / c.run().rate_hz) {
+        rig_(c.resource<StereoRigBelief>("rig")->believedRig()), period_(1.0 / c.run().rate_hz) {
     const auto o = c.param<std::vector<double>>("target_offset_m");
     offset_ = {o[0], o[1], o[2]};
     controller_ = makeController(kind, c, rig_, c.resource<FingerBelief>("finger")->believedFinger());
@@ -48,8 +48,7 @@ class Reach : public Stage {
   void process(Frame& f) override {
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const JointState& joints = f.in<JointState>("joints");
-    const double dt = last_time_s_ ? f.time_s() - *last_time_s_ : period_s_;  // a realtime clock may drop frames
-    last_time_s_ = f.time_s();
+    const double dt = period_.since(f.time_s());  // a realtime clock may drop frames
     TaskState task;
     task.phase = phase_;
     task.target_feature = target_;
@@ -65,11 +64,7 @@ class Reach : public Stage {
       }
     }
     if (phase_ == "reach" || phase_ == "hold") {
-      Observation o;
-      o.tip_px = seenByBoth(features, tip_);
-      o.joints_rad = joints.position_rad;
-      o.dt_s = dt > 0 ? dt : period_s_;
-      const ControlStep s = controller_->step(o);
+      const ControlStep s = controller_->step(observe(features, tip_, joints, dt));
       command = s.command;
       task.error_px = s.error_px;
       if (!s.failure.empty()) finish(f, "failed", s.failure);
@@ -103,11 +98,10 @@ class Reach : public Stage {
   double timeout_s_;
   bool end_run_;
   StereoRig rig_;
-  double period_s_;
+  FramePeriod period_;
   std::unique_ptr<Controller> controller_;
   std::string phase_ = "wait", failure_;
   double arrived_frame_ = -1;
-  std::optional<double> last_time_s_;
 };
 
 class VisualServoStage : public Reach {
