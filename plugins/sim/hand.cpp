@@ -26,6 +26,13 @@ class Hand : public Stage {
     f.out("true_joints", world_->trueJoints());
   }
   void safeStop() noexcept override { world_->safeStop(); }
+  /// Checked at every 140 Hz step: how often the loop had to hold a command back.
+  Metrics summary() const override {
+    const SimWorld::LoopCounts n = world_->loopCounts();
+    return {{"loop_steps", static_cast<double>(n.steps)},
+            {"speed_limited_steps", static_cast<double>(n.speed_limited)},
+            {"position_limited_steps", static_cast<double>(n.position_limited)}};
+  }
 
  private:
   std::shared_ptr<SimWorld> world_;

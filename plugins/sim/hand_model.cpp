@@ -29,8 +29,11 @@ void HandModel::step() {
   // Position: move towards the target as fast as allowed (dead-beat, rate-limited).
   // Velocity: the commanded rate, limited. Either way the limits clamp the motor.
   Eigen::Vector3d v = cmd_.mode == JointCommandMode::Position ? Eigen::Vector3d((cmd_.value - motor_) / dt) : cmd_.value;
+  const Eigen::Vector3d asked = v;
   v = p_.limits.clampSpeed(v);
+  speed_limited_steps_ += (v - asked).cwiseAbs().maxCoeff() > 1e-9 * p_.limits.max_speed_rad_s.maxCoeff();
   const Eigen::Vector3d next = p_.limits.clamp(motor_ + v * dt);
+  position_limited_steps_ += (next - (motor_ + v * dt)).cwiseAbs().maxCoeff() > 1e-12;
   velocity_ = (next - motor_) / dt;
   motor_ = next;
   // Backlash: the link follows the motor only once the dead band is taken up.

@@ -34,6 +34,10 @@ class HandModel {
   const Eigen::Vector3d& velocity() const { return velocity_; }
   Eigen::Vector3d measured() const;                            ///< encoder reading, with noise
   std::uint64_t steps() const { return steps_; }
+  /// Loop steps on which the command asked for more than a joint's speed limit, or would have
+  /// taken a joint past its position limit, and the loop held it back.
+  std::uint64_t speedLimitedSteps() const { return speed_limited_steps_; }
+  std::uint64_t positionLimitedSteps() const { return position_limited_steps_; }
   const HandModelParams& params() const { return p_; }
 
  private:
@@ -41,7 +45,7 @@ class HandModel {
   HandModelParams p_;
   Eigen::Vector3d motor_, link_, velocity_ = Eigen::Vector3d::Zero();
   JointCommand cmd_;
-  std::uint64_t steps_ = 0;
+  std::uint64_t steps_ = 0, speed_limited_steps_ = 0, position_limited_steps_ = 0;
 };
 
 }  // namespace rhecs::sim

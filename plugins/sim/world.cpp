@@ -108,6 +108,11 @@ TrueJointState SimWorld::trueJoints() const {
   return s;
 }
 
+SimWorld::LoopCounts SimWorld::loopCounts() const {
+  std::lock_guard lock(mutex_);
+  return {hand_.steps(), hand_.speedLimitedSteps(), hand_.positionLimitedSteps()};
+}
+
 JointState SimWorld::measuredJoints() const {
   std::lock_guard lock(mutex_);
   return measuredUnlocked();

@@ -36,6 +36,11 @@ class SimWorld : public Resource, public StereoRigBelief, public FingerBelief {
   TrueJointState trueJoints() const;
   /// What the encoders read now (with their noise), and whether an object is held.
   JointState measuredJoints() const;
+  /// The joint loop's counts so far: steps, and steps it had to hold back (speed, position limit).
+  struct LoopCounts {
+    std::uint64_t steps = 0, speed_limited = 0, position_limited = 0;
+  };
+  LoopCounts loopCounts() const;
   /// Moves the camera heads towards the targets, at most max_head_speed_rad_s, until `until_s`.
   void movePanTilt(const PanTiltCommand& target, double until_s);
 

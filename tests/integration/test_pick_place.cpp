@@ -123,6 +123,14 @@ TEST(PickPlace, EveryCommandIsWithinTheJointAndSpeedLimits) {
       ++rows;
     }
     EXPECT_GT(rows, 100) << file;
+    // And at every step of the 140 Hz joint loop: the loop never had to hold a command back from a
+    // position limit, nor (velocity commands) from a speed limit. A position target is reached
+    // as fast as the joints may go: there the speed limit is the loop's to apply.
+    EXPECT_GT(m.at("hand.loop_steps"), 2.0 * rows) << file;  // 140 Hz against 60
+    EXPECT_EQ(m.at("hand.position_limited_steps"), 0.0) << file;
+    if (std::string(file) == "sim_pick_place.yaml") {
+      EXPECT_EQ(m.at("hand.speed_limited_steps"), 0.0) << file;
+    }
   }
 }
 
