@@ -32,7 +32,8 @@ function(rhecs_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 endfunction()
 
-rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
+rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp
+  unit/test_batch.cpp)
 target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
 rhecs_test(test_cli integration/test_cli.cpp)
 rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp

@@ -1,11 +1,17 @@
 // rhecs: run, check, inspect and draw pipelines.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
 #include <cstring>
+#include <thread>
 #include <fstream>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "describe.hpp"
+#include "rhecs/engine/batch.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
 #include "rhecs/engine/pipeline.hpp"
@@ -23,6 +29,7 @@ commands:
   stages [-v]                                                  list stage and resource types (-v: plugin load report)
   describe TYPE                                                ports, parameters, defaults, ranges, docs of a type
   graph FILE [--set path=value]...                             Graphviz dot of a pipeline (rhecs graph f.yaml | dot -Tpng)
+  batch FILE [--jobs N] [--resume] [--shard I/N]               run every combination of a batch file, tabulate the results
 
 options:
   --plugin-path DIR   search DIR for plugins first (repeatable; also RHECS_PLUGIN_PATH=DIR:DIR)
@@ -43,6 +50,19 @@ table of per-stage statistics and the stages' summaries.
                     an empty value removes: stages.x.in.b= disconnects, params.k= restores the default
   --frames N        same as --set run.frames=N
   --stats FILE      also write the statistics as JSON to FILE
+)";
+
+const char* kBatchHelp = R"(usage: rhecs batch FILE [--jobs N] [--resume] [--shard I/N]
+
+Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
+repeat with, the metrics to collect; see core/include/rhecs/engine/batch.hpp), each in its own
+engine, N at a time. Every combination is checked before anything runs. Writes OUTPUT/results.csv
+(a row per run, as runs finish) and OUTPUT/summary.csv (per variant: median, p90, mean, std of each
+metric over the seeds), and prints the summary. A run that fails is recorded and the batch goes on.
+
+  --jobs N      runs at a time (default: the machine's cores)
+  --resume      skip the runs already in results.csv
+  --shard I/N   run only every N-th combination, from the I-th (0-based), e.g. one per machine
 )";
 
 const char* kValidateHelp = R"(usage: rhecs validate FILE [--set path=value]...
@@ -260,6 +280,74 @@ int cmdDescribe(const Args& args) {
   return kBadInput;
 }
 
+int cmdBatch(const Args& args) {
+  if (wantsHelp(args.rest)) return std::cout << kBatchHelp, kOk;
+  std::string file;
+  rhecs::BatchOptions options;
+  options.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  for (std::size_t i = 0; i < args.rest.size(); ++i) {
+    const std::string& a = args.rest[i];
+    auto value = [&]() -> const std::string* { return i + 1 < args.rest.size() ? &args.rest[++i] : nullptr; };
+    if (a == "--jobs") {
+      const std::string* v = value();
+      if (!v || std::atoi(v->c_str()) < 1) return usageError("--jobs needs a whole number >= 1", kBatchHelp);
+      options.jobs = std::atoi(v->c_str());
+    } else if (a == "--resume") {
+      options.resume = true;
+    } else if (a == "--shard") {
+      const std::string* v = value();
+      int si = -1, sn = 0;
+      if (!v || std::sscanf(v->c_str(), "%d/%d", &si, &sn) != 2 || sn < 1 || si < 0 || si >= sn)
+        return usageError("--shard needs I/N with 0 <= I < N", kBatchHelp);
+      options.shard_index = si, options.shard_count = sn;
+    } else if (!a.empty() && a[0] == '-') {
+      return usageError("unknown option '" + a + "'", kBatchHelp);
+    } else if (file.empty()) {
+      file = a;
+    } else {
+      return usageError("unexpected argument '" + a + "'", kBatchHelp);
+    }
+  }
+  if (file.empty()) return usageError("a batch FILE is needed", kBatchHelp);
+  const rhecs::BatchLoad batch = rhecs::loadBatchFile(file);
+  if (!batch.ok()) {
+    for (auto& d : batch.errors) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
+    return kBadInput;
+  }
+  rhecs::Registry registry;
+  loadPlugins(registry, args, true);
+  const auto problems = rhecs::checkBatch(*batch.spec, registry);
+  if (!problems.empty()) {
+    for (auto& d : problems) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
+    return kBadInput;
+  }
+  const bool terminal = isatty(fileno(stderr));
+  const auto started = std::chrono::steady_clock::now();
+  options.progress = [&](const rhecs::BatchResult& r, std::size_t done, std::size_t total) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    const double eta = elapsed / static_cast<double>(done) * static_cast<double>(total - done);
+    std::string what;
+    for (const auto& l : r.run.labels) what += l + " ";
+    if (r.run.seed) what += "seed " + std::to_string(*r.run.seed);
+    char line[256];
+    std::snprintf(line, sizeof line, "[%zu/%zu] %s: %s%s  (ETA %.0f s)", done, total, what.c_str(), r.status.c_str(),
+                  r.status == "ok" ? "" : (" - " + r.error.substr(0, 80)).c_str(), eta);
+    if (terminal) {
+      const int width = 30, filled = static_cast<int>(width * done / std::max<std::size_t>(total, 1));
+      std::cerr << "\r[" << std::string(filled, '#') << std::string(width - filled, '.') << "] " << line << "\033[K" << std::flush;
+      if (done == total) std::cerr << "\n";
+    } else {
+      std::cerr << line << "\n";
+    }
+  };
+  const auto results = rhecs::runBatch(*batch.spec, registry, options);
+  std::cout << rhecs::batchSummaryTable(*batch.spec, results);
+  std::size_t failed = 0;
+  for (const auto& r : results) failed += r.status != "ok";
+  std::cout << results.size() << " runs, " << failed << " failed; " << batch.spec->output << "/results.csv, summary.csv\n";
+  return kOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -296,6 +384,7 @@ int main(int argc, char** argv) {
     if (args.command == "stages") return cmdStages(args);
     if (args.command == "describe") return cmdDescribe(args);
     if (args.command == "graph") return cmdGraph(args);
+    if (args.command == "batch") return cmdBatch(args);
   } catch (const std::exception& e) {
     std::cerr << "rhecs: internal error: " << e.what() << "\n";
     return kRunFailed;

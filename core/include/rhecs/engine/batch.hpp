@@ -1,0 +1,106 @@
+#pragma once
+// Batch: a base pipeline, what varies (named alternatives or a sweep per axis), the seeds to
+// repeat each combination with, and the run summaries to collect. `rhecs batch FILE` runs every
+// combination, each in its own engine (own graph, resources and seed), in parallel.
+//
+//   base: ../sim_reach.yaml                # relative to this file
+//   vary:
+//     - name: controller                   # named alternatives: a set of overrides each
+//       alternatives:
+//         visual_servo: { stages.reach.type: control.visual_servo }
+//         model_based:  { stages.reach.type: control.model_based }
+//     - name: calibration                  # a sweep: one override path, its values
+//       path: resources.world.params.calibration_error
+//       values: [none, moderate, large]
+//     - name: k_p
+//       path: stages.reach.params.k_p_per_s
+//       range: [4, 16, 4]                  # from, to (inclusive), step
+//   repeat: { path: resources.world.params.seed, seeds: [1, 2, 3] }   # or count: N (seeds 1..N)
+//   metrics: [errors.reach_error_mm, reach.frames_to_arrive, stats.frames_per_s, stats.tip.p99_us]
+//   output: results/reach                  # relative to this file
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/pipeline.hpp"
+#include "rhecs/engine/registry.hpp"
+
+namespace rhecs {
+
+struct BatchAxis {
+  std::string name;
+  SourceLoc loc;
+  std::vector<std::string> labels;                  ///< one per choice
+  std::vector<std::vector<std::string>> overrides;  ///< "path=value" per choice
+};
+
+struct BatchSpec {
+  std::string file;  ///< the batch file
+  std::string base;  ///< the base pipeline, resolved against the batch file's folder
+  std::vector<BatchAxis> axes;
+  std::string seed_path;  ///< empty: no repeat
+  std::vector<std::int64_t> seeds;
+  SourceLoc repeat_loc;
+  std::vector<std::string> metrics;
+  std::vector<SourceLoc> metric_locs;
+  std::string output;  ///< resolved against the batch file's folder
+};
+
+struct BatchLoad {
+  std::optional<BatchSpec> spec;
+  std::vector<Diagnostic> errors;
+  bool ok() const { return spec.has_value(); }
+};
+
+/// Parses and checks a batch file's own structure (file:line:col for every problem).
+BatchLoad loadBatchFile(const std::string& path);
+
+/// One combination: a choice per axis and a seed.
+struct BatchRun {
+  std::size_t index = 0;
+  std::vector<std::string> labels;  ///< the choice of each axis
+  std::optional<std::int64_t> seed;
+  std::vector<std::string> overrides;
+  std::string key() const;  ///< labels and seed, as results.csv identifies a run
+};
+std::vector<BatchRun> expandBatch(const BatchSpec& spec);
+
+/// Loads every combination against the registry before anything runs: each override path and
+/// value is checked as `rhecs validate --set` would. Returns the problems, each prefixed with the
+/// batch file's place of the axis that caused it.
+std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& registry);
+
+struct BatchResult {
+  BatchRun run;
+  std::string status;  ///< "ok", "failed" (the run failed) or "invalid" (did not load)
+  std::string error;
+  std::vector<double> metrics;  ///< per spec.metrics; NaN where the run did not report it
+  double wall_s = 0;
+};
+
+/// A metric from a finished run: "STAGE.KEY" (the stage's summary), "stats.KEY" (frames,
+/// wall_s, frames_per_s, dropped_frames) or "stats.STAGE.KEY" (frames, mean_us, p50_us,
+/// p99_us, max_us, busy_s). NaN when absent.
+double metricOf(const RunResult& result, const std::string& metric);
+
+BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry);
+
+struct BatchOptions {
+  int jobs = 1;
+  bool resume = false;            ///< skip runs already in results.csv
+  int shard_index = 0, shard_count = 1;  ///< run every shard_count-th combination from shard_index
+  std::function<void(const BatchResult&, std::size_t done, std::size_t total)> progress;
+};
+
+/// Runs the batch into spec.output: results.csv (one row per run, appended as runs finish) and
+/// summary.csv (per variant: n, ok, and median, p90, mean, std of each metric over its seeds).
+/// Returns every result, those read back from results.csv with --resume included.
+std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
+
+/// The per-variant summary of results, as a table a person can read.
+std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResult>& results);
+
+}  // namespace rhecs
