@@ -1,0 +1,28 @@
+# The paper's experiment, answered (§9: 4 mm at the centre of the workspace, 6 mm at its edges):
+# the fingertip to the box's grasp tab with the box at 9 places over the finger's reachable
+# workspace (the middle one near its centre; "far" places have the finger almost stretched),
+# at each calibration error level, by each controller, 5 seeds each (270 runs):
+#   build/bin/rhecs batch pipelines/batch/accuracy.yaml
+base: ../sim_reach.yaml
+vary:
+  - name: target
+    alternatives:
+      centre:     { resources.world.params.object_xy_m: [0.075, 0.0] }
+      near:       { resources.world.params.object_xy_m: [0.060, 0.0] }
+      far:        { resources.world.params.object_xy_m: [0.085, 0.0] }
+      left:       { resources.world.params.object_xy_m: [0.075, -0.04] }
+      right:      { resources.world.params.object_xy_m: [0.075, 0.04] }
+      near_left:  { resources.world.params.object_xy_m: [0.060, -0.04] }
+      near_right: { resources.world.params.object_xy_m: [0.060, 0.04] }
+      far_left:   { resources.world.params.object_xy_m: [0.085, -0.04] }
+      far_right:  { resources.world.params.object_xy_m: [0.085, 0.04] }
+  - name: calibration
+    path: resources.world.params.calibration_error
+    values: [none, moderate, large]
+  - name: controller
+    alternatives:
+      visual_servo: { stages.reach.type: control.visual_servo }
+      model_based: { stages.reach.type: control.model_based }
+repeat: { path: resources.world.params.seed, count: 5 }
+metrics: [errors.reach_error_mm, reach.success, reach.frames_to_arrive]
+output: ../../recording/batch/accuracy
