@@ -29,7 +29,8 @@ commands:
   stages [-v]                                                  list stage and resource types (-v: plugin load report)
   describe TYPE                                                ports, parameters, defaults, ranges, docs of a type
   graph FILE [--set path=value]...                             Graphviz dot of a pipeline (rhecs graph f.yaml | dot -Tpng)
-  batch FILE [--jobs N] [--resume] [--shard I/N]               run every combination of a batch file, tabulate the results
+  batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR]   run every combination of a batch file, tabulate the results
+  batch merge FILE RESULTS.csv...                              merge the results of shards into the batch's output
 
 options:
   --plugin-path DIR   search DIR for plugins first (repeatable; also RHECS_PLUGIN_PATH=DIR:DIR)
@@ -52,7 +53,8 @@ table of per-stage statistics and the stages' summaries.
   --stats FILE      also write the statistics as JSON to FILE
 )";
 
-const char* kBatchHelp = R"(usage: rhecs batch FILE [--jobs N] [--resume] [--shard I/N]
+const char* kBatchHelp = R"(usage: rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR]
+       rhecs batch merge FILE RESULTS.csv...
 
 Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
 repeat with, the metrics to collect; see core/include/rhecs/engine/batch.hpp), each in its own
@@ -63,6 +65,10 @@ metric over the seeds), and prints the summary. A run that fails is recorded and
   --jobs N      runs at a time (default: the machine's cores)
   --resume      skip the runs already in results.csv
   --shard I/N   run only every N-th combination, from the I-th (0-based), e.g. one per machine
+  --output DIR  write into DIR instead of the file's output (a shard's own folder)
+
+merge reads the results.csv of each shard and writes the whole batch's results.csv and
+summary.csv into the file's output, as one run of the whole batch would have.
 )";
 
 const char* kValidateHelp = R"(usage: rhecs validate FILE [--set path=value]...
@@ -282,7 +288,24 @@ int cmdDescribe(const Args& args) {
 
 int cmdBatch(const Args& args) {
   if (wantsHelp(args.rest)) return std::cout << kBatchHelp, kOk;
-  std::string file;
+  if (!args.rest.empty() && args.rest[0] == "merge") {
+    if (args.rest.size() < 3) return usageError("batch merge needs the batch FILE and at least one results.csv", kBatchHelp);
+    const rhecs::BatchLoad batch = rhecs::loadBatchFile(args.rest[1]);
+    if (!batch.ok()) {
+      for (auto& d : batch.errors) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
+      return kBadInput;
+    }
+    try {
+      const auto results = rhecs::mergeBatchResults(*batch.spec, {args.rest.begin() + 2, args.rest.end()});
+      std::cout << rhecs::batchSummaryTable(*batch.spec, results) << results.size() << " runs merged into "
+                << batch.spec->output << "/results.csv, summary.csv\n";
+    } catch (const std::exception& e) {
+      std::cerr << "rhecs: " << e.what() << "\n";
+      return kBadInput;
+    }
+    return kOk;
+  }
+  std::string file, output;
   rhecs::BatchOptions options;
   options.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   for (std::size_t i = 0; i < args.rest.size(); ++i) {
@@ -292,6 +315,10 @@ int cmdBatch(const Args& args) {
       const std::string* v = value();
       if (!v || std::atoi(v->c_str()) < 1) return usageError("--jobs needs a whole number >= 1", kBatchHelp);
       options.jobs = std::atoi(v->c_str());
+    } else if (a == "--output") {
+      const std::string* v = value();
+      if (!v) return usageError("--output needs a folder", kBatchHelp);
+      output = *v;
     } else if (a == "--resume") {
       options.resume = true;
     } else if (a == "--shard") {
@@ -309,11 +336,12 @@ int cmdBatch(const Args& args) {
     }
   }
   if (file.empty()) return usageError("a batch FILE is needed", kBatchHelp);
-  const rhecs::BatchLoad batch = rhecs::loadBatchFile(file);
+  rhecs::BatchLoad batch = rhecs::loadBatchFile(file);
   if (!batch.ok()) {
     for (auto& d : batch.errors) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
     return kBadInput;
   }
+  if (!output.empty()) batch.spec->output = output;
   rhecs::Registry registry;
   loadPlugins(registry, args, true);
   const auto problems = rhecs::checkBatch(*batch.spec, registry);

@@ -161,3 +161,32 @@ TEST(Batch, RunsEveryCombinationRecordsFailuresAndResumes) {
   ASSERT_EQ(shard.size(), 4u);
   for (const auto& r : shard) EXPECT_EQ(r.run.index % 2, 1u);
 }
+
+TEST(Batch, ShardsMergedGiveTheTableOfOneFullRun) {
+  rhecs::BatchSpec spec = load(writeBatch("batch_merge", kBatch));
+  rhecs::BatchOptions options;
+  const auto full = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  const std::string full_table = rhecs::batchSummaryTable(spec, full);
+  std::vector<std::string> parts;
+  for (int i = 0; i < 2; ++i) {
+    rhecs::BatchSpec shard = spec;
+    shard.output = spec.output + "_shard" + std::to_string(i);
+    options.shard_index = i, options.shard_count = 2;
+    rhecs::runBatch(shard, rhecs::test::testRegistry(), options);
+    parts.push_back(shard.output + "/results.csv");
+  }
+  spec.output += "_merged";
+  const auto merged = rhecs::mergeBatchResults(spec, parts);
+  ASSERT_EQ(merged.size(), full.size());
+  for (std::size_t i = 0; i < full.size(); ++i) {
+    EXPECT_EQ(merged[i].run.key(), full[i].run.key());
+    EXPECT_EQ(merged[i].status, full[i].status);
+    for (std::size_t m = 0; m < full[i].metrics.size(); ++m) {
+      if (!std::isnan(full[i].metrics[m])) EXPECT_EQ(merged[i].metrics[m], full[i].metrics[m]);
+    }
+  }
+  EXPECT_EQ(rhecs::batchSummaryTable(spec, merged), full_table);
+  // Another batch's results are refused.
+  rhecs::BatchSpec other = load(writeBatch("batch_other", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n"));
+  EXPECT_THROW(rhecs::mergeBatchResults(other, parts), std::runtime_error);
+}

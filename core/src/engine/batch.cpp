@@ -431,6 +431,11 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
   for (std::thread& t : threads) t.join();
   std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
 
+  writeBatchSummary(spec, results);
+  return results;
+}
+
+void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results) {
   std::ofstream summary((fs::path(spec.output) / "summary.csv").string());
   summary << "variant";
   for (const BatchAxis& a : spec.axes) summary << "," << csvField(a.name);
@@ -448,7 +453,31 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
               << number(stddev(values));
     summary << "\n";
   }
-  return results;
+}
+
+std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv) {
+  std::vector<BatchResult> out;
+  for (auto& [key, r] : readResults(spec, results_csv)) out.push_back(r);
+  std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  return out;
+}
+
+std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vector<std::string>& results_csvs) {
+  std::map<std::string, BatchResult> all;
+  for (const std::string& path : results_csvs) {
+    if (!fs::exists(path)) throw std::runtime_error("no such file: " + path);
+    for (auto& [key, r] : readResults(spec, path)) all[key] = r;
+  }
+  std::vector<BatchResult> out;
+  for (auto& [key, r] : all) out.push_back(r);
+  std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  fs::create_directories(spec.output);
+  std::ofstream csv((fs::path(spec.output) / "results.csv").string());
+  csv << resultsHeader(spec) << "\n";
+  for (const BatchResult& r : out) csv << resultsRow(r) << "\n";
+  if (!csv) throw std::runtime_error("cannot write " + (fs::path(spec.output) / "results.csv").string());
+  writeBatchSummary(spec, out);
+  return out;
 }
 
 std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResult>& results) {

@@ -100,6 +100,16 @@ struct BatchOptions {
 /// Returns every result, those read back from results.csv with --resume included.
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
 
+/// Writes summary.csv into spec.output for these results.
+void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results);
+
+/// The results in a results.csv written by this batch (throws if its header is another batch's).
+std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv);
+
+/// Merges the results.csv of shards (`rhecs batch merge`): one row per run, into spec.output's
+/// results.csv and summary.csv. Throws when a file is another batch's.
+std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vector<std::string>& results_csvs);
+
 /// The per-variant summary of results, as a table a person can read.
 std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResult>& results);
 
