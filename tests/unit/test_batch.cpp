@@ -182,7 +182,9 @@ TEST(Batch, ShardsMergedGiveTheTableOfOneFullRun) {
     EXPECT_EQ(merged[i].run.key(), full[i].run.key());
     EXPECT_EQ(merged[i].status, full[i].status);
     for (std::size_t m = 0; m < full[i].metrics.size(); ++m) {
-      if (!std::isnan(full[i].metrics[m])) EXPECT_EQ(merged[i].metrics[m], full[i].metrics[m]);
+      if (!std::isnan(full[i].metrics[m])) {
+        EXPECT_EQ(merged[i].metrics[m], full[i].metrics[m]);
+      }
     }
   }
   EXPECT_EQ(rhecs::batchSummaryTable(spec, merged), full_table);
