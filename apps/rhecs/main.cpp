@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "describe.hpp"
+#include "plots.hpp"
 #include "rhecs/engine/batch.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
@@ -297,6 +298,7 @@ int cmdBatch(const Args& args) {
     }
     try {
       const auto results = rhecs::mergeBatchResults(*batch.spec, {args.rest.begin() + 2, args.rest.end()});
+      for (const std::string& png : rhecs::app::writeBatchPlots(*batch.spec, results)) std::cout << "plot: " << png << "\n";
       std::cout << rhecs::batchSummaryTable(*batch.spec, results) << results.size() << " runs merged into "
                 << batch.spec->output << "/results.csv, summary.csv\n";
     } catch (const std::exception& e) {
@@ -370,6 +372,7 @@ int cmdBatch(const Args& args) {
   };
   const auto results = rhecs::runBatch(*batch.spec, registry, options);
   std::cout << rhecs::batchSummaryTable(*batch.spec, results);
+  for (const std::string& png : rhecs::app::writeBatchPlots(*batch.spec, results)) std::cout << "plot: " << png << "\n";
   std::size_t failed = 0;
   for (const auto& r : results) failed += r.status != "ok";
   std::cout << results.size() << " runs, " << failed << " failed; " << batch.spec->output << "/results.csv, summary.csv\n";
