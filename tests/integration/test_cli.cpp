@@ -206,3 +206,51 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_NE(r.out.find(std::string("usage: rhecs ") + cmd), std::string::npos) << cmd;
   }
 }
+
+TEST(Cli, BatchRunsTheCombinationsTabulatesAndPlots) {
+  // The low-pass filter's cutoff swept over two noise seeds: the table, both CSVs, the plots,
+  // and each run's metric the same as the pipeline run alone with those overrides.
+  const fs::path dir = scratch() / "batch";
+  fs::create_directories(dir);
+  {
+    std::ofstream(dir / "b.yaml") << "base: " << kDefault << "\n"
+                                  << "vary:\n  - { name: cutoff, path: stages.smooth.params.cutoff_hz, values: [2, 8] }\n"
+                                     "repeat: { path: stages.noisy.params.seed, seeds: [1, 2] }\n"
+                                     "metrics: [check.rms_error]\noutput: out\n";
+  }
+  Result r = rhecs({"batch", (dir / "b.yaml").string(), "--jobs", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("4 runs, 0 failed"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir / "out" / "results.csv"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "summary.csv"));
+  EXPECT_GT(fs::file_size(dir / "out" / "check.rms_error.box.png"), 1000u);
+  // Each row is what `rhecs run` gives for that combination on its own.
+  Result one = rhecs({"run", kDefault, "--set", "stages.smooth.params.cutoff_hz=8", "--set", "stages.noisy.params.seed=2"});
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const auto at = one.out.find("check.rms_error = ");
+  ASSERT_NE(at, std::string::npos) << one.out;
+  const double alone = std::stod(one.out.substr(at + 18));
+  std::ifstream in(dir / "out" / "results.csv");
+  bool found = false;
+  for (std::string row; std::getline(in, row);) {
+    std::vector<std::string> cell;
+    std::stringstream ss(row);
+    for (std::string c; std::getline(ss, c, ',');) cell.push_back(c);
+    if (cell.size() >= 5 && cell[1] == "8" && cell[2] == "2") {
+      found = true;
+      EXPECT_NEAR(std::stod(cell[3]), alone, 1e-6 * alone) << row;
+    }
+  }
+  EXPECT_TRUE(found);
+  // A bad override path is reported at its axis, and nothing runs.
+  {
+    std::ofstream(dir / "bad.yaml") << "base: " << kDefault << "\n"
+                                    << "vary:\n  - { name: c, path: stages.smooth.params.cutof_hz, values: [2] }\n"
+                                       "metrics: [check.rms_error]\noutput: out_bad\n";
+  }
+  Result bad = rhecs({"batch", (dir / "bad.yaml").string()});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("bad.yaml:3:5"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("cutof_hz"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "out_bad" / "results.csv"));
+}
