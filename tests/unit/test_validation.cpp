@@ -333,6 +333,20 @@ TEST(Validation, AnEmptyOverrideDisconnectsOrRestoresTheDefault) {
   EXPECT_TRUE(hasError(l, 5, 3, "needs input 'in'")) << allErrors(l);
 }
 
+TEST(Validation, RemovingOneParameterLeavesTheOthersAlone) {
+  // Three parameters in the file; the first removed by an override: the other two keep their
+  // own values (removing once shifted the YAML nodes along, each taking its neighbour's value).
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value }, params: { throw_at: 7, sigint_at: 9, sleep_us: 3 } }
+)", {"stages.sink.params.throw_at="});
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  const auto& p = l.pipeline->stages[1].params;
+  EXPECT_EQ(p.at("throw_at"), rhecs::ParamValue(std::int64_t{-1}));  // the default again
+  EXPECT_EQ(p.at("sigint_at"), rhecs::ParamValue(std::int64_t{9}));
+  EXPECT_EQ(p.at("sleep_us"), rhecs::ParamValue(3.0));
+}
+
 TEST(Validation, OverrideCanSwapAStageType) {
   auto l = loadText(kValid, {"stages.mid.type=test.pass"});
   ASSERT_TRUE(l.ok()) << allErrors(l);

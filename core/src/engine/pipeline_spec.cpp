@@ -184,17 +184,17 @@ std::vector<std::string> split(const std::string& s, char sep) {
 }
 
 void setEntry(std::vector<Entry>& entries, const std::string& key, const Value& v, const SourceLoc& l) {
-  if (v.node.IsNull()) {  // "KEY=" with nothing: remove it (an input disconnected, a parameter back to its default)
-    std::erase_if(entries, [&](const Entry& e) { return e.key == key; });
-    return;
+  // Built anew by copy-construction: assigning a YAML::Node (as erase or `e.value = v` would)
+  // writes into the node it refers to, so a removed parameter's neighbour took another's value.
+  std::vector<Entry> next;
+  bool found = false;
+  for (const Entry& e : entries) {
+    if (e.key != key) next.push_back(e);
+    else if (!found && !v.node.IsNull()) next.push_back(Entry{key, l, v}), found = true;
   }
-  for (Entry& e : entries)
-    if (e.key == key) {
-      e.value = v;
-      e.key_loc = l;
-      return;
-    }
-  entries.push_back({key, l, v});
+  // "KEY=" with nothing removes it (an input disconnected, a parameter back to its default).
+  if (!found && !v.node.IsNull()) next.push_back(Entry{key, l, v});
+  entries.swap(next);
 }
 
 }  // namespace
