@@ -123,7 +123,7 @@ struct Run {
   int step_x = 0, step_y = 0;  ///< one pixel outwards: (±1, 0) along a row, (0, ±1) along a column
   std::array<Colour<C>, kRunPixels> colour;
   int length = 0;       ///< the pixels up to the end of the background
-  Colour<C> background;
+  Colour<C> background = Colour<C>::Zero();  // read (for its tolerance) even where the run is unusable
   bool usable = false;  ///< inside the image, with a flat background of enough contrast
   double rim = -1;      ///< the rim's distance from the first pixel's centre; < 0: not found
 };
