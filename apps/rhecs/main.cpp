@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <thread>
 #include <fstream>
 #include <iostream>
@@ -370,12 +371,30 @@ int cmdBatch(const Args& args) {
       std::cerr << line << "\n";
     }
   };
-  const auto results = rhecs::runBatch(*batch.spec, registry, options);
+  // The stages' own messages (a task's phases, an evaluation's lines) from runs in parallel go to
+  // OUTPUT/stages.log, not between the progress lines; the table comes after, on stdout again.
+  std::filesystem::create_directories(batch.spec->output);
+  const std::string stage_log = batch.spec->output + "/stages.log";
+  std::fflush(stdout);
+  const int saved_stdout = dup(fileno(stdout));
+  FILE* log = std::fopen(stage_log.c_str(), "w");
+  if (log) dup2(fileno(log), fileno(stdout));
+  std::vector<rhecs::BatchResult> results;
+  try {
+    results = rhecs::runBatch(*batch.spec, registry, options);
+  } catch (...) {
+    std::fflush(stdout), dup2(saved_stdout, fileno(stdout));
+    throw;
+  }
+  std::fflush(stdout);
+  if (log) dup2(saved_stdout, fileno(stdout)), std::fclose(log);
+  close(saved_stdout);
   std::cout << rhecs::batchSummaryTable(*batch.spec, results);
   for (const std::string& png : rhecs::app::writeBatchPlots(*batch.spec, results)) std::cout << "plot: " << png << "\n";
   std::size_t failed = 0;
   for (const auto& r : results) failed += r.status != "ok";
-  std::cout << results.size() << " runs, " << failed << " failed; " << batch.spec->output << "/results.csv, summary.csv\n";
+  std::cout << results.size() << " runs, " << failed << " failed; " << batch.spec->output
+            << "/results.csv, summary.csv (the stages' messages: stages.log)\n";
   return kOk;
 }
 
