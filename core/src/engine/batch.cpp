@@ -486,7 +486,7 @@ std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResu
   std::vector<std::string> head;
   for (const BatchAxis& a : spec.axes) head.push_back(a.name);
   head.push_back("ok");
-  for (const std::string& m : spec.metrics) head.push_back(m + " median (mean ± std)");
+  for (const std::string& m : spec.metrics) head.push_back(m + ": median, p90 (mean ± std)");
   rows.push_back(head);
   for (const VariantStats& v : variants) {
     std::vector<std::string> row = v.labels;
@@ -495,7 +495,9 @@ std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResu
       char b[96];
       if (values.empty()) std::snprintf(b, sizeof b, "-");
       else if (values.size() == 1) std::snprintf(b, sizeof b, "%.4g", values[0]);
-      else std::snprintf(b, sizeof b, "%.4g (%.4g ± %.2g)", quantile(values, 0.5), mean(values), stddev(values));
+      else
+        std::snprintf(b, sizeof b, "%.4g, %.4g (%.4g ± %.2g)", quantile(values, 0.5), quantile(values, 0.9), mean(values),
+                      stddev(values));
       row.push_back(b);
     }
     rows.push_back(row);
