@@ -12,6 +12,7 @@ std::optional<Eigen::Vector3d> triangulatePixels(const StereoRig& rig, const Eig
 }
 
 std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen::Vector4d& seen_px, const Eigen::Vector3d& offset_m) {
+  if (offset_m.isZero()) return seen_px;  // what was seen, untouched by the model
   const auto at = triangulatePixels(rig, seen_px);
   if (!at) return std::nullopt;
   const auto from = rig.observe(*at), to = rig.observe(*at + offset_m);
@@ -19,13 +20,11 @@ std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen:
   return Eigen::Vector4d(seen_px + (*to - *from));
 }
 
-namespace {
 std::string seconds(double s) {
   char b[32];
   std::snprintf(b, sizeof b, "%.2f s", s);
   return b;
 }
-}  // namespace
 
 void VisualServo::setTarget(const Eigen::Vector4d& target_px) {
   target_px_ = target_px;
@@ -52,7 +51,7 @@ ControlStep VisualServo::step(const Observation& o) {
   // The part of the error the hand can act on, Ĵ Ĵ⁺ e: a target placed through the believed rig
   // (an offset from what was seen) need not be a pair of image points of any one 3-D point, and
   // the loop comes to rest where only that inconsistent (epipolar) part is left.
-  const Eigen::Vector4d actionable = J * cartesianError(e, J);
+  const Eigen::Vector4d actionable = J * law_.cartesianError_m();
   s.error_px = actionable.cwiseAbs().maxCoeff();
   // Arrived: over the last `frames` frames, the mean error is within the tolerance and it has
   // stopped changing (means, so that pixel noise on single frames neither blocks nor fakes it).

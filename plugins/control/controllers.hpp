@@ -54,6 +54,9 @@ class Controller {
 /// g_seen + ĝ(r̂ + Δ) − ĝ(r̂), ĝ the believed rig's projection and r̂ the point triangulated through
 /// it. A calibration error moves the result by about that error times |Δ| only.
 std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen::Vector4d& seen_px, const Eigen::Vector3d& offset_m);
+/// "1.25 s", for messages.
+std::string seconds(double s);
+
 /// The midpoint triangulation of a pixel pair through `rig` (undistorted first).
 std::optional<Eigen::Vector3d> triangulatePixels(const StereoRig& rig, const Eigen::Vector4d& px);
 

@@ -23,7 +23,6 @@ std::string format(const char* f, double v) {
   std::snprintf(b, sizeof b, f, v);
   return b;
 }
-std::string seconds(double s) { return format("%.2f s", s); }
 std::string pixels(double px) { return format("%.3f px", px); }
 std::string radians(const Eigen::Vector3d& q) {
   char b[96];
@@ -150,7 +149,7 @@ class PickPlace : public Stage {
   void enter(Frame& f, Phase next) {
     std::printf("[task] frame %5llu: %s -> %s\n", static_cast<unsigned long long>(f.index()), kPhaseNames[static_cast<int>(phase_)],
                 kPhaseNames[static_cast<int>(next)]);
-    phase_ = next, entered_s_ = f.time_s(), entered_frame_ = f.index(), last_frame_ = f.index();
+    phase_ = next, entered_s_ = f.time_s(), entered_frame_ = f.index();
     target_feature_.clear(), target_offset_.setZero();
     switch (next) {
       case Phase::Approach: aim(f, object_, object_px_, grasp_offset_ + up_); break;
@@ -164,7 +163,7 @@ class PickPlace : public Stage {
     }
   }
   void aim(Frame& f, const std::string& feature, const Eigen::Vector4d& seen_px, const Eigen::Vector3d& offset_m) {
-    const auto target = offset_m.isZero() ? std::optional<Eigen::Vector4d>(seen_px) : offsetInImages(rig_, seen_px, offset_m);
+    const auto target = offsetInImages(rig_, seen_px, offset_m);
     if (!target) return fail(f, "the " + feature + " feature's rays through the believed rig do not meet");
     target_feature_ = feature, target_offset_ = offset_m;
     controller_->setTarget(*target);
@@ -174,7 +173,7 @@ class PickPlace : public Stage {
     std::printf("[task] frame %5llu: %s failed: %s\n", static_cast<unsigned long long>(f.index()),
                 kPhaseNames[static_cast<int>(phase_)], why.c_str());
     failed_in_ = static_cast<int>(phase_);
-    phase_ = Phase::Failed, failure_ = why, last_frame_ = f.index();
+    phase_ = Phase::Failed, failure_ = why;
   }
 
   std::string tip_, object_, pad_;

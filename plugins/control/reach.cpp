@@ -57,7 +57,7 @@ class Reach : public Stage {
     command.mode = JointCommandMode::Velocity;  // zero: hold
     if (phase_ == "wait" || (follow_ && phase_ == "reach")) {
       if (const auto seen = seenByBoth(features, target_)) {
-        const auto target = offset_.isZero() ? seen : offsetInImages(rig_, *seen, offset_);
+        const auto target = offsetInImages(rig_, *seen, offset_);
         if (!target) finish(f, "failed", "the target's rays through the believed rig do not meet");
         else if (phase_ == "wait") controller_->setTarget(*target), finish(f, "reach", "");
         else controller_->setTarget(*target);

@@ -59,8 +59,8 @@ class Recorder : public Stage {
     for (int j = 0; j < 3; ++j) csv_ << ',' << (truth ? truth->joints_rad[j] : NAN);
     double error_mm = NAN;
     if (truth && task)
-      if (const auto target = trueTarget(*truth, *task); target && truth->find(tip_))
-        error_mm = (truth->find(tip_)->world_m - *target).norm() * 1e3;
+      if (const auto target = trueTarget(*truth, *task); target)
+        if (const FeatureTruth* tip = truth->find(tip_)) error_mm = (tip->world_m - *target).norm() * 1e3;
     csv_ << ',' << error_mm << '\n';
     if (!video_path_.empty() && f.index() % every_n_ == 0)
       if (const StereoImages* images = f.tryIn<StereoImages>("images")) writeVideo(f, *images, f.tryIn<PixelFeatures>("features"), task);

@@ -15,6 +15,7 @@ Eigen::Vector3d cartesianError(const Eigen::Vector4d& error_px, const Eigen::Mat
 
 Eigen::Vector3d VisualServoLaw::step(const Eigen::Vector4d& error_px, const Eigen::Matrix<double, 4, 3>& J, double dt_s) {
   const Eigen::Vector3d x = cartesianError(error_px, J);
+  cartesian_error_m_ = x;  // NaN stays NaN: no arrival judged on it
   if (!x.allFinite() || !(dt_s > 0)) return Eigen::Vector3d::Zero();  // nothing to act on: stop, the integral kept
   auto output = [&](const Eigen::Vector3d& z) { return Eigen::Vector3d(-(gains_.k_p_per_s * x + gains_.k_i_per_s2 * z)); };
   // Conditional integration: the integral grows only when the output it gives is not limited

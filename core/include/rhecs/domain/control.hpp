@@ -33,15 +33,17 @@ class VisualServoLaw {
   /// non-finite error or Jacobian gives zero, the integral kept.
   Eigen::Vector3d step(const Eigen::Vector4d& error_px, const Eigen::Matrix<double, 4, 3>& jacobian_px_per_m, double dt_s);
   /// Forgets the integral (a new target).
-  void reset() { integral_m_s_.setZero(), saturated_ = false; }
+  void reset() { integral_m_s_.setZero(), cartesian_error_m_.setZero(), saturated_ = false; }
 
   const Eigen::Vector3d& integral_m_times_s() const { return integral_m_s_; }
+  /// Ĵ⁺e of the last step (m): the error the hand can act on, in Cartesian terms.
+  const Eigen::Vector3d& cartesianError_m() const { return cartesian_error_m_; }
   bool saturated() const { return saturated_; }
   const ServoGains& gains() const { return gains_; }
 
  private:
   ServoGains gains_;
-  Eigen::Vector3d integral_m_s_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d integral_m_s_ = Eigen::Vector3d::Zero(), cartesian_error_m_ = Eigen::Vector3d::Zero();
   bool saturated_ = false;
 };
 
