@@ -9,6 +9,7 @@ add_library(rhecs_core SHARED
   src/engine/stats.cpp
   src/engine/interrupt.cpp
   src/engine/text.cpp
+  src/engine/log.cpp
   src/engine/batch.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp

@@ -204,6 +204,9 @@ int cmdRun(const Args& args) {
     case rhecs::RunStatus::Interrupted:
       std::cerr << "rhecs: interrupted after " << result.stats.frames << " frames; devices stopped safely\n";
       return kInterrupted;
+    case rhecs::RunStatus::TaskFailed:
+      std::cerr << "rhecs: the task failed: " << result.error << "\n";
+      return kRunFailed;
     case rhecs::RunStatus::Failed:
       std::cerr << "rhecs: " << result.error << "\n";
       return kRunFailed;

@@ -44,7 +44,7 @@ class Ik : public Stage {
     }
     if (!why.empty()) ++held_;
     if (why != last_reason_ && !why.empty())
-      std::printf("[ik] frame %5llu: holding: %s\n", static_cast<unsigned long long>(f.index()), why.c_str());
+      f.log().warn("holding: " + why);
     last_reason_ = why;
     f.out("command", command);
   }

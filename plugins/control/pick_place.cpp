@@ -147,8 +147,7 @@ class PickPlace : public Stage {
  private:
   /// Enters a phase: sets the controller's target where the phase has one.
   void enter(Frame& f, Phase next) {
-    std::printf("[task] frame %5llu: %s -> %s\n", static_cast<unsigned long long>(f.index()), kPhaseNames[static_cast<int>(phase_)],
-                kPhaseNames[static_cast<int>(next)]);
+    f.log().info(std::string(kPhaseNames[static_cast<int>(phase_)]) + " -> " + kPhaseNames[static_cast<int>(next)]);
     phase_ = next, entered_s_ = f.time_s(), entered_frame_ = f.index();
     target_feature_.clear(), target_offset_.setZero();
     switch (next) {
@@ -170,8 +169,7 @@ class PickPlace : public Stage {
   }
   void fail(Frame& f, const std::string& why) {
     if (phase_ == Phase::Failed) return;
-    std::printf("[task] frame %5llu: %s failed: %s\n", static_cast<unsigned long long>(f.index()),
-                kPhaseNames[static_cast<int>(phase_)], why.c_str());
+    f.log().warn(std::string(kPhaseNames[static_cast<int>(phase_)]) + " failed: " + why);
     failed_in_ = static_cast<int>(phase_);
     phase_ = Phase::Failed, failure_ = why;
   }

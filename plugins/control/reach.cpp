@@ -88,7 +88,7 @@ class Reach : public Stage {
   void finish(Frame& f, const std::string& next, const std::string& why) {
     if (phase_ == "failed") return;
     if (next == "done" || next == "hold") arrived_frame_ = static_cast<double>(f.index());
-    if (!why.empty()) std::printf("[reach] frame %5llu: failed: %s\n", static_cast<unsigned long long>(f.index()), why.c_str());
+    if (!why.empty()) f.log().warn("failed: " + why);
     phase_ = next, failure_ = why;
   }
 

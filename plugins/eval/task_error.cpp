@@ -44,8 +44,8 @@ class TaskError : public Stage {
     }
     if (task.arrived && target_) {
       const double mm = (world(truth, tip_) - *target_).norm() * 1e3;
-      std::printf("[eval] %-8s %5llu frames, true tip error %.3f mm\n", phase_.c_str(),
-                  static_cast<unsigned long long>(f.index() - phase_start_ + 1), mm);
+      f.log().info(formatted("%-8s %5llu frames, true tip error %.3f mm", phase_.c_str(),
+                             static_cast<unsigned long long>(f.index() - phase_start_ + 1), mm));
       error_mm_[phase_] = mm;
     }
     final_object_error_mm_ = (world(truth, object_) - (world(truth, pad_) + place_offset_)).norm() * 1e3;

@@ -43,13 +43,14 @@ double secondsOf(const std::function<void()>& f) {
 double plainLoopSeconds(const rhecs::Pipeline& p, int frames) {
   std::vector<std::unique_ptr<rhecs::Stage>> stages;
   for (auto& s : p.stages) stages.push_back(s.type->create(rhecs::Config(s.name, s.type->contract.type(), s.params, {}, {})));
+  const rhecs::Logger quiet;
   return secondsOf([&] {
     for (int f = 0; f < frames; ++f) {
       rhecs::Packet current;
       for (std::size_t i = 0; i < stages.size(); ++i) {
         rhecs::Packet out;
         const rhecs::Packet* in = &current;
-        rhecs::Frame frame(p.stages[i].type->contract, static_cast<std::uint64_t>(f), f / 60.0, &in, &out);
+        rhecs::Frame frame(p.stages[i].type->contract, static_cast<std::uint64_t>(f), f / 60.0, &in, &out, quiet);
         stages[i]->process(frame);
         current = std::move(out);
       }

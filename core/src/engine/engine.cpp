@@ -118,6 +118,7 @@ struct StageRuntime {
   const PipelineStage* spec = nullptr;
   const StageContract* contract = nullptr;
   std::unique_ptr<Stage> stage;
+  Logger log;
   std::vector<std::size_t> upstreams;  // distinct upstream stages; position = join port
   struct Slot {
     std::size_t upstream = 0, output = 0;
@@ -136,12 +137,14 @@ struct StageRuntime {
 
 struct Engine::Impl {
   const Pipeline& pipeline;
+  Logger log;  // the engine's own; the stages' share its sink and level
   std::vector<std::shared_ptr<Resource>> resources;
   std::vector<std::unique_ptr<StageRuntime>> stages;
 
   std::atomic<bool> failed{false};
   std::mutex fail_mutex;
   std::string error;
+  bool task_failed = false;  // under fail_mutex; `error` holds the reason
   flow::graph* graph = nullptr;
   const std::atomic<bool>* stop_request = nullptr;
   std::atomic<bool> interrupted{false};
@@ -151,7 +154,8 @@ struct Engine::Impl {
   std::uint64_t dropped = 0;
   std::vector<float> frame_latency_us;
 
-  explicit Impl(const Pipeline& p) : pipeline(p) {}
+  Impl(const Pipeline& p, const EngineOptions& o)
+      : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine") {}
 
   std::string who(const StageRuntime& rt) const {
     return "stage '" + rt.spec->name + "' (" + rt.contract->type() + ")";
@@ -164,6 +168,15 @@ struct Engine::Impl {
       error = std::move(message);
     }
     if (graph) graph->cancel();
+  }
+
+  /// A stage says the run's task failed: the run ends after this frame (the first reason wins).
+  void failTask(const StageRuntime& rt, std::optional<std::uint64_t> frame, const std::string& reason) {
+    std::lock_guard lock(fail_mutex);
+    if (failed || task_failed) return;
+    task_failed = true;
+    error = who(rt) + (frame ? ", frame " + std::to_string(*frame) : std::string(", at the end of the run")) + ": " + reason;
+    source_ended = true;
   }
 
   bool stopRequested() {
@@ -197,7 +210,7 @@ struct Engine::Impl {
       }
     }
     auto outputs = std::make_shared<std::vector<Packet>>(rt.contract->outputs().size());
-    Frame frame(*rt.contract, head.index, head.time_s, inputs, outputs->data());
+    Frame frame(*rt.contract, head.index, head.time_s, inputs, outputs->data(), rt.log);
     const auto t0 = Clock::now();
     try {
       rt.stage->process(frame);
@@ -215,6 +228,7 @@ struct Engine::Impl {
       rt.busy_s += dt;
       rt.latency_us.push_back(static_cast<float>(dt * 1e6));
     }
+    if (!frame.taskFailure().empty()) failTask(rt, head.index, frame.taskFailure());
     if (end_of_stream) *end_of_stream = frame.isEndOfStream();
     else if (frame.isEndOfStream()) source_ended = true;  // a stage ended the run: no new frames
     out.outputs = std::move(outputs);
@@ -232,7 +246,8 @@ struct Engine::Impl {
     };
     for (const PipelineResource& r : pipeline.resources) {
       try {
-        Config cfg(r.name, r.type->contract.type(), r.params, resourcesOf(r.type->contract.params(), r.params), info);
+        Config cfg(r.name, r.type->contract.type(), r.params, resourcesOf(r.type->contract.params(), r.params), info,
+                   log.forSource(r.name));
         auto res = r.type->create(cfg);
         if (!res) throw std::runtime_error("the factory returned nothing");
         by_name[r.name] = res;
@@ -246,8 +261,9 @@ struct Engine::Impl {
       auto rt = std::make_unique<StageRuntime>();
       rt->spec = &s;
       rt->contract = &s.type->contract;
+      rt->log = log.forSource(s.name);
       try {
-        Config cfg(s.name, rt->contract->type(), s.params, resourcesOf(rt->contract->params(), s.params), info);
+        Config cfg(s.name, rt->contract->type(), s.params, resourcesOf(rt->contract->params(), s.params), info, rt->log);
         rt->stage = s.type->create(cfg);
         if (!rt->stage) throw std::runtime_error("the factory returned nothing");
       } catch (const std::exception& e) {
@@ -294,18 +310,23 @@ struct Engine::Impl {
     graph = nullptr;
     // Safe stop after a failure or an interruption: stages downstream first (actuators are
     // near the end of the graph), then resources.
-    if (failed || interrupted) {
+    if (failed || interrupted || task_failed) {
       for (auto it = stages.rbegin(); it != stages.rend(); ++it) (*it)->stage->safeStop();
       for (auto it = resources.rbegin(); it != resources.rend(); ++it) (*it)->safeStop();
     }
     for (auto& rt : stages) {
       try {
         rt->stage->close();
+      } catch (const TaskFailure& e) {
+        if (!interrupted) failTask(*rt, std::nullopt, e.what());  // a run stopped by the user is interrupted, not failed
       } catch (const std::exception& e) {
         fail(who(*rt) + " failed to close: " + e.what());
       }
     }
-    result.status = failed ? RunStatus::Failed : interrupted ? RunStatus::Interrupted : RunStatus::Completed;
+    result.status = failed ? RunStatus::Failed
+                    : task_failed ? RunStatus::TaskFailed
+                    : interrupted ? RunStatus::Interrupted
+                                  : RunStatus::Completed;
     result.error = error;
     RunStats& st = result.stats;
     st.pipeline = pipeline.name;
@@ -439,11 +460,21 @@ struct Engine::Impl {
   }
 };
 
-Engine::Engine(const Pipeline& pipeline) : pipeline_(pipeline) {}
+std::string_view toString(RunStatus status) {
+  switch (status) {
+    case RunStatus::Completed: return "completed";
+    case RunStatus::TaskFailed: return "task failed";
+    case RunStatus::Failed: return "failed";
+    case RunStatus::Interrupted: return "interrupted";
+  }
+  return "?";
+}
+
+Engine::Engine(const Pipeline& pipeline, EngineOptions options) : pipeline_(pipeline), options_(std::move(options)) {}
 Engine::~Engine() = default;
 
 RunResult Engine::run(const std::atomic<bool>* stop_request) {
-  impl_ = std::make_unique<Impl>(pipeline_);  // each run starts from fresh stages
+  impl_ = std::make_unique<Impl>(pipeline_, options_);  // each run starts from fresh stages
   return impl_->run(stop_request);
 }
 

@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 
+#include "rhecs/engine/log.hpp"
 #include "rhecs/engine/params.hpp"
 #include "rhecs/engine/resource.hpp"
 
@@ -26,11 +27,13 @@ class ConfigError : public std::runtime_error {
 class Config {
  public:
   Config(std::string name, std::string type, std::map<std::string, ParamValue, std::less<>> params,
-         std::map<std::string, std::shared_ptr<Resource>, std::less<>> resources, RunInfo run);
+         std::map<std::string, std::shared_ptr<Resource>, std::less<>> resources, RunInfo run, Logger log = {});
 
   const std::string& name() const { return name_; }
   const std::string& type() const { return type_; }
   const RunInfo& run() const { return run_; }
+  /// The stage's (or resource's) logger: keep a copy for messages outside process() (close).
+  const Logger& log() const { return log_; }
 
   /// The value of a declared parameter: T is bool, an integer type, double, std::string or
   /// std::vector<double>, matching the declared type.
@@ -62,6 +65,7 @@ class Config {
   std::map<std::string, ParamValue, std::less<>> params_;
   std::map<std::string, std::shared_ptr<Resource>, std::less<>> resources_;
   RunInfo run_;
+  Logger log_;
 };
 
 template <class T>

@@ -9,23 +9,37 @@
 #include <atomic>
 #include <memory>
 #include <string>
+#include <string_view>
 
+#include "rhecs/engine/log.hpp"
 #include "rhecs/engine/pipeline.hpp"
 #include "rhecs/engine/stats.hpp"
 
 namespace rhecs {
 
-enum class RunStatus { Completed, Failed, Interrupted };
+/// How a run ended. Completed: it did what it was asked. TaskFailed: a stage reported that the
+/// run's task failed (Frame::failTask, TaskFailure). Failed: a stage, a resource or the engine
+/// failed. Interrupted: a stop was requested (Ctrl-C).
+enum class RunStatus { Completed, TaskFailed, Failed, Interrupted };
+std::string_view toString(RunStatus status);  ///< "completed", "task failed", "failed", "interrupted"
 
 struct RunResult {
   RunStatus status = RunStatus::Completed;
-  std::string error;  ///< for Failed: "stage 'x' (type) failed on frame N: what()"
+  /// TaskFailed: "stage 'task' (control.pick_place), frame N: the reason"; Failed: "stage 'x'
+  /// (type) failed on frame N: what()"; empty otherwise.
+  std::string error;
   RunStats stats;
+};
+
+struct EngineOptions {
+  /// Where the stages' and the engine's lines go; null: standard error.
+  std::shared_ptr<LogSink> log_sink;
+  LogLevel log_level = LogLevel::Info;
 };
 
 class Engine {
  public:
-  explicit Engine(const Pipeline& pipeline);
+  explicit Engine(const Pipeline& pipeline, EngineOptions options = {});
   ~Engine();
   Engine(const Engine&) = delete;
   Engine& operator=(const Engine&) = delete;
@@ -38,6 +52,7 @@ class Engine {
  private:
   struct Impl;
   const Pipeline& pipeline_;
+  EngineOptions options_;
   std::unique_ptr<Impl> impl_;  ///< the last run's stages and graph
 };
 

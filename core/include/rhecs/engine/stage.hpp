@@ -14,12 +14,14 @@
 //     double gain_;
 //   };
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
 #include "rhecs/engine/contract.hpp"
+#include "rhecs/engine/log.hpp"
 #include "rhecs/engine/packet.hpp"
 
 namespace rhecs {
@@ -30,9 +32,9 @@ using Metrics = std::vector<std::pair<std::string, double>>;
 /// What a stage sees of one frame: its inputs, and where its outputs go.
 class Frame {
  public:
-  Frame(const StageContract& contract, std::uint64_t index, double time_s,
-        const Packet* const* inputs, Packet* outputs)
-      : contract_(contract), index_(index), time_s_(time_s), inputs_(inputs), outputs_(outputs) {}
+  Frame(const StageContract& contract, std::uint64_t index, double time_s, const Packet* const* inputs, Packet* outputs,
+        const Logger& log)
+      : contract_(contract), index_(index), time_s_(time_s), inputs_(inputs), outputs_(outputs), log_(log) {}
 
   /// The source's frame number (counts frames dropped by a realtime clock too).
   std::uint64_t index() const { return index_; }
@@ -75,6 +77,19 @@ class Frame {
   void endOfStream() { end_of_stream_ = true; }
   bool isEndOfStream() const { return end_of_stream_; }
 
+  /// The run's task has failed (a phase timed out, the target is unreachable, a feature was
+  /// lost): this frame's outputs go on downstream (a hold command reaches the hand), no new
+  /// frame starts, devices are stopped safely, and the run ends as failed with `reason`
+  /// (`rhecs run` exits 1 and prints it last). The stage itself has not failed: to say that, throw.
+  void failTask(std::string reason) {
+    end_of_stream_ = true;
+    task_failure_ = std::move(reason);
+  }
+  const std::string& taskFailure() const { return task_failure_; }
+
+  /// The stage's logger, every line tagged with this frame's number.
+  FrameLogger log() const { return FrameLogger(log_, index_); }
+
  private:
   std::size_t inputIndex(std::string_view port) const;
   std::size_t outputIndex(std::string_view port) const;
@@ -86,7 +101,17 @@ class Frame {
   double time_s_;
   const Packet* const* inputs_;
   Packet* outputs_;
+  const Logger& log_;
   bool end_of_stream_ = false;
+  std::string task_failure_;
+};
+
+/// Thrown from Stage::close() by a task that the run left unfinished (it ended after
+/// run.frames, or its source ran out, before the task was done): the run ends as a failed task
+/// with what() as the reason. Interrupted runs (Ctrl-C) stay interrupted.
+class TaskFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 class Stage {
