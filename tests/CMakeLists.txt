@@ -82,3 +82,8 @@ endif()
 
 rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp)
 target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)
+
+# Issue 11: the documents cite only what the repository holds (the paper, domain/README.md §N),
+# and every domain/README.md section they cite exists.
+add_test(NAME docs_cite_what_the_repository_holds
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs_check.cmake)

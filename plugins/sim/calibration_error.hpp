@@ -1,5 +1,5 @@
 #pragma once
-// What the pipeline believes: the true rig and finger plus calibration error (SPEC §7).
+// What the pipeline believes: the true rig and finger plus calibration error (domain/README.md §7).
 #include <cstdint>
 #include <string>
 
@@ -12,7 +12,7 @@ namespace rhecs::sim {
 struct CalibrationErrorBounds {
   double focal_rel = 0, centre_px = 0, kappa_rel = 0, position_m = 0, orientation_rad = 0, link_m = 0,
          joint_offset_rad = 0;
-  /// none | moderate | large (SPEC §7); throws std::invalid_argument otherwise.
+  /// none | moderate | large (domain/README.md §7); throws std::invalid_argument otherwise.
   static CalibrationErrorBounds level(const std::string& name);
 };
 

@@ -1,6 +1,6 @@
 #pragma once
-// The finger's joint servo loop (SPEC §5: 140 Hz), with joint limits, maximum joint speeds,
-// optional backlash and encoder noise. Whatever it is sent, it never leaves its limits.
+// The finger's joint servo loop (paper §9: 140 Hz; domain/README.md §5.5), with joint limits,
+// maximum joint speeds, optional backlash and encoder noise. Whatever it is sent, it never leaves its limits.
 #include <Eigen/Core>
 #include <cstdint>
 

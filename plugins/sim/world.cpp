@@ -11,7 +11,7 @@ ResourceContract SimWorld::contract() {
       .provides("stereo_rig")
       .provides("finger")
       .param("seed", 1, "seeds the calibration error, the pixel noise and the encoder noise")
-      .param("calibration_error", std::string("none"), "error of the nominal models (SPEC §7)")
+      .param("calibration_error", std::string("none"), "error of the nominal models (domain/README.md §7)")
       .choices({"none", "moderate", "large"})
       .param("error_focal_rel", -1.0, "explicit bound of the focal length error, relative (-1: the level's)").range(-1, 1)
       .param("error_centre_px", -1.0, "explicit bound of the image centre error (-1: the level's)").range(-1, 100).unit("px")

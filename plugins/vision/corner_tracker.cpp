@@ -1,4 +1,5 @@
-// vision.corner_tracker: a corner formed by two straight edges, tracked XVision-style (SPEC §4).
+// vision.corner_tracker: a corner formed by two straight edges, tracked XVision-style (paper §9;
+// domain/README.md §4).
 // The corner is the vertex of the region between its two edges, and the edges are that region's
 // own boundaries (see edge_tracker.hpp): on the box's top front corner, the top/front boundary and
 // the front face's left boundary, which meet at the projected 3-D corner.

@@ -1,7 +1,7 @@
 #pragma once
-// XVision-style edge and corner tracking (Hager & Toyama, CVIU 1998; SPEC §4): a straight edge
-// segment is found in a small window aligned with its predicted line; a corner is two segments
-// sharing an end point, located at the intersection of the two fitted lines.
+// XVision-style edge and corner tracking (Hager & Toyama, CVIU 1998; paper §9; domain/README.md §4):
+// a straight edge segment is found in a small window aligned with its predicted line; a corner is
+// two segments sharing an end point, located at the intersection of the two fitted lines.
 //
 // Which edges: the two edges of the corner's region (the wedge that `edges[0].direction` and
 // `edges[1].direction` span), chosen on the first detection as the steps nearest the prediction

@@ -107,7 +107,7 @@ TEST(Triangulation, NoisyPixelsMatchFirstOrderPropagation) {
           << (method == 0 ? "optimal" : "midpoint") << " axis " << k;
     EXPECT_LT(mean.norm(), 4 * std::sqrt(predicted.trace() / n));  // unbiased to first order
   }
-  // The depth (x, towards the cameras) is the poorly determined direction, as SPEC §2 says:
+  // The depth (x, towards the cameras) is the poorly determined direction, as domain/README.md §2.6 says:
   // ~2.5 mm per px at 0.9 m, against ~0.85 mm laterally.
   EXPECT_GT(predicted(0, 0), 4 * predicted(1, 1));
 }

@@ -55,7 +55,7 @@ IkSolution FingerKinematics::inverse(const Eigen::Vector3d& tip, Elbow elbow) co
   const double rho = std::hypot(a, b);
   if (rho < 1e-12) return {std::nullopt, "target at the θ2 joint: θ2 is undefined"};
   const double k = a * a + b * b + l3 * l3 - l4 * l4;
-  // cos(θ2 − atan2(b, a)) = k / (2 l3 ρ): the corrected eq. 2 (SPEC §1).
+  // cos(θ2 − atan2(b, a)) = k / (2 l3 ρ): the corrected eq. 2 (domain/README.md §1.3, §1.4).
   double c = k / (2 * l3 * rho);
   if (std::abs(c) > 1) {
     if (std::abs(c) > 1 + 1e-12)
@@ -65,7 +65,7 @@ IkSolution FingerKinematics::inverse(const Eigen::Vector3d& tip, Elbow elbow) co
   }
   const double phi = std::atan2(b, a), spread = std::acos(c);
   const double theta2 = elbow == Elbow::Up ? phi + spread : phi - spread;
-  // atan2, not the paper's asin: θ3 may exceed ±90° (SPEC §1), eq. 3 corrected.
+  // atan2, not the paper's asin: θ3 may exceed ±90°; eq. 3 corrected (domain/README.md §1.3).
   const double theta3 = std::atan2(b - l3 * std::sin(theta2), a - l3 * std::cos(theta2));
   Eigen::Vector3d q(theta1, theta2, theta3);
   q -= g_.joint_offset_rad;

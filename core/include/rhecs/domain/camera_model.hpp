@@ -1,5 +1,6 @@
 #pragma once
-// The camera model of the paper (§5, Tsai's model), with the physical pan-tilt head of SPEC §2.
+// The camera model of the paper (paper §5, Tsai's model; domain/README.md §2), with the physical
+// pan-tilt head of domain/README.md §2.5 instead of the paper's P(α, β) (paper §5.1).
 //
 // Conventions, kept here and nowhere else:
 //  * world → camera, paper eq. 4 (row vectors): [xc yc zc] = [xw yw zw] R + T, i.e. with
@@ -13,7 +14,7 @@
 
 namespace rhecs {
 
-/// Tsai's intrinsic parameters. Defaults: 640×480, 8 mm lens on a 1/3" CCD (SPEC §2).
+/// Tsai's intrinsic parameters. Defaults: 640×480, 8 mm lens on a 1/3" CCD (domain/README.md §2.6).
 struct TsaiIntrinsics {
   double focal_m = 0.008;           ///< f, effective focal length
   double scale_x = 1.0;             ///< sx, horizontal scale factor
@@ -92,10 +93,10 @@ class CameraModel {
   CameraPose pose_;
 };
 
-/// A pan-tilt head (SPEC §2): pan α about the head's vertical axis, then tilt β about its
-/// horizontal axis after the pan, both through the head's centre; the camera sits in the tilted
-/// frame at `camera_in_head`. Head frame: x forward (the camera's optical axis at α = β = 0),
-/// y left, z up. Positive tilt looks down.
+/// A pan-tilt head (domain/README.md §2.5; not the paper's P(α, β) of paper §5.1): pan α about
+/// the head's vertical axis, then tilt β about its horizontal axis after the pan, both through the
+/// head's centre; the camera sits in the tilted frame at `camera_in_head`. Head frame: x forward
+/// (the camera's optical axis at α = β = 0), y left, z up. Positive tilt looks down.
 struct PanTiltHead {
   Eigen::Isometry3d head_to_world = Eigen::Isometry3d::Identity();
   Eigen::Vector3d camera_offset_m = Eigen::Vector3d::Zero();  ///< optical centre in the tilted frame

@@ -1,6 +1,7 @@
 #pragma once
-// The paper's visual-servo law (SPEC §5) and the step from a tip velocity to safe joint
-// velocities. Pure: no I/O, no clock; the control stages are thin adapters over these.
+// The paper's visual-servo law (paper §9; domain/README.md §5.3, §5.4) and the step from a tip
+// velocity to safe joint velocities (domain/README.md §5.5). Pure: no I/O, no clock; the control
+// stages are thin adapters over these.
 //
 // With r the tip, r* the target, g the map to the four image coordinates and e = g(r) − g(r*):
 //   ṙ = −(k_p Ĵ⁺e + k_i z),   ż = Ĵ⁺e,

@@ -1,5 +1,5 @@
 #pragma once
-// The finger as a 3-DOF arm (paper §4, corrected in SPEC §1).
+// The finger as a 3-DOF arm (paper §4; its IK, paper eqs. 1–3, corrected: domain/README.md §1).
 //
 // θ1 rotates about the vertical axis through the base; θ2 lifts the first link (length l3) from
 // the horizontal; θ3 is the absolute angle of the last link (length l4) from the horizontal.
@@ -13,7 +13,7 @@
 
 namespace rhecs {
 
-/// Link lengths: the paper's Table 2 (GRH, cm → m) as defaults, SPEC §1.
+/// Link lengths: the paper's Table 2 (GRH, cm → m) as defaults (domain/README.md §1.7).
 struct FingerGeometry {
   double l1_m = 0.050;  ///< height of the θ2 joint above the base plane (not in the paper)
   double l2_m = 0.040;  ///< L0: palm to proximal joint
@@ -53,7 +53,8 @@ class FingerKinematics {
   Eigen::Vector3d forward(const Eigen::Vector3d& q) const;
   /// ∂tip/∂q, analytic.
   Eigen::Matrix3d jacobian(const Eigen::Vector3d& q) const;
-  /// One elbow's solution (SPEC §1's corrected closed form); joint limits are not applied.
+  /// One elbow's solution (the corrected closed form of paper eqs. 1–3, domain/README.md §1.4);
+  /// joint limits are not applied.
   IkSolution inverse(const Eigen::Vector3d& tip, Elbow elbow) const;
   /// The solution within joint limits nearest to `current` (either elbow, or only `elbow`).
   IkSolution inverseNearest(const Eigen::Vector3d& tip, const Eigen::Vector3d& current,

@@ -39,9 +39,9 @@ StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_
 }  // namespace rhecs
 
 namespace rhecs {
-/// The paper's rig (SPEC §2, §9): two heads 0.90 m from the workspace centre along x, 0.30 m
-/// apart along y, looking back along −x; 640×480, f = 8 mm, 7.5 µm pixels (f ≈ 1067 px), mild
-/// barrel distortion. Camera 1 (left in the images) is at y < 0.
+/// The paper's rig (paper §9; domain/README.md §2.6): two heads 0.90 m from the workspace centre
+/// along x, 0.30 m apart along y, looking back along −x; 640×480, f = 8 mm, 7.5 µm pixels
+/// (f ≈ 1067 px), mild barrel distortion. Camera 1 (left in the images) is at y < 0.
 struct DefaultRig {
   static Eigen::Vector3d workspaceCentre() { return {0.10, 0.0, 0.03}; }
   static TsaiIntrinsics intrinsics();

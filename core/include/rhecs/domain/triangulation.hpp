@@ -1,6 +1,6 @@
 #pragma once
-// Stereo triangulation (paper §5, "stereo correlation"; SPEC §3): from a point's undistorted
-// sensor coordinates in both cameras to a world point.
+// Stereo triangulation (paper §5, "stereo correlation", eqs. st1–st2; domain/README.md §3): from
+// a point's undistorted sensor coordinates in both cameras to a world point.
 #include <Eigen/Core>
 #include <optional>
 #include <string>
