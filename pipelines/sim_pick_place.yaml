@@ -17,7 +17,7 @@ stages:
               params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
   pad:      { type: vision.threshold, in: { images: cameras.images },
               params: { feature: pad, intensity_min: 105, intensity_max: 135, min_area_px: 200, max_area_px: 20000 } }
-  features: { type: vision.merge, in: { a: tip.features, b: object.features, c: pad.features } }
+  features: { type: vision.merge, in: { in0: tip.features, in1: object.features, in2: pad.features }, params: { inputs: 3 } }
   task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints },
               params: { rig: world, finger: world, controller: visual_servo,
                         grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }

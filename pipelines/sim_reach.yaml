@@ -12,7 +12,7 @@ stages:
               params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
   object:   { type: vision.threshold, in: { images: cameras.images },
               params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
-  features: { type: vision.merge, in: { a: tip.features, b: object.features } }
+  features: { type: vision.merge, in: { in0: tip.features, in1: object.features } }
   reach:    { type: control.visual_servo, in: { features: features.features, joints: encoders.joints },
               params: { rig: world, finger: world, target_feature: object_marker } }
   hand:     { type: sim.hand, in: { command: reach.command }, params: { world: world } }

@@ -11,7 +11,7 @@ stages:
                  params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
   marker:      { type: vision.corner_tracker, in: { images: cameras.images },
                  params: { feature: object_corner, initial_px: [278, 255, 275, 253] } }
-  features:    { type: vision.merge, in: { a: tip.features, b: marker.features } }
+  features:    { type: vision.merge, in: { in0: tip.features, in1: marker.features } }
   undistort:   { type: geometry.undistort, in: { features: features.features }, params: { rig: world } }
   triangulate: { type: geometry.triangulate_midpoint, in: { features: undistort.features }, params: { rig: world } }
   errors:      { type: eval.tracking_error, in: { truth: cameras.truth, features: features.features, points: triangulate.points } }

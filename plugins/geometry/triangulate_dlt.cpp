@@ -12,7 +12,7 @@ class TriangulateDlt : public Stage {
                          "3-D point per feature: linear triangulation (DLT) on normalised coordinates, as cv::triangulatePoints; "
                          "quality = the reprojection error in camera 1, px.")
         .input<SensorFeatures>("features", "undistorted features")
-        .output<WorldPoints>("points", "world points")
+        .output<WorldPoints>("points", "world points").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig")
         .stateless();
   }

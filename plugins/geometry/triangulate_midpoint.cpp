@@ -12,7 +12,7 @@ class TriangulateMidpoint : public Stage {
                          "3-D point per feature: midpoint of the shortest segment between the two rays (paper §5); "
                          "quality = the gap between the rays, m.")
         .input<SensorFeatures>("features", "undistorted features")
-        .output<WorldPoints>("points", "world points")
+        .output<WorldPoints>("points", "world points").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig")
         .stateless();
   }

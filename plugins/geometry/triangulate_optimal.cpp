@@ -12,7 +12,7 @@ class TriangulateOptimal : public Stage {
                          "3-D point per feature: the smallest correction onto the epipolar geometry (Lindstrom 2010), "
                          "then the exact intersection; quality = the correction, px.")
         .input<SensorFeatures>("features", "undistorted features")
-        .output<WorldPoints>("points", "world points")
+        .output<WorldPoints>("points", "world points").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig")
         .stateless();
   }

@@ -11,7 +11,7 @@ class Undistort : public Stage {
   static StageContract contract() {
     return StageContract("geometry.undistort", "Pixels → undistorted sensor coordinates (Tsai radial model, eqs. 5–7).")
         .input<PixelFeatures>("features", "detected features, distorted pixels")
-        .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)")
+        .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig (its intrinsics are used)")
         .stateless();
   }

@@ -15,7 +15,7 @@ class UndistortOpenCv : public Stage {
                          "Pixels → undistorted sensor coordinates with OpenCV's model (cv::undistortPoints); the camera "
                          "matrix from the believed rig's intrinsics.")
         .input<PixelFeatures>("features", "detected features, distorted pixels")
-        .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)")
+        .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig (its intrinsics give the camera matrices)")
         .param("coefficients", std::string("tsai_series"),
                "tsai_series: k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶ from the rig's q; explicit: dist1, dist2")

@@ -14,7 +14,8 @@ class Encoders : public Stage {
                          "time with max_in_flight: 1, as the control pipelines run.")
         .input<StereoImages>("images", "the frame clock: read when the frame is grabbed (the images are not used)")
         .output<JointState>("joints", "measured joint readings, and whether an object is held")
-        .resource("world", "sim.world", "the world whose finger this is");
+        .resource("world", "sim.world", "the world whose finger this is")
+        .sensesWorld();
   }
   explicit Encoders(const Config& c) : world_(c.resource<SimWorld>("world")) {}
   void process(Frame& f) override { f.out("joints", world_->measuredJoints()); }

@@ -16,7 +16,8 @@ class Hand : public Stage {
         .input<JointCommand>("command", "position targets (rad) or velocities (rad/s), and grasp/release")
         .output<JointState>("joints", "the measured joint state after the loop has run to the next frame")
         .output<TrueJointState>("true_joints", "the true joint state then (ground truth, for evaluation stages)")
-        .resource("world", "sim.world", "the world whose finger this is");
+        .resource("world", "sim.world", "the world whose finger this is")
+        .actsOnWorld();
   }
   explicit Hand(const Config& c) : world_(c.resource<SimWorld>("world")), period_s_(1.0 / c.run().rate_hz) {}
 

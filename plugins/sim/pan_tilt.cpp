@@ -13,7 +13,8 @@ class PanTilt : public Stage {
                          "max_head_speed_rad_s, until the next frame. The nominal rig is not told: a head that moves "
                          "changes what the pipeline must re-estimate.")
         .input<PanTiltCommand>("command", "pan and tilt targets of heads 1 and 2")
-        .resource("world", "sim.world", "the world whose heads these are");
+        .resource("world", "sim.world", "the world whose heads these are")
+        .actsOnWorld();
   }
   explicit PanTilt(const Config& c) : world_(c.resource<SimWorld>("world")), period_s_(1.0 / c.run().rate_hz) {}
   void process(Frame& f) override { world_->movePanTilt(f.in<PanTiltCommand>("command"), f.time_s() + period_s_); }

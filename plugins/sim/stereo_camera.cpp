@@ -21,6 +21,7 @@ class StereoCamera : public Stage {
         .output<StereoImages>("images", "views of camera 1 and camera 2, 8-bit grey or BGR")
         .output<GroundTruth>("truth", "true 3-D and pixel positions of fingertip, object_marker, object_corner, pad")
         .resource("world", "sim.world", "the world to render")
+        .sensesWorld()
         .param("mode", std::string("grey"), "pixel format").choices({"grey", "bgr"})
         .param("noise_sigma", 2.0, "standard deviation of the pixel noise").range(0, 50).unit("grey levels")
         .param("antialias", 3, "N: edge pixels are averaged over N×N rays").range(1, 16)

@@ -88,6 +88,7 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const Blo
 inline StageContract& declareBlobParams(StageContract& c) {
   return c.param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
       .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
+      .lessOrEqual("min_area_px", "max_area_px")
       .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
       .param("pick", std::string("largest"), "which component within the area limits is the feature: the largest, "
              "or by position in the image (highest: smallest v)")
@@ -113,15 +114,14 @@ inline ComponentRules componentRules(const Config& c) {
   const std::string pick = c.param<std::string>("pick");
   r.pick = pick == "highest" ? Pick::Highest : pick == "lowest" ? Pick::Lowest : pick == "leftmost" ? Pick::Leftmost
            : pick == "rightmost" ? Pick::Rightmost : Pick::Largest;
-  if (r.min_area_px > r.max_area_px)
-    throw ConfigError("min_area_px (" + std::to_string(r.min_area_px) + ") is above max_area_px (" + std::to_string(r.max_area_px) + ")");
-  return r;
+  return r;  // min_area_px ≤ max_area_px: a rule of the contract, checked by validation
 }
 
 /// The ports and the feature's name, which every blob detector has. `channels`: 1 grey, 3 BGR.
 inline StageContract& declareDetectorPorts(StageContract& c, int channels) {
   return c.input<StereoImages>("images", channels == 1 ? "grey images of both cameras" : "BGR images of both cameras")
       .output<PixelFeatures>("features", "the feature, distorted pixels; invalid in a camera where it was not found")
+      .namedBy("feature")
       .requiredParam<std::string>("feature", "the feature's name (e.g. fingertip, object_marker)");
 }
 

@@ -17,7 +17,9 @@ class ColourSegment : public Stage {
         .param("saturation_min", 100, "lowest saturation").range(0, 255)
         .param("saturation_max", 255, "highest saturation").range(0, 255)
         .param("value_min", 80, "lowest value (brightness)").range(0, 255)
-        .param("value_max", 255, "highest value").range(0, 255);
+        .param("value_max", 255, "highest value").range(0, 255)
+        .lessOrEqual("saturation_min", "saturation_max")
+        .lessOrEqual("value_min", "value_max");  // hue alone may wrap: hue_min > hue_max runs through red
     return declareBlobParams(c);
   }
   explicit ColourSegment(const Config& c)

@@ -23,7 +23,7 @@ class CornerTracker : public Stage {
         .input<StereoImages>("images", "grey images of both cameras")
         .optionalInput<PixelFeatures>("seed", "start: seed — a detection of the corner (the feature of the same name, "
                                               "distorted pixels), where the tracker starts, and restarts after a loss")
-        .output<PixelFeatures>("features", "the corner, distorted pixels")
+        .output<PixelFeatures>("features", "the corner, distorted pixels").namedBy("feature")
         .requiredParam<std::string>("feature", "the feature's name (e.g. object_corner)")
         .param("start", std::string("initial_px"),
                "initial_px: from the given pixels, then from the last position after a loss; seed: from the seed "

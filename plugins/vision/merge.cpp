@@ -7,25 +7,29 @@ namespace rhecs::vision {
 class Merge : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("vision.merge", "Joins up to four feature packets into one (names must differ).")
-        .input<PixelFeatures>("a", "features")
-        .optionalInput<PixelFeatures>("b", "more features")
-        .optionalInput<PixelFeatures>("c", "more features")
-        .optionalInput<PixelFeatures>("d", "more features")
-        .output<PixelFeatures>("features", "all of them")
+    return StageContract("vision.merge",
+                         "Joins feature packets into one: inputs in0 … in<inputs-1>. Validation refuses two inputs that "
+                         "carry a feature of the same name.")
+        .param("inputs", 2, "how many feature packets to join").range(1, 16)
+        .repeatedInput<PixelFeatures>("in", "inputs", "features")
+        .output<PixelFeatures>("features", "all of them, in input order").namesFrom()
+        .distinctNames()
         .stateless();
   }
-  explicit Merge(const Config&) {}
+  explicit Merge(const Config& c) {
+    for (int i = 0; i < c.param<int>("inputs"); ++i) ports_.push_back("in" + std::to_string(i));
+  }
   void process(Frame& f) override {
     PixelFeatures out;
-    for (const char* port : {"a", "b", "c", "d"})
-      if (const PixelFeatures* in = f.tryIn<PixelFeatures>(port))
-        for (const StereoPoint& p : in->points) {
-          if (out.find(p.name)) throw std::runtime_error("two inputs both carry a feature named '" + p.name + "'");
-          out.points.push_back(p);
-        }
+    for (const std::string& port : ports_) {
+      const PixelFeatures& in = f.in<PixelFeatures>(port);
+      out.points.insert(out.points.end(), in.points.begin(), in.points.end());
+    }
     f.out("features", std::move(out));
   }
+
+ private:
+  std::vector<std::string> ports_;
 };
 
 RHECS_REGISTER_STAGE(Merge);

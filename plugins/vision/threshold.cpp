@@ -14,6 +14,7 @@ class Threshold : public Stage {
     declareDetectorPorts(c, 1)
         .param("intensity_min", 200, "lowest grey level of the marker").range(0, 255)
         .param("intensity_max", 255, "highest grey level of the marker").range(0, 255)
+        .lessOrEqual("intensity_min", "intensity_max")
         .param("level", std::string("window"), "window: the a-priori intensity window; otsu: the histogram's threshold")
         .choices({"window", "otsu"});
     return declareBlobParams(c);
@@ -24,9 +25,6 @@ class Threshold : public Stage {
     rules_.intensity_max = c.param<int>("intensity_max");
     rules_.otsu = c.param<std::string>("level") == "otsu";
     rules_.component = componentRules(c);
-    if (rules_.intensity_min > rules_.intensity_max)
-      throw ConfigError("intensity_min (" + std::to_string(rules_.intensity_min) + ") is above intensity_max (" +
-                        std::to_string(rules_.intensity_max) + ")");
   }
 
   void process(Frame& f) override {

@@ -20,7 +20,7 @@ TEST(Perception, TriangulationFromExactPixelsThroughTheExactRigIsExact) {
   // true point to rounding (goal ≤ 1e-9 m), both undistortion models where they are exact.
   for (const char* method : {"geometry.triangulate_midpoint", "geometry.triangulate_optimal", "geometry.triangulate_dlt"}) {
     auto m = run("sim_track.yaml", {"run.frames=40", "stages.features.type=eval.truth_features",
-                                    "stages.features.in.truth=cameras.truth", "stages.features.in.a=", "stages.features.in.b=",
+                                    "stages.features.in.truth=cameras.truth", "stages.features.in.in0=", "stages.features.in.in1=",
                                     "stages.triangulate.type=" + std::string(method)});
     for (const char* f : {"fingertip", "object_marker", "object_corner", "pad"}) {
       ASSERT_TRUE(m.count(std::string("errors.") + f + ".max_mm")) << method << " " << f;

@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "probe.hpp"
+#include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::test {
@@ -268,7 +269,8 @@ class Actuator : public Recorded {
   static StageContract contract() {
     return StageContract("test.actuator", "Sink that drives a test.device.")
         .input<std::int64_t>("in", "command")
-        .resource("device", "test.device", "the device driven");
+        .resource("device", "test.device", "the device driven")
+        .actsOnWorld();
   }
   explicit Actuator(const Config& c) : Recorded(c), device_(c.resource<Device>("device")) {}
   void process(Frame& f) override { Probe::get().seen(name_, f.index(), f.time_s()); }
@@ -277,7 +279,79 @@ class Actuator : public Recorded {
   std::shared_ptr<Device> device_;
 };
 
+/// A source that senses the world (a camera, for the loop-through-the-world rule).
+class Camera : public Source {
+ public:
+  static StageContract contract() {
+    return StageContract("test.camera", "A test.source that senses the world.")
+        .output<std::int64_t>("value", "the frame number")
+        .param("end_at", -1, "end of stream at this frame (-1: never)")
+        .param("spin_us", 0.0, "busy time per frame").min(0).unit("us")
+        .sensesWorld();
+  }
+  using Source::Source;
+};
+
+/// Takes a value of this frame and, optionally, one fed back from the previous frame; records
+/// what it got ("prev:<frame>:<value>" or "prev:<frame>:none") and emits 10 × in.
+class Loopback : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.loopback", "out = 10 in; records the optional `prev` it was given.")
+        .input<std::int64_t>("in", "value of this frame")
+        .optionalInput<std::int64_t>("prev", "a value of the previous frame")
+        .output<std::int64_t>("out", "10 × in");
+  }
+  explicit Loopback(const Config&) {}
+  void process(Frame& f) override {
+    const std::int64_t* prev = f.tryIn<std::int64_t>("prev");
+    Probe::get().event("prev:" + std::to_string(f.index()) + ":" + (prev ? std::to_string(*prev) : "none"));
+    f.out("out", 10 * f.in<std::int64_t>("in"));
+  }
+};
+
+/// Named points for the name rules: emits one feature named by `feature`.
+class Detector : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.detector", "One feature, named by `feature`, at (frame, frame) in both cameras.")
+        .input<std::int64_t>("in", "the frame number")
+        .output<PixelFeatures>("features", "the feature").namedBy("feature")
+        .param("feature", std::string("marker"), "its name")
+        .param("low", 1.0, "a lower bound").param("high", 2.0, "an upper bound").lessOrEqual("low", "high")
+        .stateless();
+  }
+  explicit Detector(const Config& c) : name_(c.param<std::string>("feature")) {}
+  void process(Frame& f) override {
+    StereoPoint p;
+    p.name = name_;
+    const double v = static_cast<double>(f.in<std::int64_t>("in"));
+    p.at[0] = p.at[1] = Eigen::Vector2d(v, v);
+    p.valid[0] = p.valid[1] = true;
+    f.out("features", PixelFeatures{{p}});
+  }
+
+ private:
+  std::string name_;
+};
+
+/// Reads one feature by name from its input (the name must reach it).
+class FeatureSink : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.feature_sink", "Reads the feature `feature` from its input.")
+        .input<PixelFeatures>("features", "features")
+        .param("feature", std::string("marker"), "the feature it reads").featureOn("features");
+  }
+  explicit FeatureSink(const Config&) {}
+  void process(Frame&) override {}
+};
+
 RHECS_PLUGIN(test_stages) {
+  registry.addStage<Camera>();
+  registry.addStage<Loopback>();
+  registry.addStage<Detector>();
+  registry.addStage<FeatureSink>();
   registry.addStage<Source>();
   registry.addStage<DoubleSource>();
   registry.addStage<Delay>();

@@ -337,3 +337,41 @@ TEST(Latency, SummaryUsesNearestRankPercentiles) {
   EXPECT_DOUBLE_EQ(l.p99, 99);
   EXPECT_DOUBLE_EQ(l.max, 100);
 }
+
+// ---- feedback edges ---------------------------------------------------------------------------
+
+TEST(Engine, AFeedbackEdgeCarriesFrameNsOutputIntoFrameNPlusOne) {
+  // loop.out = 10 × frame; late passes it on; loop.prev is late.out of the previous frame.
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: late.out@prev } }
+  late: { type: test.pass_serial, in: { in: loop.out } }
+run: { frames: 6 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  std::vector<std::string> got;
+  for (const std::string& e : Probe::get().events())
+    if (e.rfind("prev:", 0) == 0) got.push_back(e);
+  const std::vector<std::string> expected = {"prev:0:none", "prev:1:0", "prev:2:10", "prev:3:20", "prev:4:30", "prev:5:40"};
+  EXPECT_EQ(got, expected);
+}
+
+TEST(Engine, AFeedbackEdgeFromAStageSkippedLastFrameIsEmpty) {
+  // test.delay skips every third frame (skip_every: 3): the frame after a skip gets nothing back,
+  // not a stale value from two frames before.
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: gap.out@prev } }
+  gap:  { type: test.delay, in: { in: loop.out }, params: { skip_every: 3 } }
+run: { frames: 7 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  std::vector<std::string> got;
+  for (const std::string& e : Probe::get().events())
+    if (e.rfind("prev:", 0) == 0) got.push_back(e);
+  ASSERT_EQ(got.size(), 7u);
+  for (std::size_t n = 1; n < got.size(); ++n) {
+    const bool skipped = (n - 1) % 3 == 0;
+    EXPECT_EQ(got[n], "prev:" + std::to_string(n) + ":" + (skipped ? std::string("none") : std::to_string(10 * (n - 1)))) << n;
+  }
+}

@@ -375,3 +375,150 @@ TEST(Validation, AtMostEightUpstreamStagesPerJoin) {
   l = loadText(pipeline(9));
   EXPECT_TRUE(hasError(l, 12, 3, "takes inputs from 9 different stages; the engine joins at most 8"));
 }
+
+// ---- feedback edges and one frame at a time -------------------------------------------------
+
+namespace {
+// A feedback edge from a later stage back into an earlier one (line 4).
+const char* kLoop = R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: late.out@prev } }
+  late: { type: test.pass_serial, in: { in: loop.out } }
+run: { frames: 5 }
+)";
+}  // namespace
+
+TEST(Validation, AFeedbackEdgeIsAllowedAndBreaksNoOrder) {
+  auto l = loadText(kLoop);
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  const auto& p = *l.pipeline;
+  EXPECT_EQ(p.stages[1].name, "loop");
+  const auto& prev = p.stages[1].inputs.at(1);
+  EXPECT_EQ(prev.port, "prev");
+  EXPECT_TRUE(prev.previous_frame);
+  EXPECT_EQ(p.stages[prev.from_stage].name, "late");
+  EXPECT_NE(p.one_frame_at_a_time.find("loop.prev <- late.out@prev"), std::string::npos) << p.one_frame_at_a_time;
+  EXPECT_NE(rhecs::toDot(p).find("\"late\" -> \"loop\" [label=\"out → prev @prev\\nint\", style=dashed"), std::string::npos)
+      << rhecs::toDot(p);
+}
+
+TEST(Validation, AFeedbackGraphRefusesMoreThanOneFrameInFlightAtItsLine) {
+  std::string text = kLoop;
+  text.replace(text.find("run: { frames: 5 }"), 18, "run: { frames: 5, max_in_flight: 4 }");
+  auto l = loadText(text);
+  EXPECT_TRUE(hasError(l, 5, 34, "run.max_in_flight is 4, but the graph has a feedback edge (loop.prev <- late.out@prev)"));
+  auto set = loadText(kLoop, {"run.max_in_flight=8"});
+  ASSERT_EQ(set.errors.size(), 1u) << allErrors(set);
+  EXPECT_EQ(set.errors[0].loc.file, "--set run.max_in_flight=8");
+  EXPECT_TRUE(loadText(kLoop, {"run.max_in_flight=1"}).ok());
+}
+
+TEST(Validation, ACycleWithoutADelayIsStillAnError) {
+  std::string text = kLoop;
+  text.replace(text.find("late.out@prev"), 13, "late.out");
+  auto l = loadText(text);
+  EXPECT_TRUE(hasError(l, 3, 3, "the stages form a cycle")) << allErrors(l);
+  EXPECT_NE(allErrors(l).find("'stage.port@prev'"), std::string::npos) << "the message says how to close a loop";
+}
+
+TEST(Validation, AFeedbackEdgeNeedsAnOptionalInputAndKnownDelay) {
+  auto required = loadText(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: late.out@prev } }
+  late: { type: test.pass_serial, in: { in: src.value } }
+)");
+  EXPECT_TRUE(hasError(required, 3, 42, "fed back from the previous frame (@prev), which is empty on the first frame"));
+  auto delay = loadText(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: loop.out@next } }
+)");
+  EXPECT_TRUE(hasError(delay, 3, 59, "unknown delay '@next'"));
+  // A stage's own previous output is a feedback edge too.
+  EXPECT_TRUE(loadText(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: loop.out@prev } }
+)").ok());
+}
+
+TEST(Validation, StagesThatSenseAndActOnTheWorldRunOneFrameAtATime) {
+  const char* text = R"(resources:
+  dev: { type: test.device }
+stages:
+  cam: { type: test.camera }
+  act: { type: test.actuator, in: { in: cam.value }, params: { device: dev } }
+run: { max_in_flight: 3 }
+)";
+  auto l = loadText(text);
+  EXPECT_TRUE(hasError(l, 6, 23, "the loop closes through the world (act acts on what cam senses)"));
+  auto one = loadText(text, {"run.max_in_flight=1"});
+  ASSERT_TRUE(one.ok()) << allErrors(one);
+  EXPECT_NE(rhecs::toDot(*one.pipeline).find("\"act\" -> \"cam\" [style=dotted"), std::string::npos);
+  // A source that does not sense the world (test.source) leaves the actuator free to pipeline.
+  EXPECT_TRUE(loadText(R"(resources:
+  dev: { type: test.device }
+stages:
+  src: { type: test.source }
+  act: { type: test.actuator, in: { in: src.value }, params: { device: dev } }
+run: { max_in_flight: 3 }
+)").ok());
+}
+
+// ---- rules the contracts state ------------------------------------------------------------
+
+TEST(Validation, ACrossParameterRuleIsReportedAtTheValueGivenLast) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source }
+  det: { type: test.detector, in: { in: src.value }, params: { low: 5, high: 3 } }
+)");
+  EXPECT_TRUE(hasError(l, 3, 78, "stage 'det' (test.detector): low (5) must not exceed high (3)"));
+  auto set = loadText(R"(stages:
+  src: { type: test.source }
+  det: { type: test.detector, in: { in: src.value } }
+)", {"stages.det.params.low=2.5"});
+  ASSERT_EQ(set.errors.size(), 1u) << allErrors(set);
+  EXPECT_EQ(set.errors[0].loc.file, "--set stages.det.params.low=2.5");
+}
+
+TEST(Validation, TheThresholdersIntensityWindowMustBeOrdered) {
+  // The project's own detector: intensity_min: 250, intensity_max: 240 fails validation, not start.
+  auto l = loadText(R"(resources:
+  world: { type: sim.world }
+stages:
+  cameras: { type: sim.stereo_camera, params: { world: world } }
+  tip:     { type: vision.threshold, in: { images: cameras.images },
+             params: { feature: fingertip, intensity_min: 250, intensity_max: 240, min_area_px: 20 } }
+)");
+  EXPECT_TRUE(hasError(l, 6, 79, "intensity_min (250) must not exceed intensity_max (240)"));
+}
+
+TEST(Validation, AMergesInputsFollowItsParameterAndTheirNamesMustDiffer) {
+  const char* text = R"(stages:
+  src: { type: test.source }
+  a:   { type: test.detector, in: { in: src.value }, params: { feature: tip } }
+  b:   { type: test.detector, in: { in: src.value }, params: { feature: box } }
+  c:   { type: test.detector, in: { in: src.value }, params: { feature: tip } }
+  all: { type: vision.merge, in: { in0: a.features, in1: b.features, in2: c.features }, params: { inputs: 3 } }
+  use: { type: test.feature_sink, in: { features: all.features }, params: { feature: box } }
+)";
+  auto l = loadText(text);
+  EXPECT_TRUE(hasError(l, 6, 75, "inputs 'in0' and 'in2' both carry a feature named 'tip'")) << allErrors(l);
+  EXPECT_TRUE(loadText(text, {"stages.c.params.feature=pad"}).ok());
+  auto two = loadText(text, {"stages.c.params.feature=pad", "stages.all.params.inputs=2"});
+  EXPECT_TRUE(hasError(two, 6, 70, "has no input 'in2'")) << allErrors(two);
+  auto four = loadText(text, {"stages.c.params.feature=pad", "stages.all.params.inputs=4"});
+  EXPECT_TRUE(hasError(four, 6, 3, "needs input 'in3'")) << allErrors(four);
+}
+
+TEST(Validation, AFeatureNamedByAParameterMustReachItsInput) {
+  const char* text = R"(stages:
+  src: { type: test.source }
+  a:   { type: test.detector, in: { in: src.value }, params: { feature: tip } }
+  b:   { type: test.detector, in: { in: src.value }, params: { feature: box } }
+  all: { type: vision.merge, in: { in0: a.features, in1: b.features } }
+  use: { type: test.feature_sink, in: { features: all.features }, params: { feature: tpi } }
+)";
+  auto l = loadText(text);
+  EXPECT_TRUE(hasError(l, 6, 86, "no feature named 'tpi' reaches input 'features' (it carries tip, box) (did you mean 'tip'?)"))
+      << allErrors(l);
+  EXPECT_TRUE(loadText(text, {"stages.use.params.feature=tip"}).ok());
+}

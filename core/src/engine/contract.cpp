@@ -47,6 +47,32 @@ const PortSpec* StageContract::findOutput(std::string_view name) const {
   return nullptr;
 }
 
+StageContract& StageContract::namedBy(std::string param) {
+  if (outputs_.empty()) throw std::logic_error("contract: namedBy() needs an output before it");
+  outputs_.back().names_param = std::move(param);
+  return *this;
+}
+
+StageContract& StageContract::namesFrom(std::initializer_list<const char*> inputs) {
+  if (outputs_.empty()) throw std::logic_error("contract: namesFrom() needs an output before it");
+  auto& from = outputs_.back().names_from;
+  if (inputs.size() == 0) from.push_back("*");
+  for (const char* i : inputs) from.emplace_back(i);
+  return *this;
+}
+
+StageContract StageContract::resolved(const std::map<std::string, ParamValue, std::less<>>& params) const {
+  StageContract c = *this;
+  c.repeated_.clear();
+  for (const RepeatedPortSpec& r : repeated_) {
+    const auto it = params.find(r.count_param);
+    const auto* n = it == params.end() ? nullptr : std::get_if<std::int64_t>(&it->second);
+    for (std::int64_t i = 0; n && i < *n; ++i)
+      c.inputs_.push_back({r.prefix + std::to_string(i), r.type, r.doc, false, {}, {}});
+  }
+  return c;
+}
+
 namespace {
 
 bool isDottedName(const std::string& s) {
@@ -87,6 +113,31 @@ void checkParams(const std::vector<ParamSpec>& params, std::vector<std::string>&
   }
 }
 
+const ParamSpec* findIn(const std::vector<ParamSpec>& params, const std::string& name) {
+  for (const ParamSpec& p : params)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
+double numberOf(const ParamValue& v) {
+  if (auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
+  if (auto* d = std::get_if<double>(&v)) return *d;
+  return 0;
+}
+
+void checkOrders(const std::vector<ParamSpec>& params, const std::vector<ParamOrder>& orders, std::vector<std::string>& problems) {
+  for (const ParamOrder& o : orders) {
+    const ParamSpec *a = findIn(params, o.lesser), *b = findIn(params, o.greater);
+    const auto numeric = [](const ParamSpec* p) { return p && (p->type == ParamType::Int || p->type == ParamType::Double); };
+    if (!numeric(a) || !numeric(b)) {
+      problems.push_back("rule " + o.lesser + " <= " + o.greater + ": both must be declared numeric parameters");
+      continue;
+    }
+    if (a->default_value && b->default_value && numberOf(*a->default_value) > numberOf(*b->default_value))
+      problems.push_back("rule " + o.lesser + " <= " + o.greater + ": the defaults break it");
+  }
+}
+
 void checkPorts(const std::vector<PortSpec>& ports, const char* what, std::vector<std::string>& problems) {
   std::set<std::string> seen;
   for (const PortSpec& p : ports) {
@@ -107,6 +158,24 @@ std::vector<std::string> checkContract(const StageContract& c) {
       problems.push_back("input '" + p.name + "' takes ground truth ('" + p.type + "'): declare the stage .evaluation()");
   checkPorts(c.outputs(), "output", problems);
   checkParams(c.params(), problems);
+  checkOrders(c.params(), c.orders(), problems);
+  for (const RepeatedPortSpec& r : c.repeatedInputs()) {
+    const ParamSpec* n = findIn(c.params(), r.count_param);
+    if (!n || n->type != ParamType::Int || !n->min || *n->min < 0 || !n->max || *n->max > 32)
+      problems.push_back("repeated input '" + r.prefix + "': its count '" + r.count_param +
+                         "' must be an Int parameter with a range within [0, 32]");
+  }
+  for (const PortSpec& o : c.outputs()) {
+    if (!o.names_param.empty()) {
+      const ParamSpec* p = findIn(c.params(), o.names_param);
+      if (!p || p->type != ParamType::String) problems.push_back("output '" + o.name + "': names its point by '" + o.names_param + "', not a String parameter");
+    }
+    for (const std::string& in : o.names_from)
+      if (in != "*" && !c.findInput(in)) problems.push_back("output '" + o.name + "': takes its names from '" + in + "', not an input");
+  }
+  for (const ParamSpec& p : c.params())
+    if (!p.feature_on.empty() && (p.type != ParamType::String || !c.findInput(p.feature_on)))
+      problems.push_back("parameter '" + p.name + "': a feature on '" + p.feature_on + "' must be a String parameter naming an input");
   return problems;
 }
 
@@ -115,6 +184,7 @@ std::vector<std::string> checkContract(const ResourceContract& c) {
   if (c.type().empty() || c.type().find_first_of(" \t:") != std::string::npos)
     problems.push_back("resource type '" + c.type() + "' is not a valid name");
   checkParams(c.params(), problems);
+  checkOrders(c.params(), c.orders(), problems);
   return problems;
 }
 

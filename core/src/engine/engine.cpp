@@ -122,9 +122,19 @@ struct StageRuntime {
   std::vector<std::size_t> upstreams;  // distinct upstream stages; position = join port
   struct Slot {
     std::size_t upstream = 0, output = 0;
+    bool previous_frame = false;  // upstream is then a stage index (its last frame's outputs), not a join port
   };
   std::vector<std::optional<Slot>> input_slots;  // per contract input
   bool has_consumers = false;
+  // A stage whose outputs feed back (@prev) keeps its last two frames' outputs, by sequence
+  // number: with one frame in flight, frame n reads n − 1's while n's is being written.
+  struct Delayed {
+    std::uint64_t seq = 0;
+    std::shared_ptr<const std::vector<Packet>> outputs;
+  };
+  bool feeds_back = false;
+  std::mutex delayed_mutex;
+  Delayed delayed[2];
   std::unique_ptr<GraphNode> node;
 
   std::mutex stats_mutex;
@@ -188,20 +198,35 @@ struct Engine::Impl {
     return false;
   }
 
+  /// The outputs a feedback edge carries into frame `seq`: its source's of frame seq − 1.
+  std::shared_ptr<const std::vector<Packet>> previousOutputs(StageRuntime& from, std::uint64_t seq) {
+    if (seq == 0) return nullptr;  // the first frame: an empty packet
+    std::lock_guard lock(from.delayed_mutex);
+    const auto& d = from.delayed[(seq - 1) & 1];
+    return d.seq == seq - 1 ? d.outputs : nullptr;
+  }
+  Msg remember(StageRuntime& rt, Msg m) {
+    if (rt.feeds_back) {
+      std::lock_guard lock(rt.delayed_mutex);
+      rt.delayed[m.seq & 1] = {m.seq, m.outputs};
+    }
+    return m;
+  }
+
   /// Runs a stage on one frame; never throws.
   Msg runStage(StageRuntime& rt, const Msg& head, const Msg* const* ups, bool* end_of_stream = nullptr) {
     Msg out{head.seq, head.index, head.time_s, head.started, nullptr};
     if (failed.load(std::memory_order_relaxed)) return out;
     const Packet* inputs[kMaxInputs];
+    std::shared_ptr<const std::vector<Packet>> fed_back[kMaxInputs];  // held while the stage runs
     const auto& ins = rt.contract->inputs();
     for (std::size_t i = 0; i < ins.size(); ++i) {
       inputs[i] = nullptr;
       if (const auto& slot = rt.input_slots[i]) {
-        const Msg* up = ups[slot->upstream];
-        if (up->outputs) {
-          const Packet* p = &(*up->outputs)[slot->output];
-          if (!p->empty()) inputs[i] = p;
-        }
+        const std::vector<Packet>* from = nullptr;
+        if (slot->previous_frame) from = (fed_back[i] = previousOutputs(*stages[slot->upstream], head.seq)).get();
+        else from = ups[slot->upstream]->outputs.get();
+        if (from && !(*from)[slot->output].empty()) inputs[i] = &(*from)[slot->output];
       }
       if (!inputs[i] && !ins[i].optional) {
         std::lock_guard lock(rt.stats_mutex);
@@ -260,7 +285,7 @@ struct Engine::Impl {
     for (const PipelineStage& s : pipeline.stages) {
       auto rt = std::make_unique<StageRuntime>();
       rt->spec = &s;
-      rt->contract = &s.type->contract;
+      rt->contract = &s.contract;
       rt->log = log.forSource(s.name);
       try {
         Config cfg(s.name, rt->contract->type(), s.params, resourcesOf(rt->contract->params(), s.params), info, rt->log);
@@ -276,16 +301,23 @@ struct Engine::Impl {
   }
 
   void wire() {
+    if (!pipeline.one_frame_at_a_time.empty() && pipeline.run.max_in_flight > 1)  // validation refuses it
+      throw std::logic_error("max_in_flight > 1, but " + pipeline.one_frame_at_a_time);
     for (auto& rt : stages) {
       const auto& ins = rt->contract->inputs();
       if (ins.size() > kMaxInputs) throw std::logic_error(who(*rt) + " declares more than 32 inputs");
       rt->input_slots.assign(ins.size(), std::nullopt);
       for (const InputBinding& b : rt->spec->inputs) {
+        std::size_t port = static_cast<std::size_t>(rt->contract->findInput(b.port) - ins.data());
+        if (b.previous_frame) {  // no graph edge: read from the upstream's last frame when this one runs
+          rt->input_slots[port] = StageRuntime::Slot{b.from_stage, b.from_output, true};
+          stages[b.from_stage]->feeds_back = true;
+          continue;
+        }
         auto it = std::find(rt->upstreams.begin(), rt->upstreams.end(), b.from_stage);
         std::size_t slot = static_cast<std::size_t>(it - rt->upstreams.begin());
         if (it == rt->upstreams.end()) rt->upstreams.push_back(b.from_stage);
-        std::size_t port = static_cast<std::size_t>(rt->contract->findInput(b.port) - ins.data());
-        rt->input_slots[port] = StageRuntime::Slot{slot, b.from_output};
+        rt->input_slots[port] = StageRuntime::Slot{slot, b.from_output, false};
         stages[b.from_stage]->has_consumers = true;
       }
       if (rt->upstreams.size() > kMaxUpstreams)
@@ -412,15 +444,15 @@ struct Engine::Impl {
     flow::function_node<Msg, Msg> source_node(g, flow::serial, [&, this](const Msg& tick) {
       Msg head = tick;
       head.started = Clock::now();
-      if (source_ended.load()) return head;  // admitted before the end was known: passes empty
+      if (source_ended.load()) return remember(source, head);  // admitted before the end was known: passes empty
       bool end_of_stream = false;
       Msg m = runStage(source, head, nullptr, &end_of_stream);
       if (end_of_stream) {
         source_ended = true;
-        return head;
+        return remember(source, head);
       }
       if (m.outputs) ++entered;
-      return m;
+      return remember(source, m);
     });
     flow::make_edge(limiter, source_node);
 
@@ -440,7 +472,7 @@ struct Engine::Impl {
     for (std::size_t i = 1; i < stages.size(); ++i) {
       StageRuntime& rt = *stages[i];
       rt.node = makeNode(rt.upstreams.size(), g, !rt.contract->isStateless(), [this, &rt](const Msg* const* ups) {
-        return runStage(rt, *ups[0], ups);
+        return remember(rt, runStage(rt, *ups[0], ups));
       });
     }
     for (std::size_t i = 1; i < stages.size(); ++i) {

@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
 #include <set>
+#include <tuple>
 #include <sstream>
 
 #include "pipeline_spec.hpp"
@@ -184,8 +186,6 @@ struct Checker {
   }
 };
 
-std::string stageOwner(const spec::Node& n) { return "stage '" + n.name + "' (" + n.type + ")"; }
-
 RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
   RunOptions r;
   const std::vector<std::string> keys = {"frames", "max_in_flight", "clock", "rate_hz"};
@@ -197,7 +197,7 @@ RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
       if (n.IsScalar() && Checker::parseInt(n.Scalar(), i) && i >= 0) r.frames = static_cast<std::uint64_t>(i);
       else c.error(e.value.loc, "run.frames expects a whole number >= 0 (0: until a stage ends the run), got " + Checker::describe(n));
     } else if (e.key == "max_in_flight") {
-      if (n.IsScalar() && Checker::parseInt(n.Scalar(), i) && i >= 1 && i <= 64) r.max_in_flight = static_cast<int>(i);
+      if (n.IsScalar() && Checker::parseInt(n.Scalar(), i) && i >= 1 && i <= 64) r.max_in_flight = static_cast<int>(i), r.max_in_flight_loc = e.value.loc;
       else c.error(e.value.loc, "run.max_in_flight expects a whole number in [1, 64], got " + Checker::describe(n));
     } else if (e.key == "clock") {
       if (n.IsScalar() && n.Scalar() == "simulated") r.clock = ClockKind::Simulated;
@@ -246,175 +246,246 @@ bool topoOrder(const std::vector<std::vector<std::size_t>>& deps, std::vector<st
   return true;
 }
 
-PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnostic> errors) {
-  Checker c{registry, errors, {}, {}};
-  Pipeline pl;
-  pl.file = s.file;
-  pl.name = s.name;
-  if (pl.name.empty()) {
-    std::string stem = s.file;
-    if (auto slash = stem.rfind('/'); slash != std::string::npos) stem = stem.substr(slash + 1);
-    if (auto dot = stem.rfind('.'); dot != std::string::npos) stem = stem.substr(0, dot);
-    pl.name = stem;
-  }
+/// The pipeline plan built from a parsed spec, one concern per step; every step reports each
+/// problem at its place in the file and goes on, so that one validate lists them all.
+struct Plan {
+  spec::Spec& s;
+  const Registry& registry;
+  Checker& c;
+  std::vector<const ResourceType*> rtypes;
+  std::vector<PipelineResource> resources;
+  std::vector<std::size_t> rorder;
+  std::map<std::string, std::size_t, std::less<>> stage_index;
+  std::vector<std::string> stage_names;
+  std::vector<const StageType*> stypes;
+  std::vector<PipelineStage> stages;
+  std::vector<std::vector<std::size_t>> sdeps;  // this frame's upstream stages (feedback edges aside)
+  std::vector<std::size_t> sources, sorder;
+  bool ordered = false;
+  std::string one_frame_why;  // why frames must run one at a time; empty: they need not
 
-  // ---- resources -------------------------------------------------------------------------
-  const std::vector<std::string> resource_type_names = registry.resourceTypes();
-  const std::vector<std::string> stage_type_names = registry.stageTypes();
-  std::vector<const ResourceType*> rtypes(s.resources.size(), nullptr);
+  Plan(spec::Spec& spec, const Registry& r, Checker& checker) : s(spec), registry(r), c(checker) {}
+
+  void resourceTypes();
+  void resourceParams();
+  void stageTypes();
+  void stage(std::size_t i);
+  std::optional<InputBinding> bind(std::size_t i, const Entry& e, const PortSpec& port, const std::string& owner);
+  void orderStages();
+  void featureNames();
+  void oneFrameAtATime(RunOptions& run);
+  PipelineLoad build(std::vector<Diagnostic>& errors, RunOptions run);
+};
+
+std::string ownerOf(const spec::Node& n, bool stage) {
+  return std::string(stage ? "stage '" : "resource '") + n.name + "' (" + n.type + ")";
+}
+
+/// Where a parameter's value is in the file: the given value, or (a default) the node itself.
+SourceLoc paramLoc(const spec::Node& n, const std::string& param) {
+  for (const Entry& e : n.params)
+    if (e.key == param) return e.value.loc;
+  return n.loc;
+}
+SourceLoc inputLoc(const spec::Node& n, const std::string& input) {
+  for (const Entry& e : n.inputs)
+    if (e.key == input) return e.value.loc;
+  return n.loc;
+}
+
+/// Of two values' places, the one given last: a --set override after the file, a value after a default.
+const SourceLoc& laterOf(const SourceLoc& a, const SourceLoc& b, const SourceLoc& node) {
+  auto rank = [&](const SourceLoc& l) {
+    const bool defaulted = l.file == node.file && l.line == node.line && l.col == node.col;
+    return std::tuple(defaulted ? 0 : l.line == 0 ? 2 : 1, l.line, l.col);
+  };
+  return rank(a) >= rank(b) ? a : b;
+}
+
+double numeric(const ParamValue& v) {
+  if (auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
+  return std::get<double>(v);
+}
+
+/// The contract's rules between parameters (min ≤ max), reported at the value given last.
+void checkOrders(const std::vector<ParamOrder>& orders, const std::map<std::string, ParamValue, std::less<>>& values,
+                 const spec::Node& n, const std::string& owner, Checker& c) {
+  for (const ParamOrder& o : orders) {
+    const auto a = values.find(o.lesser), b = values.find(o.greater);
+    if (a == values.end() || b == values.end() || numeric(a->second) <= numeric(b->second)) continue;
+    c.error(laterOf(paramLoc(n, o.lesser), paramLoc(n, o.greater), n.loc),
+            owner + ": " + o.lesser + " (" + formatValue(a->second) + ") must not exceed " + o.greater + " (" +
+                formatValue(b->second) + ")");
+  }
+}
+
+void Plan::resourceTypes() {
+  const std::vector<std::string> names = registry.resourceTypes();
+  rtypes.assign(s.resources.size(), nullptr);
   for (std::size_t i = 0; i < s.resources.size(); ++i) {
     const spec::Node& r = s.resources[i];
-    if (!r.has_type) {
-      c.resource_types[r.name] = "";
+    c.resource_types[r.name] = "";
+    if (!r.has_type) continue;
+    rtypes[i] = registry.findResource(r.type);
+    if (rtypes[i]) {
+      c.resource_types[r.name] = r.type;
+      c.resource_contracts[r.name] = &rtypes[i]->contract;
       continue;
     }
-    rtypes[i] = registry.findResource(r.type);
-    c.resource_types[r.name] = rtypes[i] ? r.type : "";
-    if (rtypes[i]) c.resource_contracts[r.name] = &rtypes[i]->contract;
-    if (!rtypes[i]) {
-      std::string hint = registry.findStage(r.type) ? " ('" + r.type + "' is a stage type: it belongs under stages:)"
-                                                    : text::didYouMean(r.type, resource_type_names);
-      c.error(r.type_loc, "unknown resource type '" + r.type + "'" + hint + "; resource types: " +
-                              text::join(resource_type_names) + " (see 'rhecs stages -v' for plugins that failed to load)");
-    }
+    std::string hint = registry.findStage(r.type) ? " ('" + r.type + "' is a stage type: it belongs under stages:)"
+                                                  : text::didYouMean(r.type, names);
+    c.error(r.type_loc, "unknown resource type '" + r.type + "'" + hint + "; resource types: " + text::join(names) +
+                            " (see 'rhecs stages -v' for plugins that failed to load)");
   }
+}
+
+void Plan::resourceParams() {
   std::vector<std::vector<std::size_t>> rdeps(s.resources.size());
-  std::vector<PipelineResource> resources(s.resources.size());
+  resources.resize(s.resources.size());
   for (std::size_t i = 0; i < s.resources.size(); ++i) {
     const spec::Node& r = s.resources[i];
     resources[i].name = r.name;
     resources[i].loc = r.loc;
     resources[i].type = rtypes[i];
     if (!rtypes[i]) continue;
-    const std::string owner = "resource '" + r.name + "' (" + r.type + ")";
+    const std::string owner = ownerOf(r, false);
     resources[i].params = c.params(rtypes[i]->contract.params(), r.params, owner, r.loc);
+    checkOrders(rtypes[i]->contract.orders(), resources[i].params, r, owner, c);
     for (const ParamSpec& p : rtypes[i]->contract.params()) {
-      if (p.type != ParamType::Resource) continue;
       auto it = resources[i].params.find(p.name);
-      if (it == resources[i].params.end()) continue;
-      const std::string& target = std::get<std::string>(it->second);
+      if (p.type != ParamType::Resource || it == resources[i].params.end()) continue;
       for (std::size_t j = 0; j < s.resources.size(); ++j)
-        if (s.resources[j].name == target) rdeps[i].push_back(j);
+        if (s.resources[j].name == std::get<std::string>(it->second)) rdeps[i].push_back(j);
     }
   }
-  std::vector<std::size_t> rorder, rcycle;
-  if (!topoOrder(rdeps, rorder, rcycle)) {
-    std::vector<std::string> path;
-    for (auto v : rcycle) path.push_back(s.resources[v].name);
-    c.error(s.resources[rcycle.front()].loc, "resources refer to each other in a cycle: " + text::join(path, " -> "));
-  }
+  std::vector<std::size_t> cycle;
+  if (topoOrder(rdeps, rorder, cycle)) return;
+  std::vector<std::string> path;
+  for (auto v : cycle) path.push_back(s.resources[v].name);
+  c.error(s.resources[cycle.front()].loc, "resources refer to each other in a cycle: " + text::join(path, " -> "));
+}
 
-  // ---- stages ----------------------------------------------------------------------------
-  std::map<std::string, std::size_t, std::less<>> stage_index;
-  std::vector<std::string> stage_names;
-  for (std::size_t i = 0; i < s.stages.size(); ++i) {
-    stage_index[s.stages[i].name] = i;
-    stage_names.push_back(s.stages[i].name);
-  }
-  std::vector<const StageType*> stypes(s.stages.size(), nullptr);
+void Plan::stageTypes() {
+  const std::vector<std::string> names = registry.stageTypes();
+  stypes.assign(s.stages.size(), nullptr);
   for (std::size_t i = 0; i < s.stages.size(); ++i) {
     const spec::Node& st = s.stages[i];
-    if (!st.has_type) continue;
-    stypes[i] = registry.findStage(st.type);
-    if (!stypes[i]) {
-      std::string hint = registry.findResource(st.type)
-                             ? " ('" + st.type + "' is a resource type: it belongs under resources:)"
-                             : text::didYouMean(st.type, stage_type_names);
-      c.error(st.type_loc, "unknown stage type '" + st.type + "'" + hint + "; 'rhecs stages' lists the " +
-                               std::to_string(stage_type_names.size()) + " known types");
+    stage_index[st.name] = i;
+    stage_names.push_back(st.name);
+    if (!st.has_type || (stypes[i] = registry.findStage(st.type))) continue;
+    std::string hint = registry.findResource(st.type) ? " ('" + st.type + "' is a resource type: it belongs under resources:)"
+                                                      : text::didYouMean(st.type, names);
+    c.error(st.type_loc, "unknown stage type '" + st.type + "'" + hint + "; 'rhecs stages' lists the " +
+                             std::to_string(names.size()) + " known types");
+  }
+  stages.resize(s.stages.size());
+  sdeps.resize(s.stages.size());
+}
+
+std::optional<InputBinding> Plan::bind(std::size_t i, const Entry& e, const PortSpec& port, const std::string& owner) {
+  const YAML::Node& n = e.value.node;
+  const std::string what = "input '" + e.key + "' of " + owner;
+  std::string ref = n.IsScalar() ? n.Scalar() : "";
+  InputBinding b;
+  b.port = e.key;
+  b.loc = e.value.loc;
+  if (const auto at = ref.find('@'); at != std::string::npos) {
+    if (ref.substr(at) != "@prev") {
+      c.error(e.value.loc, what + ": unknown delay '" + ref.substr(at) + "'; '@prev' takes the output of the previous frame");
+      return std::nullopt;
+    }
+    b.previous_frame = true;
+    ref.resize(at);
+  }
+  const auto dot = ref.find('.');
+  if (dot == std::string::npos || dot == 0 || dot + 1 == ref.size()) {
+    c.error(e.value.loc, what + " must name an output as 'stage.port' (or 'stage.port@prev'), got " + Checker::describe(n));
+    return std::nullopt;
+  }
+  const std::string from = ref.substr(0, dot), from_port = ref.substr(dot + 1);
+  const auto it = stage_index.find(from);
+  if (it == stage_index.end()) {
+    std::string hint = c.resource_types.count(from) ? " ('" + from + "' is a resource: pass it as a parameter)"
+                                                    : text::didYouMean(from, stage_names);
+    c.error(e.value.loc, what + ": no stage named '" + from + "'" + hint + "; stages: " + text::join(stage_names));
+    return std::nullopt;
+  }
+  if (it->second == i && !b.previous_frame) {
+    c.error(e.value.loc, what + " is connected to the stage itself (its previous frame's output is 'stage.port@prev')");
+    return std::nullopt;
+  }
+  const StageType* up = stypes[it->second];
+  if (!up) return std::nullopt;  // already reported: unknown type upstream
+  const auto& outs = up->contract.outputs();
+  const auto out = std::find_if(outs.begin(), outs.end(), [&](auto& p) { return p.name == from_port; });
+  if (out == outs.end()) {
+    std::vector<std::string> names;
+    for (auto& p : outs) names.push_back(p.name);
+    c.error(e.value.loc, what + ": stage '" + from + "' (" + up->contract.type() + ") has no output '" + from_port + "'" +
+                             text::didYouMean(from_port, names) + "; outputs: " + text::join(names));
+    return std::nullopt;
+  }
+  if (out->type != port.type) {
+    c.error(e.value.loc, what + " takes '" + port.type + "', but " + ref + " is '" + out->type + "'");
+    return std::nullopt;
+  }
+  if (isTruthType(port.type) && !stages[i].contract.isEvaluation()) {
+    c.error(e.value.loc, what + " reads ground truth ('" + port.type + "'); only evaluation stages may");
+    return std::nullopt;
+  }
+  if (b.previous_frame && !port.optional) {
+    c.error(e.value.loc, what + " is fed back from the previous frame (@prev), which is empty on the first frame: only an "
+                                "optional input can take it, and '" + e.key + "' is required");
+    return std::nullopt;
+  }
+  b.from_stage = it->second, b.from_port = from_port, b.from_output = static_cast<std::size_t>(out - outs.begin());
+  return b;
+}
+
+void Plan::stage(std::size_t i) {
+  const spec::Node& st = s.stages[i];
+  PipelineStage& ps = stages[i];
+  ps.name = st.name;
+  ps.loc = st.loc;
+  ps.type = stypes[i];
+  if (!ps.type) return;
+  const std::string owner = ownerOf(st, true);
+  ps.params = c.params(ps.type->contract.params(), st.params, owner, st.loc);
+  checkOrders(ps.type->contract.orders(), ps.params, st, owner, c);
+  ps.contract = ps.type->contract.resolved(ps.params);
+  const StageContract& contract = ps.contract;
+  if (contract.isSource()) sources.push_back(i);
+  std::vector<std::string> in_names;
+  for (auto& p : contract.inputs()) in_names.push_back(p.name);
+  for (const Entry& e : st.inputs) {
+    const PortSpec* port = contract.findInput(e.key);
+    if (!port) {
+      c.error(e.key_loc, owner + " has no input '" + e.key + "'" + text::didYouMean(e.key, in_names) + "; inputs: " +
+                             (in_names.empty() ? "(none)" : text::join(in_names)));
+    } else if (auto b = bind(i, e, *port, owner)) {
+      if (!b->previous_frame) sdeps[i].push_back(b->from_stage);
+      ps.inputs.push_back(std::move(*b));
     }
   }
+  for (const PortSpec& p : contract.inputs())
+    if (!p.optional && std::none_of(st.inputs.begin(), st.inputs.end(), [&](const Entry& e) { return e.key == p.name; }))
+      c.error(st.loc, owner + " needs input '" + p.name + "' (" + p.type + ": " + p.doc + "); connect it under in: as '" +
+                          p.name + ": stage.port'");
+  if (!contract.isSource() && sdeps[i].empty() && !ps.inputs.empty())
+    c.error(st.loc, owner + " takes all its inputs from the previous frame (@prev); it needs one from this frame to run on");
+  else if (!contract.isSource() && ps.inputs.empty() &&
+           std::none_of(contract.inputs().begin(), contract.inputs().end(), [](auto& p) { return !p.optional; }))
+    c.error(st.loc, owner + " has no connected input; only a source stage (one without inputs) runs on its own");
+  if (std::set<std::size_t> up(sdeps[i].begin(), sdeps[i].end()); up.size() > 8)
+    c.error(st.loc, owner + " takes inputs from " + std::to_string(up.size()) +
+                        " different stages; the engine joins at most 8 (merge some upstream first)");
+  std::sort(ps.inputs.begin(), ps.inputs.end(), [&](const InputBinding& a, const InputBinding& b) {
+    return contract.findInput(a.port) < contract.findInput(b.port);  // contract order, whatever the file's
+  });
+}
 
-  std::vector<PipelineStage> stages(s.stages.size());
-  std::vector<std::vector<std::size_t>> sdeps(s.stages.size());
-  std::vector<std::size_t> sources;
-  for (std::size_t i = 0; i < s.stages.size(); ++i) {
-    const spec::Node& st = s.stages[i];
-    PipelineStage& ps = stages[i];
-    ps.name = st.name;
-    ps.loc = st.loc;
-    ps.type = stypes[i];
-    if (!ps.type) continue;
-    const StageContract& contract = ps.type->contract;
-    const std::string owner = stageOwner(st);
-    ps.params = c.params(contract.params(), st.params, owner, st.loc);
-    if (contract.isSource()) sources.push_back(i);
-
-    std::vector<std::string> in_names;
-    for (auto& p : contract.inputs()) in_names.push_back(p.name);
-    std::set<std::string> connected;
-    for (const Entry& e : st.inputs) {
-      const PortSpec* port = contract.findInput(e.key);
-      if (!port) {
-        c.error(e.key_loc, owner + " has no input '" + e.key + "'" + text::didYouMean(e.key, in_names) +
-                               "; inputs: " + text::join(in_names));
-        continue;
-      }
-      connected.insert(e.key);
-      const YAML::Node& n = e.value.node;
-      std::string ref = n.IsScalar() ? n.Scalar() : "";
-      auto dot = ref.find('.');
-      if (dot == std::string::npos || dot == 0 || dot + 1 == ref.size()) {
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + " must name an output as 'stage.port', got " +
-                                 Checker::describe(n));
-        continue;
-      }
-      std::string from = ref.substr(0, dot), from_port = ref.substr(dot + 1);
-      auto it = stage_index.find(from);
-      if (it == stage_index.end()) {
-        std::string hint = c.resource_types.count(from) ? " ('" + from + "' is a resource: pass it as a parameter)"
-                                                        : text::didYouMean(from, stage_names);
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + ": no stage named '" + from + "'" + hint +
-                                 "; stages: " + text::join(stage_names));
-        continue;
-      }
-      if (it->second == i) {
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + " is connected to the stage itself");
-        continue;
-      }
-      const StageType* up = stypes[it->second];
-      if (!up) continue;  // already reported: unknown type upstream
-      const auto& outs = up->contract.outputs();
-      auto out_it = std::find_if(outs.begin(), outs.end(), [&](auto& p) { return p.name == from_port; });
-      if (out_it == outs.end()) {
-        std::vector<std::string> out_names;
-        for (auto& p : outs) out_names.push_back(p.name);
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + ": stage '" + from + "' (" + up->contract.type() +
-                                 ") has no output '" + from_port + "'" + text::didYouMean(from_port, out_names) +
-                                 "; outputs: " + text::join(out_names));
-        continue;
-      }
-      if (out_it->type != port->type) {
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + " takes '" + port->type + "', but " + ref +
-                                 " is '" + out_it->type + "'");
-        continue;
-      }
-      if (isTruthType(port->type) && !contract.isEvaluation()) {
-        c.error(e.value.loc, "input '" + e.key + "' of " + owner + " reads ground truth ('" + port->type +
-                                 "'); only evaluation stages may");
-        continue;
-      }
-      ps.inputs.push_back({e.key, it->second, from_port, static_cast<std::size_t>(out_it - outs.begin())});
-      sdeps[i].push_back(it->second);
-    }
-    for (const PortSpec& p : contract.inputs())
-      if (!p.optional && !connected.count(p.name))
-        c.error(st.loc, owner + " needs input '" + p.name + "' (" + p.type + ": " + p.doc + "); connect it under in: as '" +
-                            p.name + ": stage.port'");
-    if (!contract.isSource() && ps.inputs.empty() && std::none_of(contract.inputs().begin(), contract.inputs().end(),
-                                                                  [](auto& p) { return !p.optional; }))
-      c.error(st.loc, owner + " has no connected input; only a source stage (one without inputs) runs on its own");
-    std::set<std::size_t> upstream(sdeps[i].begin(), sdeps[i].end());
-    if (upstream.size() > 8)
-      c.error(st.loc, owner + " takes inputs from " + std::to_string(upstream.size()) +
-                          " different stages; the engine joins at most 8 (merge some upstream first)");
-    // inputs in contract order, whatever the order in the file
-    std::sort(ps.inputs.begin(), ps.inputs.end(), [&](const InputBinding& a, const InputBinding& b) {
-      auto pos = [&](const std::string& n) { return contract.findInput(n) - contract.inputs().data(); };
-      return pos(a.port) < pos(b.port);
-    });
-  }
-  bool all_typed = std::all_of(stypes.begin(), stypes.end(), [](auto* t) { return t != nullptr; });
+void Plan::orderStages() {
+  const bool all_typed = std::all_of(stypes.begin(), stypes.end(), [](auto* t) { return t != nullptr; });
   if (s.has_stages && all_typed && sources.size() != 1) {
     std::vector<std::string> names;
     for (auto i : sources) names.push_back(s.stages[i].name);
@@ -422,19 +493,102 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
             "a pipeline needs exactly one source stage (a stage without inputs, such as a camera), found " +
                 std::to_string(sources.size()) + (names.empty() ? "" : ": " + text::join(names)));
   }
-  std::vector<std::size_t> sorder, scycle;
-  if (!topoOrder(sdeps, sorder, scycle)) {
-    std::vector<std::string> path;
-    for (auto it = scycle.rbegin(); it != scycle.rend(); ++it) path.push_back(s.stages[*it].name);
-    c.error(s.stages[scycle.front()].loc, "the stages form a cycle: " + text::join(path, " -> ") +
-                                              " (the loop through the world closes outside the graph, through a resource)");
-  }
-  pl.run = checkRun(s.run, c);
+  std::vector<std::size_t> cycle;
+  ordered = topoOrder(sdeps, sorder, cycle);
+  if (ordered) return;
+  std::vector<std::string> path;
+  for (auto it = cycle.rbegin(); it != cycle.rend(); ++it) path.push_back(s.stages[*it].name);
+  c.error(s.stages[cycle.front()].loc, "the stages form a cycle: " + text::join(path, " -> ") +
+                                           " (a loop needs a feedback edge: take one input as 'stage.port@prev', the "
+                                           "previous frame's value)");
+}
 
+using Names = std::optional<std::vector<std::string>>;  // nullopt: not known
+
+/// The names each stage's outputs carry (declared by the contracts: a detector's `feature`
+/// parameter, a pass-through's inputs), in graph order; then the rules that read them: no name
+/// twice into a merge, and a parameter naming a feature finds it on its input.
+void Plan::featureNames() {
+  std::vector<std::vector<Names>> out(stages.size());
+  auto namesOn = [&](const PipelineStage& ps, const std::string& input) -> Names {
+    for (const InputBinding& b : ps.inputs)
+      if (b.port == input) return b.previous_frame ? Names{} : out[b.from_stage][b.from_output];
+    return std::vector<std::string>{};  // not connected: nothing arrives
+  };
+  for (std::size_t i : sorder) {
+    const PipelineStage& ps = stages[i];
+    const spec::Node& st = s.stages[i];
+    const std::string owner = ownerOf(st, true);
+    std::map<std::string, std::string> first_on;  // name → the input it came in on
+    for (const PortSpec& in : ps.contract.inputs()) {
+      const Names n = namesOn(ps, in.name);
+      if (!ps.contract.hasDistinctNames() || !n) continue;
+      for (const std::string& name : *n)
+        if (auto [at, added] = first_on.emplace(name, in.name); !added)
+          c.error(inputLoc(st, in.name), owner + ": inputs '" + at->second + "' and '" + in.name +
+                                                    "' both carry a feature named '" + name + "'; names must differ");
+    }
+    for (const ParamSpec& p : ps.contract.params()) {
+      if (p.feature_on.empty()) continue;
+      const Names n = namesOn(ps, p.feature_on);
+      const std::string& value = std::get<std::string>(ps.params.at(p.name));
+      if (n && !n->empty() && std::find(n->begin(), n->end(), value) == n->end())
+        c.error(paramLoc(st, p.name), "parameter '" + p.name + "' of " + owner + ": no feature named '" + value +
+                                          "' reaches input '" + p.feature_on + "' (it carries " + text::join(*n) + ")" +
+                                          text::didYouMean(value, *n));
+    }
+    for (const PortSpec& o : ps.contract.outputs()) {
+      Names names;
+      if (!o.names_param.empty()) names = std::vector<std::string>{std::get<std::string>(ps.params.at(o.names_param))};
+      if (!o.names_from.empty()) {
+        names.emplace();
+        for (const PortSpec& in : ps.contract.inputs()) {
+          if (o.names_from[0] != "*" && std::find(o.names_from.begin(), o.names_from.end(), in.name) == o.names_from.end()) continue;
+          const Names n = namesOn(ps, in.name);
+          if (!n) {
+            names.reset();
+            break;
+          }
+          names->insert(names->end(), n->begin(), n->end());
+        }
+      }
+      out[i].push_back(std::move(names));
+    }
+  }
+}
+
+/// A feedback edge, or stages that sense and act on the world, need each frame to end before the
+/// next begins: run.max_in_flight above 1 is refused where it was given.
+void Plan::oneFrameAtATime(RunOptions& run) {
+  std::vector<std::string> edges, sensing, acting;
+  for (const PipelineStage& ps : stages) {
+    if (!ps.type) continue;
+    for (const InputBinding& b : ps.inputs)
+      if (b.previous_frame) edges.push_back(ps.name + "." + b.port + " <- " + stages[b.from_stage].name + "." + b.from_port + "@prev");
+    if (ps.contract.world() == WorldRole::Senses) sensing.push_back(ps.name);
+    if (ps.contract.world() == WorldRole::Acts) acting.push_back(ps.name);
+  }
+  std::string why;
+  if (!edges.empty()) why = "the graph has a feedback edge (" + text::join(edges) + ")";
+  if (!sensing.empty() && !acting.empty())
+    why += (why.empty() ? "" : ", and ") + std::string("the loop closes through the world (") + text::join(acting) +
+           " acts on what " + text::join(sensing) + " senses)";
+  if (!why.empty() && run.max_in_flight > 1)
+    c.error(run.max_in_flight_loc, "run.max_in_flight is " + std::to_string(run.max_in_flight) + ", but " + why +
+                                       ": a frame must end before the next begins; use 1 (or leave it out)");
+  one_frame_why = why;
+}
+
+PipelineLoad Plan::build(std::vector<Diagnostic>& errors, RunOptions run) {
   PipelineLoad result;
   result.errors = std::move(errors);
   if (!result.errors.empty()) return result;
-
+  Pipeline pl;
+  pl.file = s.file;
+  pl.name = s.name;
+  if (pl.name.empty()) pl.name = std::filesystem::path(s.file).stem().string();
+  pl.run = std::move(run);
+  pl.one_frame_at_a_time = one_frame_why;
   for (auto i : rorder) pl.resources.push_back(std::move(resources[i]));
   // Topological order puts the (single) source first: it is the only stage without dependencies
   // among connected ones, and every other stage depends on something.
@@ -448,6 +602,20 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
   }
   result.pipeline = std::move(pl);
   return result;
+}
+
+PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnostic> errors) {
+  Checker c{registry, errors, {}, {}};
+  Plan plan(s, registry, c);
+  plan.resourceTypes();
+  plan.resourceParams();
+  plan.stageTypes();
+  for (std::size_t i = 0; i < s.stages.size(); ++i) plan.stage(i);
+  plan.orderStages();
+  if (plan.ordered && errors.empty()) plan.featureNames();
+  RunOptions run = checkRun(s.run, c);
+  plan.oneFrameAtATime(run);
+  return plan.build(errors, std::move(run));
 }
 
 }  // namespace
@@ -481,23 +649,26 @@ std::string toDot(const Pipeline& p) {
   o << "digraph \"" << p.name << "\" {\n  rankdir=LR;\n  node [shape=record, fontname=\"Helvetica\"];\n";
   for (const PipelineResource& r : p.resources)
     o << "  \"res_" << r.name << "\" [shape=cylinder, label=\"" << r.name << "\\n" << r.type->contract.type() << "\"];\n";
-  for (const PipelineStage& s : p.stages) {
-    const StageContract& c = s.type->contract;
-    o << "  \"" << s.name << "\" [label=\"" << s.name << "\\n" << c.type()
-      << (c.isStateless() ? "" : "\\n(stateful)") << "\"];\n";
-  }
+  for (const PipelineStage& s : p.stages)
+    o << "  \"" << s.name << "\" [label=\"" << s.name << "\\n" << s.contract.type() << (s.contract.isStateless() ? "" : "\\n(stateful)")
+      << "\"];\n";
   for (const PipelineStage& s : p.stages)
     for (const InputBinding& b : s.inputs) {
-      const PipelineStage& from = p.stages[b.from_stage];
-      const PortSpec* port = s.type->contract.findInput(b.port);
-      o << "  \"" << from.name << "\" -> \"" << s.name << "\" [label=\"" << b.from_port << " → " << b.port << "\\n"
-        << port->type << "\"];\n";
+      o << "  \"" << p.stages[b.from_stage].name << "\" -> \"" << s.name << "\" [label=\"" << b.from_port << " → " << b.port
+        << (b.previous_frame ? " @prev" : "") << "\\n" << s.contract.findInput(b.port)->type << "\"";
+      // A feedback edge: dashed, and not allowed to rank its source before its target.
+      o << (b.previous_frame ? ", style=dashed, constraint=false" : "") << "];\n";
     }
+  for (const PipelineStage& actor : p.stages)  // the loop through the world: actuator to sensor
+    for (const PipelineStage& sensor : p.stages)
+      if (actor.contract.world() == WorldRole::Acts && sensor.contract.world() == WorldRole::Senses)
+        o << "  \"" << actor.name << "\" -> \"" << sensor.name
+          << "\" [style=dotted, constraint=false, label=\"through the world\\n(next frame)\"];\n";
   for (const PipelineStage& s : p.stages)
-    for (const ParamSpec& ps : s.type->contract.params())
+    for (const ParamSpec& ps : s.contract.params())
       if (ps.type == ParamType::Resource)
         o << "  \"res_" << std::get<std::string>(s.params.at(ps.name)) << "\" -> \"" << s.name
-          << "\" [style=dashed, arrowhead=none, label=\"" << ps.name << "\"];\n";
+          << "\" [style=dashed, arrowhead=none, color=gray, label=\"" << ps.name << "\"];\n";
   o << "}\n";
   return o.str();
 }

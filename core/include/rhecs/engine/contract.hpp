@@ -3,6 +3,7 @@
 // without instantiating it (MediaPipe's GetContract, gst-inspect's pad templates and
 // properties). The validator, `rhecs describe` and the engine all read the same contract.
 #include <initializer_list>
+#include <map>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -17,7 +18,26 @@ struct PortSpec {
   std::string type;  ///< PacketTraits<T>::name
   std::string doc;
   bool optional = false;  ///< inputs only: the stage also runs when it is absent
+  /// Outputs of named points (features, world points): which names the packet carries, so that
+  /// validation can check that names agree along the graph. `names_param`: the one name is this
+  /// String parameter's value; `names_from`: the union of what these inputs carry ("*": all).
+  std::string names_param;
+  std::vector<std::string> names_from;
 };
+
+/// Inputs whose number is a parameter's value (vision.merge's `inputs: 3` gives in0, in1, in2),
+/// all required; resolved by StageContract::resolved() when the pipeline is validated.
+struct RepeatedPortSpec {
+  std::string prefix;
+  std::string type;
+  std::string doc;
+  std::string count_param;  ///< an Int parameter
+};
+
+/// Whether a device stage touches the physical world. A pipeline with a stage that senses it and
+/// one that acts on it closes a loop through the world (the hand moves, the camera sees it): its
+/// frames must run one at a time, as with a feedback edge.
+enum class WorldRole { None, Senses, Acts };
 
 namespace detail {
 template <class T>
@@ -83,12 +103,22 @@ class ParamDeclarations {
     for (const char* v : values) last().choices.emplace_back(v);
     return self();
   }
+  /// The (String) parameter names a feature that must reach `input`: validation says so when the
+  /// names the input carries are known and this one is not among them.
+  Self& featureOn(std::string input) { last().feature_on = std::move(input); return self(); }
+  /// A rule: parameter `lesser` ≤ parameter `greater` (both numeric), checked by validation.
+  Self& lessOrEqual(std::string lesser, std::string greater) {
+    orders_.push_back({std::move(lesser), std::move(greater)});
+    return self();
+  }
 
   const std::vector<ParamSpec>& params() const { return params_; }
+  const std::vector<ParamOrder>& orders() const { return orders_; }
   const ParamSpec* findParam(std::string_view name) const;
 
  protected:
   std::vector<ParamSpec> params_;
+  std::vector<ParamOrder> orders_;
 
  private:
   Self& self() { return static_cast<Self&>(*this); }
@@ -113,19 +143,33 @@ class StageContract : public ParamDeclarations<StageContract> {
 
   template <class T>
   StageContract& input(std::string name, std::string doc) {
-    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false});
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}});
     return *this;
   }
   template <class T>
   StageContract& optionalInput(std::string name, std::string doc) {
-    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), true});
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), true, {}, {}});
     return *this;
   }
   template <class T>
   StageContract& output(std::string name, std::string doc) {
-    outputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false});
+    outputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}});
     return *this;
   }
+  /// Inputs `prefix`0 … `prefix`(N−1), N the value of the Int parameter `count_param`.
+  template <class T>
+  StageContract& repeatedInput(std::string prefix, std::string count_param, std::string doc) {
+    repeated_.push_back({std::move(prefix), std::string(PacketTraits<T>::name), std::move(doc), std::move(count_param)});
+    return *this;
+  }
+  /// The output declared last carries one point named by the String parameter `param`.
+  StageContract& namedBy(std::string param);
+  /// The output declared last carries the names its inputs carry (none named: all inputs).
+  StageContract& namesFrom(std::initializer_list<const char*> inputs = {});
+  /// No name may reach the stage on two inputs (a merge): checked by validation.
+  StageContract& distinctNames() { distinct_names_ = true; return *this; }
+  StageContract& sensesWorld() { world_ = WorldRole::Senses; return *this; }
+  StageContract& actsOnWorld() { world_ = WorldRole::Acts; return *this; }
   /// The stage keeps no state between frames: the engine may run several frames through it
   /// at once. Stages are stateful (serial, in frame order) unless they say this.
   StageContract& stateless() { stateless_ = true; return *this; }
@@ -139,16 +183,24 @@ class StageContract : public ParamDeclarations<StageContract> {
   const std::vector<PortSpec>& outputs() const { return outputs_; }
   bool isStateless() const { return stateless_; }
   bool isEvaluation() const { return evaluation_; }
+  bool hasDistinctNames() const { return distinct_names_; }
+  WorldRole world() const { return world_; }
+  const std::vector<RepeatedPortSpec>& repeatedInputs() const { return repeated_; }
+  /// This contract for a stage with these parameters: its repeated inputs made concrete.
+  StageContract resolved(const std::map<std::string, ParamValue, std::less<>>& params) const;
   /// A stage without inputs is a source: it starts every frame.
-  bool isSource() const { return inputs_.empty(); }
+  bool isSource() const { return inputs_.empty() && repeated_.empty(); }
   const PortSpec* findInput(std::string_view name) const;
   const PortSpec* findOutput(std::string_view name) const;
 
  private:
   std::string type_, doc_;
   std::vector<PortSpec> inputs_, outputs_;
+  std::vector<RepeatedPortSpec> repeated_;
   bool stateless_ = false;
   bool evaluation_ = false;
+  bool distinct_names_ = false;
+  WorldRole world_ = WorldRole::None;
 };
 
 /// Packet types on the ground-truth side channel.

@@ -28,8 +28,15 @@ struct ParamSpec {
   std::string doc;
   std::string resource_type;                ///< for Resource params: the required resource type
   std::optional<std::size_t> list_size;     ///< for DoubleList: required length
+  std::string feature_on;                   ///< String naming a feature: it must reach this input (validated)
 
   bool required() const { return !default_value.has_value(); }
+};
+
+/// A rule between two numeric parameters that the contract states and `validate` checks:
+/// `lesser` ≤ `greater` (intensity_min ≤ intensity_max).
+struct ParamOrder {
+  std::string lesser, greater;
 };
 
 }  // namespace rhecs

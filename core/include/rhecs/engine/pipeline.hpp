@@ -31,16 +31,21 @@ enum class ClockKind { Simulated, Realtime };
 struct RunOptions {
   std::uint64_t frames = 0;        ///< 0: until the source ends or Ctrl-C
   int max_in_flight = 1;
+  SourceLoc max_in_flight_loc;     ///< where it was given (line 0: not given)
   ClockKind clock = ClockKind::Simulated;
   double rate_hz = 60.0;
 };
 
-/// One input port bound to an upstream stage's output.
+/// One input port bound to an upstream stage's output: `in: { port: stage.output }`, or
+/// `stage.output@prev` for that output of the previous frame (a feedback edge: empty on the
+/// first frame, so the port must be optional; the graph then runs one frame at a time).
 struct InputBinding {
   std::string port;
   std::size_t from_stage = 0;   ///< index into Pipeline::stages
   std::string from_port;
   std::size_t from_output = 0;  ///< index of from_port in that stage's outputs
+  bool previous_frame = false;  ///< a feedback edge (@prev)
+  SourceLoc loc;
 };
 
 struct PipelineResource {
@@ -53,6 +58,7 @@ struct PipelineResource {
 struct PipelineStage {
   std::string name;
   const StageType* type = nullptr;
+  StageContract contract{"", ""};  ///< the type's, its parameter-dependent ports resolved
   std::map<std::string, ParamValue, std::less<>> params;
   std::vector<InputBinding> inputs;  ///< connected inputs only, in contract order
   SourceLoc loc;
@@ -62,8 +68,10 @@ struct Pipeline {
   std::string name;
   std::string file;
   std::vector<PipelineResource> resources;  ///< in creation order (a resource after those it names)
-  std::vector<PipelineStage> stages;        ///< in topological order; stages[0] is the source
+  std::vector<PipelineStage> stages;        ///< in topological order (feedback edges aside); stages[0] is the source
   RunOptions run;
+  /// Why the frames must run one at a time (a feedback edge, a loop through the world); empty: they need not.
+  std::string one_frame_at_a_time;
 };
 
 struct PipelineLoad {
@@ -80,7 +88,9 @@ PipelineLoad loadPipelineFile(const std::string& path, const Registry& registry,
 PipelineLoad loadPipelineText(const std::string& yaml_text, const std::string& display_name,
                               const Registry& registry, const std::vector<std::string>& overrides = {});
 
-/// Graphviz dot of a loaded pipeline: stages as nodes, edges labelled with port and type.
+/// Graphviz dot of a loaded pipeline: stages as nodes, edges labelled with port and type;
+/// feedback edges dashed, the loop through the world dotted (from the stages that act on it to
+/// those that sense it), resources as cylinders.
 std::string toDot(const Pipeline& pipeline);
 
 }  // namespace rhecs
