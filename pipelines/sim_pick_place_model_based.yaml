@@ -1,8 +1,10 @@
 # The paper's experiment (§9): two cameras watch the finger pick the box up by its marker and put
-# it down on the pad. The controller closes the loop on the measured image error (visual
-# servo); the models it uses (rig and finger) carry a `moderate` calibration error, which the
-# closed loop does not see in its result. sim_pick_place_model_based.yaml is the same task with
-# `controller: model_based` (triangulate, IK, move), whose error follows the calibration's.
+# it down on the pad. The task emits a target each frame; the controller closes the loop on the
+# measured image error (visual servo) and tells the task, over the feedback edge
+# (control.status@prev), when it has arrived. The models it uses (rig and finger) carry a
+# `moderate` calibration error, which the closed loop does not see in its result.
+# sim_pick_place_model_based.yaml is the same task with the model-based chain as the controller
+# (undistort, triangulate, IK, move), whose error follows the calibration's.
 name: sim_pick_place_model_based
 resources:
   world: { type: sim.world, params: { seed: 1, calibration_error: moderate, object_xy_m: [0.075, -0.03], object_size_m: 0.03,
@@ -18,12 +20,15 @@ stages:
   pad:      { type: vision.threshold, in: { images: cameras.images },
               params: { feature: pad, intensity_min: 105, intensity_max: 135, min_area_px: 200, max_area_px: 20000 } }
   features: { type: vision.merge, in: { in0: tip.features, in1: object.features, in2: pad.features }, params: { inputs: 3 } }
-  task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints },
-              params: { rig: world, finger: world, controller: model_based,
-                        grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }
-  hand:     { type: sim.hand, in: { command: task.command }, params: { world: world } }
-  errors:   { type: eval.task_error, in: { truth: cameras.truth, task: task.task }, params: { place_offset_m: [0.021, 0, 0.015] } }
-  record:   { type: io.recorder, in: { joints: encoders.joints, task: task.task, command: task.command, truth: cameras.truth,
-                                      features: features.features, images: cameras.images },
+  task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints, status: control.status@prev },
+              params: { grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }
+  undistort:   { type: geometry.undistort, in: { features: features.features }, params: { rig: world } }
+  triangulate: { type: geometry.triangulate_midpoint, in: { features: undistort.features }, params: { rig: world } }
+  control:  { type: control.model_based, in: { target: task.target, points: triangulate.points, joints: encoders.joints },
+              params: { finger: world } }
+  hand:     { type: sim.hand, in: { command: control.command }, params: { world: world } }
+  errors:   { type: eval.task_error, in: { truth: cameras.truth, target: task.target, status: control.status } }
+  record:   { type: io.recorder, in: { joints: encoders.joints, target: task.target, status: control.status, command: control.command,
+                                      truth: cameras.truth, features: features.features, images: cameras.images },
               params: { csv: recording/sim_pick_place_model_based.csv } }
 run: { frames: 0, max_in_flight: 1, clock: simulated, rate_hz: 60 }

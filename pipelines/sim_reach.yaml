@@ -1,6 +1,6 @@
-# Reach one target: the fingertip to the box's grasp tab, by the closed loop. Swap the
-# controller with `--set stages.reach.type=control.model_based` (the same ports). The world is
-# the pick-and-place one; move the box with resources.world.params.object_xy_m.
+# Reach one target: the fingertip to the box's grasp tab, by the closed loop (the visual servo).
+# sim_reach_model_based.yaml is the same task by the model-based chain. The world is the
+# pick-and-place one; move the box with resources.world.params.object_xy_m.
 name: sim_reach
 resources:
   world: { type: sim.world, params: { seed: 1, calibration_error: moderate, object_xy_m: [0.075, -0.03], object_size_m: 0.03,
@@ -13,8 +13,10 @@ stages:
   object:   { type: vision.threshold, in: { images: cameras.images },
               params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
   features: { type: vision.merge, in: { in0: tip.features, in1: object.features } }
-  reach:    { type: control.visual_servo, in: { features: features.features, joints: encoders.joints },
-              params: { rig: world, finger: world, target_feature: object_marker } }
-  hand:     { type: sim.hand, in: { command: reach.command }, params: { world: world } }
-  errors:   { type: eval.task_error, in: { truth: cameras.truth, task: reach.task } }
+  reach:    { type: control.reach, in: { features: features.features, status: control.status@prev },
+              params: { target_feature: object_marker } }
+  control:  { type: control.visual_servo, in: { target: reach.target, features: features.features, joints: encoders.joints },
+              params: { rig: world, finger: world } }
+  hand:     { type: sim.hand, in: { command: control.command }, params: { world: world } }
+  errors:   { type: eval.task_error, in: { truth: cameras.truth, target: reach.target, status: control.status } }
 run: { frames: 0, max_in_flight: 1, clock: simulated, rate_hz: 60 }

@@ -21,8 +21,8 @@ vary:
     values: [none, moderate, large]
   - name: controller
     alternatives:
-      visual_servo: { stages.reach.type: control.visual_servo }
-      model_based: { stages.reach.type: control.model_based }
+      visual_servo: { base: ../sim_reach.yaml }
+      model_based:  { base: ../sim_reach_model_based.yaml }
 repeat: { path: resources.world.params.seed, count: 5 }
 metrics: [errors.reach_error_mm, reach.success, reach.frames_to_arrive]
 output: ../../recording/batch/accuracy

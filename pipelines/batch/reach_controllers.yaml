@@ -5,8 +5,8 @@ base: ../sim_reach.yaml
 vary:
   - name: controller
     alternatives:
-      visual_servo: { stages.reach.type: control.visual_servo }
-      model_based: { stages.reach.type: control.model_based }
+      visual_servo: { base: ../sim_reach.yaml }
+      model_based:  { base: ../sim_reach_model_based.yaml }
   - name: calibration
     path: resources.world.params.calibration_error
     values: [none, moderate, large]

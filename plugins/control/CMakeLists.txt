@@ -1,4 +1,4 @@
-# control: the controllers (model based, visual servo) and the tasks built on them.
+# control: the tasks (sequencers emitting targets) and the controllers (stages that reach them).
 add_library(rhecs_control_model STATIC controllers.cpp)
 target_link_libraries(rhecs_control_model PUBLIC rhecs_core)
 target_include_directories(rhecs_control_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -7,5 +7,6 @@ set_target_properties(rhecs_control_model PROPERTIES CXX_VISIBILITY_PRESET hidde
 rhecs_add_plugin(rhecs_control LIBRARIES rhecs_control_model SOURCES
   pick_place.cpp
   reach.cpp
-  ik.cpp
+  visual_servo.cpp
+  model_based.cpp
 )

@@ -1,13 +1,12 @@
 #pragma once
-// The two ways of bringing the fingertip to a target seen by both cameras (SPEC §5), behind
-// one interface so that a task (control.pick_place) or a reach stage can use either:
-//   * VisualServo: closed loop on the measured image error e = g(tip) − g(target);
-//   * ModelBased: triangulate the target through the believed rig, IK through the believed
+// The two ways of bringing the fingertip to a goal (domain/README.md §5.2, §5.3), as
+// framework-free classes the control stages wrap:
+//   * VisualServo: closed loop on the measured image error e = g(tip) − g(goal);
+//   * ModelBased: IK of a goal point (triangulated upstream, in the graph) through the believed
 //     finger, move there (open loop with respect to vision).
-// Both get the same observation each frame and say whether they have arrived.
+// And what both stages share: the goal's reference measurement, the frame period, parameters.
 #include <Eigen/Core>
 #include <deque>
-#include <memory>
 #include <optional>
 #include <string>
 
@@ -17,20 +16,15 @@
 #include "rhecs/domain/types.hpp"
 #include "rhecs/engine/config.hpp"
 #include "rhecs/engine/contract.hpp"
+#include "rhecs/engine/stage.hpp"
 
 namespace rhecs::control {
 
-/// What a controller sees of one frame.
-struct Observation {
-  std::optional<Eigen::Vector4d> tip_px;  ///< (u1, v1, u2, v2), distorted pixels; none when not seen by both
-  Eigen::Vector3d joints_rad = Eigen::Vector3d::Zero();  ///< measured joint readings
-  double dt_s = 0;                                       ///< the frame period
-};
-
+/// What a controller says after a step.
 struct ControlStep {
   JointCommand command;
-  double error_px = 0;   ///< VisualServo: the largest coordinate of the error the hand can act on, Ĵ Ĵ⁺ e; else 0
-  bool arrived = false;  ///< at the target, by the controller's own test
+  double error_px = std::numeric_limits<double>::quiet_NaN();  ///< VisualServo: the largest coordinate of Ĵ Ĵ⁺ e
+  bool arrived = false;  ///< at the goal, by the controller's own test
   std::string failure;   ///< non-empty: the controller cannot go on (unreachable, lost too long)
 };
 
@@ -42,53 +36,46 @@ struct ArrivalTest {
   double lost_timeout_s = 0.5;  ///< the tip unseen this long: failure
 };
 
-class Controller {
- public:
-  virtual ~Controller() = default;
-  /// A new target: its image position (u1, v1, u2, v2), distorted pixels, as measured.
-  virtual void setTarget(const Eigen::Vector4d& target_px) = 0;
-  virtual ControlStep step(const Observation& o) = 0;
-};
-
 /// The image coordinates of the point `offset_m` (world) away from the one seen at `seen_px`:
 /// g_seen + ĝ(r̂ + Δ) − ĝ(r̂), ĝ the believed rig's projection and r̂ the point triangulated through
 /// it. A calibration error moves the result by about that error times |Δ| only.
 std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen::Vector4d& seen_px, const Eigen::Vector3d& offset_m);
-/// "1.25 s", for messages.
-std::string seconds(double s);
 
-/// The midpoint triangulation of a pixel pair through `rig` (undistorted first).
-std::optional<Eigen::Vector3d> triangulatePixels(const StereoRig& rig, const Eigen::Vector4d& px);
-
-class VisualServo : public Controller {
+/// The closed loop: ṙ = −(k_p Ĵ⁺e + k_i ∫Ĵ⁺e) (paper §9; domain/README.md §5.3), as joint velocities.
+class VisualServo {
  public:
   VisualServo(const StereoRig& rig, const FingerKinematics& finger, const ServoGains& gains, const ArrivalTest& arrival)
       : rig_(rig), finger_(finger), law_(gains), arrival_(arrival) {}
-  void setTarget(const Eigen::Vector4d& target_px) override;
-  ControlStep step(const Observation& o) override;
+  /// A new goal, in distorted pixels (u1, v1, u2, v2): the integral and the arrival test start afresh.
+  void setGoal(const Eigen::Vector4d& goal_px);
+  /// The same goal, measured anew (a moving target): the loop goes on.
+  void moveGoal(const Eigen::Vector4d& goal_px) { goal_px_ = goal_px; }
+  /// One frame: the tip's pixels when both cameras see it, the joints, the time step.
+  ControlStep step(const std::optional<Eigen::Vector4d>& tip_px, const Eigen::Vector3d& joints_rad, double dt_s);
 
  private:
   StereoRig rig_;
   FingerKinematics finger_;
   VisualServoLaw law_;
   ArrivalTest arrival_;
-  Eigen::Vector4d target_px_ = Eigen::Vector4d::Zero();
+  Eigen::Vector4d goal_px_ = Eigen::Vector4d::Zero();
   std::deque<Eigen::Vector4d> window_;  // the last `frames` errors the hand can act on
   double unseen_s_ = 0;
 };
 
-class ModelBased : public Controller {
+/// The open loop's last step: the IK solution nearest the current joints, commanded as position
+/// targets; arrived when the joints have settled there. An unreachable goal is never commanded.
+class ModelBased {
  public:
-  ModelBased(const StereoRig& rig, const FingerKinematics& finger, const ArrivalTest& arrival)
-      : rig_(rig), finger_(finger), arrival_(arrival) {}
-  void setTarget(const Eigen::Vector4d& target_px) override;
-  ControlStep step(const Observation& o) override;
+  ModelBased(const FingerKinematics& finger, const ArrivalTest& arrival) : finger_(finger), arrival_(arrival) {}
+  /// A new goal point (world, m): solved at once; false (and failure()) when it is unreachable.
+  bool setGoal(const Eigen::Vector3d& goal_m, const Eigen::Vector3d& joints_rad);
+  ControlStep step(const Eigen::Vector3d& joints_rad);
+  const std::string& failure() const { return failure_; }
 
  private:
-  StereoRig rig_;
   FingerKinematics finger_;
   ArrivalTest arrival_;
-  std::optional<Eigen::Vector3d> target_m_;
   std::optional<Eigen::Vector3d> goal_rad_;
   std::string failure_;
   int settled_ = 0;
@@ -96,6 +83,24 @@ class ModelBased : public Controller {
 
 /// The pixel pair of a feature seen by both cameras, (u1, v1, u2, v2); none otherwise.
 std::optional<Eigen::Vector4d> seenByBoth(const PixelFeatures& features, const std::string& name);
+
+/// The measurement a target's goal is defined from: the packet of the target's reference frame,
+/// kept from the frame it arrived with (the task fixes its goals by what was seen then, and
+/// the object it then carries, or the finger over it, hides it later).
+template <class Points>
+class ReferenceMeasurement {
+ public:
+  /// Call on every frame with the target and this frame's packet of points. Returns the
+  /// reference frame's points, or null when this stage never saw that frame.
+  const Points* update(const Target& target, std::uint64_t frame, const Packet* current) {
+    if (target.reference_frame == frame && current && !current->empty()) kept_ = *current, frame_ = frame;
+    return !kept_.empty() && frame_ == target.reference_frame ? &kept_.get<Points>() : nullptr;
+  }
+
+ private:
+  Packet kept_;
+  std::uint64_t frame_ = 0;
+};
 
 /// The time since the previous frame a stage saw: the nominal period on the first frame, or when
 /// the clock did not advance; longer when a realtime clock dropped frames.
@@ -113,22 +118,13 @@ class FramePeriod {
   std::optional<double> last_s_;
 };
 
-/// A controller's view of the frame: the fingertip's pixels, the joints, the time step.
-inline Observation observe(const PixelFeatures& features, const std::string& tip, const JointState& joints, double dt_s) {
-  Observation o;
-  o.tip_px = seenByBoth(features, tip);
-  o.joints_rad = joints.position_rad;
-  o.dt_s = dt_s;
-  return o;
-}
+/// The parameters of each controller stage, declared in one place each, and read back.
+StageContract& declareServoParams(StageContract& c);
+StageContract& declareArrivalParams(StageContract& c);
+ServoGains servoGains(const Config& c);
+ArrivalTest arrivalTest(const Config& c, bool servo);
 
-enum class ControllerKind { VisualServo, ModelBased };
-
-/// The parameters every stage that drives the fingertip with a Controller shares: gains, speed
-/// limit, arrival test, lost timeout. Declared in one place, read by makeController.
-StageContract& declareControllerParams(StageContract& c, bool with_servo_gains);
-/// The controller of `kind` over the believed rig and finger, from those parameters.
-std::unique_ptr<Controller> makeController(ControllerKind kind, const Config& c, const StereoRig& rig,
-                                           const FingerKinematics& finger);
+/// The status of a step for the target it was about.
+ControlStatus statusOf(const ControlStep& s, const Target& target);
 
 }  // namespace rhecs::control

@@ -1,9 +1,8 @@
-// eval.task_error: how well a task (control.pick_place) did, from the simulator's truth: at the
-// end of each phase, the true distance of the fingertip from the phase's true target (the
-// target's feature where it truly was when the phase began, plus the phase's offset); at the
-// end of the run, where the object truly came to rest.
+// eval.task_error: how well a task did, from the simulator's truth: at each goal the controller
+// arrives at, the true distance of the fingertip from the goal's true position (its feature where
+// it truly was when the goal was set, plus the offset); at the end of the run, where the object
+// truly came to rest against the place goal the target carries.
 #include <cmath>
-#include <cstdio>
 #include <map>
 
 #include "rhecs/domain/types.hpp"
@@ -15,47 +14,43 @@ class TaskError : public Stage {
  public:
   static StageContract contract() {
     return StageContract("eval.task_error",
-                         "Evaluation sink: per task phase, its frames and the true fingertip error at its end (mm); the "
-                         "object's true final position against its place target.")
+                         "Evaluation sink: per task phase, its frames and the true fingertip error when the controller "
+                         "arrives (mm); the object's true final position against the target's place goal.")
         .input<GroundTruth>("truth", "the simulator's ground truth")
-        .input<TaskState>("task", "the task's state")
+        .input<Target>("target", "the task's target")
+        .optionalInput<ControlStatus>("status", "the controller's status (arrived) for this frame's target")
         .param("tip_feature", std::string("fingertip"), "the fingertip's feature name")
-        .param("object_feature", std::string("object_marker"), "the feature the object is placed by")
-        .param("pad_feature", std::string("pad"), "the place pad's feature name")
-        .param("place_offset_m", std::vector<double>{0.01, 0, 0.01}, "where the object feature should come to rest, from the pad feature")
-        .size(3).unit("m")
         .evaluation();
   }
-  explicit TaskError(const Config& c)
-      : tip_(c.param<std::string>("tip_feature")), object_(c.param<std::string>("object_feature")),
-        pad_(c.param<std::string>("pad_feature")) {
-    const auto o = c.param<std::vector<double>>("place_offset_m");
-    place_offset_ = {o[0], o[1], o[2]};
-  }
+  explicit TaskError(const Config& c) : tip_(c.param<std::string>("tip_feature")) {}
 
   void process(Frame& f) override {
     const GroundTruth& truth = f.in<GroundTruth>("truth");
-    const TaskState& task = f.in<TaskState>("task");
-    if (task.phase != phase_) {  // a phase begins: where is its target truly?
-      phase_ = task.phase, phase_start_ = f.index();
-      target_ = trueTarget(truth, task);
-      if (!task.target_feature.empty() && !target_)
-        throw std::runtime_error("no ground truth for the task's target feature '" + task.target_feature + "'");
+    const Target& target = f.in<Target>("target");
+    const ControlStatus* status = f.tryIn<ControlStatus>("status");
+    if (!goal_id_ || target.id != *goal_id_) {  // a goal is set: where is it truly?
+      goal_id_ = target.id, phase_start_ = f.index();
+      goal_ = trueTarget(truth, target);
+      if (target.hasGoal() && !goal_)
+        throw std::runtime_error("no ground truth for the target's feature '" + target.feature + "'");
     }
-    if (task.arrived && target_) {
-      const double mm = (world(truth, tip_) - *target_).norm() * 1e3;
-      f.log().info(formatted("%-8s %5llu frames, true tip error %.3f mm", phase_.c_str(),
+    if (status && status->arrived && status->target_id == target.id && goal_) {
+      const double mm = (world(truth, tip_) - *goal_).norm() * 1e3;
+      const std::string phase(toString(target.phase));
+      f.log().info(formatted("%-8s %5llu frames, true tip error %.3f mm", phase.c_str(),
                              static_cast<unsigned long long>(f.index() - phase_start_ + 1), mm));
-      error_mm_[phase_] = mm;
+      error_mm_[phase] = mm;
     }
-    final_object_error_mm_ = (world(truth, object_) - (world(truth, pad_) + place_offset_)).norm() * 1e3;
-    success_ = task.next_phase == "done";
+    if (target.place)
+      object_error_mm_ = (world(truth, target.place->object_feature) -
+                          (world(truth, target.place->pad_feature) + target.place->offset_m)).norm() * 1e3;
+    success_ = target.phase == TaskPhase::Done;
   }
 
   Metrics summary() const override {
     Metrics m;
     for (const auto& [phase, mm] : error_mm_) m.emplace_back(phase + "_error_mm", mm);
-    m.emplace_back("object_on_pad_error_mm", final_object_error_mm_);
+    if (!std::isnan(object_error_mm_)) m.emplace_back("object_on_pad_error_mm", object_error_mm_);
     m.emplace_back("success", success_ ? 1.0 : 0.0);
     return m;
   }
@@ -66,13 +61,12 @@ class TaskError : public Stage {
     if (!f) throw std::runtime_error("no ground truth for a feature named '" + name + "'");
     return f->world_m;
   }
-  std::string tip_, object_, pad_;
-  Eigen::Vector3d place_offset_;
-  std::string phase_;
+  std::string tip_;
+  std::optional<std::uint64_t> goal_id_;
   std::uint64_t phase_start_ = 0;
-  std::optional<Eigen::Vector3d> target_;
+  std::optional<Eigen::Vector3d> goal_;
   std::map<std::string, double> error_mm_;
-  double final_object_error_mm_ = NAN;
+  double object_error_mm_ = NAN;
   bool success_ = false;
 };
 

@@ -20,7 +20,8 @@ class Recorder : public Stage {
                          "and (simulation) the true joints and the true distance of the fingertip from the task's target; "
                          "optionally an MJPG video of both views with the features, phase and error drawn.")
         .input<JointState>("joints", "measured joint readings")
-        .optionalInput<TaskState>("task", "the task's state")
+        .optionalInput<Target>("target", "the task's target (phase, goal)")
+        .optionalInput<ControlStatus>("status", "the controller's status (image error)")
         .optionalInput<JointCommand>("command", "the command sent to the hand")
         .optionalInput<GroundTruth>("truth", "ground truth (simulation only)")
         .optionalInput<PixelFeatures>("features", "features to draw on the video")
@@ -48,22 +49,24 @@ class Recorder : public Stage {
 
   void process(Frame& f) override {
     const JointState& q = f.in<JointState>("joints");
-    const TaskState* task = f.tryIn<TaskState>("task");
+    const Target* target = f.tryIn<Target>("target");
+    const ControlStatus* status = f.tryIn<ControlStatus>("status");
     const JointCommand* cmd = f.tryIn<JointCommand>("command");
     const GroundTruth* truth = f.tryIn<GroundTruth>("truth");
-    csv_ << f.index() << ',' << f.time_s() << ',' << (task ? task->phase : "") << ',' << (task ? task->error_px : NAN);
+    csv_ << f.index() << ',' << f.time_s() << ',' << (target ? toString(target->phase) : "") << ','
+         << (status ? status->error_px : NAN);
     for (int j = 0; j < 3; ++j) csv_ << ',' << q.position_rad[j];
     csv_ << ',' << q.grasping << ',' << (cmd ? (cmd->mode == JointCommandMode::Position ? "position" : "velocity") : "");
     for (int j = 0; j < 3; ++j) csv_ << ',' << (cmd ? cmd->value[j] : NAN);
     csv_ << ',' << (!cmd ? "" : cmd->grip == GripAction::Grasp ? "grasp" : cmd->grip == GripAction::Release ? "release" : "none");
     for (int j = 0; j < 3; ++j) csv_ << ',' << (truth ? truth->joints_rad[j] : NAN);
     double error_mm = NAN;
-    if (truth && task)
-      if (const auto target = trueTarget(*truth, *task); target)
-        if (const FeatureTruth* tip = truth->find(tip_)) error_mm = (tip->world_m - *target).norm() * 1e3;
+    if (truth && target)
+      if (const auto goal = trueTarget(*truth, *target); goal)
+        if (const FeatureTruth* tip = truth->find(tip_)) error_mm = (tip->world_m - *goal).norm() * 1e3;
     csv_ << ',' << error_mm << '\n';
     if (!video_path_.empty() && f.index() % every_n_ == 0)
-      if (const StereoImages* images = f.tryIn<StereoImages>("images")) writeVideo(f, *images, f.tryIn<PixelFeatures>("features"), task);
+      if (const StereoImages* images = f.tryIn<StereoImages>("images")) writeVideo(f, *images, f.tryIn<PixelFeatures>("features"), target, status);
   }
 
   void close() override {
@@ -73,7 +76,8 @@ class Recorder : public Stage {
   }
 
  private:
-  void writeVideo(const Frame& f, const StereoImages& s, const PixelFeatures* features, const TaskState* task) {
+  void writeVideo(const Frame& f, const StereoImages& s, const PixelFeatures* features, const Target* target,
+                  const ControlStatus* status) {
     cv::Mat both(s.view[0].height, s.view[0].width * 2, CV_8UC3);
     for (int i = 0; i < 2; ++i) {
       const Image& im = s.view[i];
@@ -89,9 +93,8 @@ class Recorder : public Stage {
             cv::putText(out, p.name, at + cv::Point(11, -6), cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 200, 255}, 1, cv::LINE_AA);
           }
     }
-    char text[160];
-    std::snprintf(text, sizeof text, "frame %llu  %s  image error %.3f px", static_cast<unsigned long long>(f.index()),
-                  task ? task->phase.c_str() : "", task ? task->error_px : 0.0);
+    const std::string text = formatted("frame %llu  %s  image error %.3f px", static_cast<unsigned long long>(f.index()),
+                                       target ? std::string(toString(target->phase)).c_str() : "", status ? status->error_px : NAN);
     cv::putText(both, text, {10, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 1, cv::LINE_AA);
     if (!video_.isOpened() && !video_.open(video_path_, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps_, both.size()))
       throw std::runtime_error("cannot write the video '" + video_path_ + "' (MJPG .avi)");

@@ -26,7 +26,7 @@ inline RunResult runPipelineFile(const std::string& file, const std::vector<std:
   auto l = loadPipelineFile(std::string(RHECS_SOURCE_DIR) + "/pipelines/" + file, projectPlugins(), overrides);
   EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
   if (!l.ok()) return {};
-  Engine engine(*l.pipeline);
+  Engine engine(*l.pipeline, EngineOptions{nullptr, LogLevel::Warn});  // the stages' info lines would drown the test's
   return engine.run();
 }
 

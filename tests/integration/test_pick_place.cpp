@@ -1,6 +1,7 @@
 // The pick-and-place task on the simulator, judged by its ground truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -11,17 +12,26 @@
 #include "pipeline_helpers.hpp"
 
 namespace {
-std::map<std::string, double> run(const std::string& file, const std::vector<std::string>& overrides) {
+/// The run's summaries; the run must end as `expected` (a failed task is TaskFailed).
+std::map<std::string, double> run(const std::string& file, const std::vector<std::string>& overrides,
+                                  rhecs::RunStatus expected = rhecs::RunStatus::Completed, std::string* error = nullptr) {
   rhecs::RunResult r = rhecs::test::runPipelineFile(file, overrides);
-  EXPECT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  EXPECT_EQ(r.status, expected) << r.error;
+  if (error) *error = r.error;
   return rhecs::test::summaries(r);
+}
+std::vector<std::string> lines(const char* file) {
+  std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/pipelines/" + file);
+  std::vector<std::string> out;
+  for (std::string l; std::getline(in, l);) out.push_back(l);
+  return out;
 }
 std::string level(const char* l) { return std::string("resources.world.params.calibration_error=") + l; }
 }  // namespace
 
 TEST(PickPlace, TheVisualServoGraspsToHalfAMillimetreWhateverTheCalibration) {
   // The closed loop rests where the fingertip and the marker coincide in both images, so the
-  // calibration error of the rig and finger it uses does not reach the result (SPEC §5). Measured
+  // calibration error of the rig and finger it uses does not reach the result (paper §9; domain/README.md §5.3). Measured
   // 0.037 / 0.044 / 0.043 mm at none / moderate / large (σ = 2 noise): goal ≤ 0.5 mm, the three
   // within 0.2 mm of each other. Bounds here: 0.2 mm and 0.1 mm, room for other noise draws.
   double lo = 1e9, hi = 0;
@@ -40,47 +50,73 @@ TEST(PickPlace, TheVisualServoGraspsToHalfAMillimetreWhateverTheCalibration) {
 }
 
 TEST(PickPlace, TheModelBasedTaskIsExactOnlyWithAnExactModel) {
-  // Triangulate, IK, move: exact models give the target to its detection error (0.05 mm
-  // measured); half a milliradian of camera orientation error, a millimetre of position and a
-  // pixel of image centre put it 2.7 mm off; `moderate` errors put the target out of reach.
+  // The graph's chain: undistort, triangulate, IK, move. Exact models give the target to its
+  // detection error (0.03 mm measured); half a milliradian of camera orientation error, a
+  // millimetre of position and a pixel of image centre put it 2.7 mm off; `moderate` errors put
+  // the target out of reach: the task fails at once, exit 1, never commanded.
   auto exact = run("sim_pick_place_model_based.yaml", {level("none")});
   EXPECT_EQ(exact.at("task.success"), 1.0);
   EXPECT_LT(exact.at("errors.reach_error_mm"), 0.2);
+  EXPECT_LT(exact.at("errors.object_on_pad_error_mm"), 0.5);
   auto mild = run("sim_pick_place_model_based.yaml",
                   {level("none"), "resources.world.params.error_orientation_rad=0.0005", "resources.world.params.error_position_m=0.001",
                    "resources.world.params.error_centre_px=1"});
   EXPECT_EQ(mild.at("task.success"), 1.0);
   EXPECT_GT(mild.at("errors.reach_error_mm"), 1.0);
-  auto moderate = run("sim_pick_place_model_based.yaml", {level("moderate")});
+  std::string why;
+  auto moderate = run("sim_pick_place_model_based.yaml", {level("moderate")}, rhecs::RunStatus::TaskFailed, &why);
   EXPECT_EQ(moderate.at("task.success"), 0.0);
-  EXPECT_LT(moderate.at("task.frames"), 5.0);  // reported at once, never commanded
+  EXPECT_LT(moderate.at("task.frames"), 5.0);  // reported at once
+  EXPECT_EQ(moderate.at("control.frames_commanded"), 0.0);
+  EXPECT_NE(why.find("stage 'task' (control.pick_place), frame 1: the goal is unreachable for the believed finger"),
+            std::string::npos) << why;
+}
+
+TEST(PickPlace, SwappingTheTriangulationStageChangesWhatTheTaskRuns) {
+  // The model-based task triangulates through the graph's stage: the optimal method and the DLT
+  // give the same exact-model result as the midpoint (all three are exact on exact pixels), but
+  // a different one under a calibration error, since they weigh the two rays differently.
+  const std::vector<std::string> mild = {level("none"), "resources.world.params.error_orientation_rad=0.0005",
+                                         "resources.world.params.error_position_m=0.001"};
+  auto midpoint = run("sim_pick_place_model_based.yaml", mild);
+  auto with = mild;
+  with.push_back("stages.triangulate.type=geometry.triangulate_optimal");
+  auto optimal = run("sim_pick_place_model_based.yaml", with);
+  EXPECT_EQ(optimal.at("task.success"), 1.0);
+  EXPECT_GT(std::abs(optimal.at("errors.reach_error_mm") - midpoint.at("errors.reach_error_mm")), 1e-4)
+      << optimal.at("errors.reach_error_mm") << " vs " << midpoint.at("errors.reach_error_mm");
 }
 
 TEST(PickPlace, AFingertipThatIsNeverSeenFailsTheTaskAfterTheTimeout) {
   // No pixel is that bright: the tip detector finds nothing, the servo holds, and after
-  // lost_timeout_s (0.5 s = 30 frames) the task fails and ends the run.
+  // lost_timeout_s (0.5 s = 30 frames) it says so; the task reads it on the next frame, fails,
+  // and ends the run: exit status 1, the reason last.
+  std::string why;
   auto m = run("sim_pick_place.yaml", {"stages.tip.params.intensity_min=255", "stages.tip.params.min_area_px=100000",
-                                       "stages.tip.params.max_area_px=100000"});
+                                       "stages.tip.params.max_area_px=100000"}, rhecs::RunStatus::TaskFailed, &why);
   EXPECT_EQ(m.at("task.success"), 0.0);
   EXPECT_EQ(m.at("task.phases_done"), 1.0);  // failed in the approach
-  EXPECT_NEAR(m.at("task.frames"), 32.0, 2.0);
+  EXPECT_NEAR(m.at("task.frames"), 33.0, 2.0);
+  EXPECT_NE(why.find("the fingertip has not been seen by both cameras for 0.5"), std::string::npos) << why;
 }
 
 TEST(PickPlace, TheTwoPipelineFilesDifferOnlyInTheController) {
-  auto read = [](const char* f) {
-    std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/pipelines/" + f);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  std::string a = read("sim_pick_place.yaml"), b = read("sim_pick_place_model_based.yaml");
+  // The model-based file is the visual-servo one with the controller's lines replaced by the
+  // model-based chain (undistort, triangulate, control.model_based), and its own name and CSV.
+  const std::vector<std::string> a = lines("sim_pick_place.yaml"), b = lines("sim_pick_place_model_based.yaml");
   ASSERT_FALSE(a.empty());
-  auto replace = [](std::string s, const std::string& from, const std::string& to) {
-    const auto at = s.find(from);
-    return at == std::string::npos ? s : s.replace(at, from.size(), to);
-  };
-  b = replace(replace(b, "controller: model_based,", "controller: visual_servo,"), "name: sim_pick_place_model_based",
-              "name: sim_pick_place");
-  b = replace(b, "sim_pick_place_model_based.csv", "sim_pick_place.csv");
-  EXPECT_EQ(a, b);
+  std::vector<std::string> only_a, only_b;
+  for (const auto& l : a)
+    if (std::find(b.begin(), b.end(), l) == b.end()) only_a.push_back(l);
+  for (const auto& l : b)
+    if (std::find(a.begin(), a.end(), l) == a.end()) only_b.push_back(l);
+  ASSERT_EQ(only_a.size(), 4u) << "name, the servo's two lines, the CSV";
+  EXPECT_EQ(only_a[0], "name: sim_pick_place");
+  EXPECT_NE(only_a[1].find("type: control.visual_servo"), std::string::npos);
+  ASSERT_EQ(only_b.size(), 6u) << "name, undistort, triangulate, the model-based controller's two lines, the CSV";
+  EXPECT_NE(only_b[1].find("type: geometry.undistort"), std::string::npos);
+  EXPECT_NE(only_b[2].find("type: geometry.triangulate_midpoint"), std::string::npos);
+  EXPECT_NE(only_b[3].find("type: control.model_based"), std::string::npos);
 }
 
 TEST(PickPlace, TheReadmesFirstCommandRunsThisTask) {
@@ -135,15 +171,27 @@ TEST(PickPlace, EveryCommandIsWithinTheJointAndSpeedLimits) {
 }
 
 TEST(PickPlace, AnUnreachableTargetIsNeverCommanded) {
-  // The box 25 cm out, beyond the finger's 12.4 cm reach: control.ik holds on every frame, and
-  // control.model_based fails on its first.
+  // The box 25 cm out, beyond the finger's 12.4 cm reach: control.model_based says so on its
+  // first frame with a goal, never commands it, and the task fails the run with the reason.
   const std::string far = "resources.world.params.object_xy_m=[0.25, 0.0]";
-  auto ik = run("sim_reach_ik.yaml", {level("none"), far, "run.frames=20"});
-  EXPECT_EQ(ik.at("ik.frames_commanded"), 0.0);
-  EXPECT_EQ(ik.at("ik.frames_held"), 20.0);
-  auto mb = run("sim_reach.yaml", {level("none"), far, "stages.reach.type=control.model_based"});
+  std::string why;
+  auto mb = run("sim_reach_model_based.yaml", {level("none"), far}, rhecs::RunStatus::TaskFailed, &why);
   EXPECT_EQ(mb.at("reach.success"), 0.0);
+  EXPECT_EQ(mb.at("control.frames_commanded"), 0.0);
+  EXPECT_NE(why.find("stage 'reach' (control.reach), frame 1: the goal is unreachable"), std::string::npos) << why;
   auto vs = run("sim_reach.yaml", {level("none")});
   EXPECT_EQ(vs.at("reach.success"), 1.0);
   EXPECT_LT(vs.at("errors.reach_error_mm"), 0.2);  // 0.031 mm measured
+  auto near = run("sim_reach_model_based.yaml", {level("none")});
+  EXPECT_EQ(near.at("reach.success"), 1.0);
+  EXPECT_LT(near.at("errors.reach_error_mm"), 0.2);
+}
+
+TEST(PickPlace, ARunThatEndsBeforeTheTaskIsDoneHasFailedIt) {
+  // run.frames stops the run in the approach: the task did not do what it was asked.
+  std::string why;
+  auto m = run("sim_pick_place.yaml", {"run.frames=40"}, rhecs::RunStatus::TaskFailed, &why);
+  EXPECT_EQ(m.at("task.success"), 0.0);
+  EXPECT_NE(why.find("at the end of the run: the run ended in phase approach, before the task was done"), std::string::npos)
+      << why;
 }

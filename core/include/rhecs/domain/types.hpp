@@ -2,8 +2,10 @@
 // Domain packet types shared by the plugins: images, joint states and commands, ground truth.
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "rhecs/engine/packet.hpp"
@@ -30,7 +32,7 @@ struct StereoImages {
   Image view[2];
 };
 
-/// The paper's three finger joints (SPEC §1): θ1 about the vertical, θ2 lift of the first link,
+/// The paper's three finger joints (paper §4; domain/README.md §1.1): θ1 about the vertical, θ2 lift of the first link,
 /// θ3 absolute angle of the last link from the horizontal.
 struct JointState {
   Eigen::Vector3d position_rad = Eigen::Vector3d::Zero();
@@ -115,33 +117,60 @@ struct GroundTruth {
   }
 };
 
-/// Where a task (control.pick_place) stands this frame. The phase's target is named by a
-/// feature and an offset from it (world, m), so that an evaluation stage can find the true target
-/// without knowing the task.
-struct TaskState {
-  std::string phase;          ///< the phase this frame was in, e.g. "reach"
-  std::string next_phase;     ///< the phase of the next frame ("done" or "failed" at the end)
-  int phase_index = 0;
-  std::uint64_t phase_entered_frame = 0;
-  std::string target_feature;  ///< empty: no target this phase (grasp, release)
-  Eigen::Vector3d target_offset_m = Eigen::Vector3d::Zero();
-  double error_px = 0;         ///< the controller's image error, px
-  bool arrived = false;        ///< the phase ended this frame, at its target
-  std::string failure;         ///< why the task failed, when next_phase == "failed"
+/// The phases of a task. control.pick_place goes Measure, Approach … Retreat, Done; control.reach
+/// goes Measure, Reach, then Done (or Hold, keeping the tip there); either may end Failed.
+enum class TaskPhase { Measure, Approach, Reach, Grasp, Lift, Carry, Place, Release, Retreat, Hold, Done, Failed };
+inline constexpr std::string_view kTaskPhaseNames[] = {"measure", "approach", "reach",   "grasp", "lift", "carry",
+                                                       "place",   "release",  "retreat", "hold",  "done", "failed"};
+inline std::string_view toString(TaskPhase p) { return kTaskPhaseNames[static_cast<int>(p)]; }
+
+/// Where the task will put the object: the object feature at `offset_m` (world) from the pad
+/// feature, as they truly are at the end (for evaluation; the task reaches it as a target).
+struct PlaceGoal {
+  std::string object_feature, pad_feature;
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
 };
 
-/// Where the task's current target truly is now (its feature's true position plus the phase's
-/// offset); none when the phase has no target or the truth has no such feature.
-inline std::optional<Eigen::Vector3d> trueTarget(const GroundTruth& truth, const TaskState& task) {
-  if (task.target_feature.empty()) return std::nullopt;
-  const FeatureTruth* f = truth.find(task.target_feature);
+/// What a task asks of the controller on this frame (domain/README.md §5.6: goals are what the
+/// cameras saw, image coordinates). The goal is the point `offset_m` from `feature` as it was
+/// measured on frame `reference_frame`: a controller keeps that frame's measurement (its own
+/// input: image features for the visual servo, triangulated points for the model-based chain)
+/// and maps the offset through its believed models. No feature: no goal, hold still.
+struct Target {
+  TaskPhase phase = TaskPhase::Measure;
+  std::uint64_t phase_entered_frame = 0;
+  std::uint64_t id = 0;  ///< one per goal: a controller starts afresh (integral, arrival test) when it changes
+  std::string feature;   ///< the feature the goal is defined from; empty: no goal
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< the goal from that feature, world frame
+  std::uint64_t reference_frame = 0;                   ///< the frame whose measurement of `feature` fixes the goal
+  GripAction grip = GripAction::None;                  ///< passed on with the command
+  std::optional<PlaceGoal> place;                      ///< pick and place: where the object goes
+  bool hasGoal() const { return !feature.empty(); }
+  bool ended() const { return phase == TaskPhase::Done || phase == TaskPhase::Failed; }
+};
+
+/// What a controller says about the target it was given on the same frame; the task reads it on
+/// the next frame, over a feedback edge (`status: control.status@prev`).
+struct ControlStatus {
+  std::uint64_t target_id = 0;  ///< the Target::id this is about
+  bool arrived = false;         ///< at the goal, by the controller's own test
+  double error_px = std::numeric_limits<double>::quiet_NaN();  ///< visual servo: the image error the hand can act on
+  std::string failure;          ///< non-empty: the goal cannot be reached (unreachable, the tip lost), and why
+};
+
+/// Where the target's goal truly is now: its feature's true position plus the offset; none when
+/// there is no goal or the truth has no such feature.
+inline std::optional<Eigen::Vector3d> trueTarget(const GroundTruth& truth, const Target& target) {
+  if (!target.hasGoal()) return std::nullopt;
+  const FeatureTruth* f = truth.find(target.feature);
   if (!f) return std::nullopt;
-  return Eigen::Vector3d(f->world_m + task.target_offset_m);
+  return Eigen::Vector3d(f->world_m + target.offset_m);
 }
 
 }  // namespace rhecs
 
-RHECS_PACKET_TYPE(rhecs::TaskState, "task_state");
+RHECS_PACKET_TYPE(rhecs::Target, "target");
+RHECS_PACKET_TYPE(rhecs::ControlStatus, "control_status");
 RHECS_PACKET_TYPE(rhecs::Image, "image");
 RHECS_PACKET_TYPE(rhecs::StereoImages, "stereo_images");
 RHECS_PACKET_TYPE(rhecs::JointState, "joint_state");

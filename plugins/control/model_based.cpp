@@ -1,0 +1,73 @@
+// control.model_based: the open loop's last step (paper §3, §5; domain/README.md §5.2). The
+// graph before it is the model-based chain: features → geometry.undistort →
+// geometry.triangulate_* → here, so that the triangulation the task uses is the graph's. The
+// goal is the target's feature as triangulated on the target's reference frame, plus its
+// offset; the believed finger's IK gives the joints, commanded as position targets. An
+// unreachable goal is reported on `status` and never commanded.
+#include "controllers.hpp"
+#include "rhecs/domain/beliefs.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::control {
+
+class ModelBasedStage : public Stage {
+ public:
+  static StageContract contract() {
+    StageContract c = StageContract("control.model_based",
+                         "Controller, the open loop: the goal point (the target's feature triangulated on its reference "
+                         "frame, plus its offset) through the believed finger's IK (the solution within limits nearest the "
+                         "joints), commanded as joint targets; arrived when the joints have settled. Unreachable: fails, "
+                         "never commanded.")
+        .input<Target>("target", "the task's target: goal, grip, phase")
+        .input<WorldPoints>("points", "triangulated features (geometry.triangulate_*)")
+        .input<JointState>("joints", "measured joint readings at the frame")
+        .output<JointCommand>("command", "joint position targets (the current joints when holding), and the target's grip")
+        .output<ControlStatus>("status", "arrived, or failed and why, for this frame's target")
+        .resource("finger", "finger", "the believed finger (IK, limits)");
+    return declareArrivalParams(c);
+  }
+  explicit ModelBasedStage(const Config& c)
+      : model_(c.resource<FingerBelief>("finger")->believedFinger(), arrivalTest(c, false)) {}
+
+  void process(Frame& f) override {
+    const Target& target = f.in<Target>("target");
+    const Eigen::Vector3d& joints = f.in<JointState>("joints").position_rad;
+    const WorldPoints* reference = reference_.update(target, f.index(), f.packet("points"));
+    ControlStep s;
+    s.command.mode = JointCommandMode::Position;
+    s.command.value = joints;  // hold
+    if (target.hasGoal()) {
+      if (const std::string why = aim(target, reference, joints); !why.empty()) s.failure = why;
+      else s = model_.step(joints), commanded_ += s.failure.empty();
+    }
+    if (target.ended()) s.command = JointCommand{JointCommandMode::Position, joints, GripAction::None};
+    s.command.grip = target.grip;
+    f.out("command", s.command);
+    f.out("status", statusOf(s, target));
+  }
+
+  Metrics summary() const override { return {{"frames_commanded", static_cast<double>(commanded_)}}; }
+
+ private:
+  /// Solves a new target's goal once. Returns why it cannot be reached, or "".
+  std::string aim(const Target& t, const WorldPoints* reference, const Eigen::Vector3d& joints) {
+    if (t.id != goal_id_) goal_id_ = t.id, goal_failure_ = solve(t, reference, joints);
+    return goal_failure_;
+  }
+  std::string solve(const Target& t, const WorldPoints* reference, const Eigen::Vector3d& joints) {
+    if (!reference) return "no points of the target's reference frame " + std::to_string(t.reference_frame);
+    const WorldPoint* p = reference->find(t.feature);
+    if (!p || !p->valid) return "the " + t.feature + " feature was not triangulated on frame " + std::to_string(t.reference_frame);
+    return model_.setGoal(p->position_m + t.offset_m, joints) ? "" : model_.failure();
+  }
+
+  ModelBased model_;
+  ReferenceMeasurement<WorldPoints> reference_;
+  std::optional<std::uint64_t> goal_id_;
+  std::string goal_failure_;
+  std::uint64_t commanded_ = 0;
+};
+
+RHECS_REGISTER_STAGE(ModelBasedStage);
+
+}  // namespace rhecs::control

@@ -1,0 +1,78 @@
+// control.visual_servo: the closed loop (paper §9; domain/README.md §5.3). Brings the fingertip to
+// the task's goal by the measured image error between them, as joint velocities within the
+// finger's limits; says on `status` whether it has arrived, or cannot go on.
+#include "controllers.hpp"
+#include "rhecs/domain/beliefs.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::control {
+
+class VisualServoStage : public Stage {
+ public:
+  static StageContract contract() {
+    StageContract c = StageContract("control.visual_servo",
+                         "Controller, the closed loop: u = −(k_p Ĵ⁺e + k_i ∫Ĵ⁺e) on the measured image error between the "
+                         "fingertip and the target's goal (its feature as seen on the target's reference frame, offset "
+                         "through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
+                         "is unseen; fails after lost_timeout_s.")
+        .input<Target>("target", "the task's target: goal, grip, phase")
+        .input<PixelFeatures>("features", "the fingertip and the goal's features, distorted pixels")
+        .input<JointState>("joints", "measured joint readings at the frame")
+        .output<JointCommand>("command", "joint velocities, and the target's grip")
+        .output<ControlStatus>("status", "arrived, or failed and why, for this frame's target")
+        .resource("rig", "stereo_rig", "the believed rig (image Jacobian, offsets)")
+        .resource("finger", "finger", "the believed finger (Jacobian, limits)")
+        .param("tip_feature", std::string("fingertip"), "the fingertip's feature").featureOn("features");
+    return declareServoParams(c);
+  }
+  explicit VisualServoStage(const Config& c)
+      : tip_(c.param<std::string>("tip_feature")), rig_(c.resource<StereoRigBelief>("rig")->believedRig()),
+        servo_(rig_, c.resource<FingerBelief>("finger")->believedFinger(), servoGains(c), arrivalTest(c, true)),
+        period_(1.0 / c.run().rate_hz) {}
+
+  void process(Frame& f) override {
+    const Target& target = f.in<Target>("target");
+    const PixelFeatures& features = f.in<PixelFeatures>("features");
+    const double dt = period_.since(f.time_s());  // a realtime clock may have dropped frames
+    const PixelFeatures* reference = reference_.update(target, f.index(), f.packet("features"));
+    ControlStep s;
+    s.command.mode = JointCommandMode::Velocity;  // zero: hold
+    if (target.hasGoal()) {
+      if (const std::string why = aim(target, reference); !why.empty()) s.failure = why;
+      else s = servo_.step(seenByBoth(features, tip_), joints(f), dt);
+    }
+    if (target.ended()) s.command.value.setZero();
+    s.command.grip = target.grip;
+    f.out("command", s.command);
+    f.out("status", statusOf(s, target));
+  }
+
+ private:
+  const Eigen::Vector3d& joints(const Frame& f) const { return f.in<JointState>("joints").position_rad; }
+
+  /// The goal in pixels, from the reference measurement: set afresh for a new target, moved for a
+  /// new measurement of the same one. Returns why not, or "".
+  std::string aim(const Target& t, const PixelFeatures* reference) {
+    if (!reference) return "no features of the target's reference frame " + std::to_string(t.reference_frame);
+    if (t.id == goal_id_ && t.reference_frame == goal_frame_) return "";
+    const auto seen = seenByBoth(*reference, t.feature);
+    if (!seen) return "the " + t.feature + " feature was not seen by both cameras on frame " + std::to_string(t.reference_frame);
+    const auto goal = offsetInImages(rig_, *seen, t.offset_m);
+    if (!goal) return "the " + t.feature + " feature's rays through the believed rig do not meet";
+    if (t.id != goal_id_) servo_.setGoal(*goal);
+    else servo_.moveGoal(*goal);
+    goal_id_ = t.id, goal_frame_ = t.reference_frame;
+    return "";
+  }
+
+  std::string tip_;
+  StereoRig rig_;
+  VisualServo servo_;
+  FramePeriod period_;
+  ReferenceMeasurement<PixelFeatures> reference_;
+  std::optional<std::uint64_t> goal_id_, goal_frame_;
+};
+
+RHECS_REGISTER_STAGE(VisualServoStage);
+
+}  // namespace rhecs::control
