@@ -23,8 +23,34 @@ std::string paramLine(const ParamSpec& p) {
     o << "   choices:";
     for (auto& c : p.choices) o << " " << c;
   }
+  if (!p.feature_on.empty()) o << "   a feature reaching input '" << p.feature_on << "'";
   o << "\n";
   return o.str();
+}
+
+std::string portLine(const PortSpec& p) {
+  std::ostringstream o;
+  o << "  " << p.name << "  <" << p.type << ">" << (p.optional ? "  optional" : "") << "\n      " << p.doc << "\n";
+  if (!p.names_param.empty()) o << "      carries one point, named by parameter '" << p.names_param << "'\n";
+  if (!p.names_from.empty())
+    o << "      carries the names that reach " << (p.names_from[0] == "*" ? std::string("its inputs") : p.names_from[0]) << "\n";
+  return o.str();
+}
+
+std::string rulesOf(const StageContract& c) {
+  std::ostringstream o;
+  for (const ParamOrder& r : c.orders()) o << "  " << r.lesser << " <= " << r.greater << "\n";
+  if (c.hasDistinctNames()) o << "  no feature name may arrive on two inputs\n";
+  return o.str();
+}
+
+const char* worldRole(WorldRole w) {
+  switch (w) {
+    case WorldRole::Senses: return "senses the physical world: with a stage that acts on it, frames run one at a time\n";
+    case WorldRole::Acts: return "acts on the physical world: with a stage that senses it, frames run one at a time\n";
+    case WorldRole::None: break;
+  }
+  return "";
 }
 }  // namespace
 
@@ -35,16 +61,22 @@ std::string describeStage(const StageType& t) {
   o << "Plugin:    " << t.origin << "\n";
   o << "Kind:      " << (c.isSource() ? "source (starts every frame)" : c.outputs().empty() ? "sink" : "filter") << "\n";
   o << "Execution: " << (c.isStateless() ? "stateless: frames may run in parallel" : "stateful: one frame at a time, in frame order")
-    << "\n\nInputs:\n";
-  if (c.inputs().empty()) o << "  (none)\n";
-  for (auto& p : c.inputs())
-    o << "  " << p.name << "  <" << p.type << ">" << (p.optional ? "  optional" : "") << "\n      " << p.doc << "\n";
+    << "\n";
+  if (c.world() != WorldRole::None) o << "World:     " << worldRole(c.world());
+  o << "\nInputs:\n";
+  if (c.inputs().empty() && c.repeatedInputs().empty()) o << "  (none)\n";
+  for (auto& p : c.inputs()) o << portLine(p);
+  for (auto& r : c.repeatedInputs())
+    o << "  " << r.prefix << "0 .. " << r.prefix << "<" << r.count_param << " - 1>  <" << r.type << ">  one per parameter '"
+      << r.count_param << "'\n      " << r.doc << "\n";
+  o << "  (any optional input may take the previous frame's value: 'stage.port@prev')\n";
   o << "\nOutputs:\n";
   if (c.outputs().empty()) o << "  (none)\n";
-  for (auto& p : c.outputs()) o << "  " << p.name << "  <" << p.type << ">\n      " << p.doc << "\n";
+  for (auto& p : c.outputs()) o << portLine(p);
   o << "\nParameters:\n";
   if (c.params().empty()) o << "  (none)\n";
   for (auto& p : c.params()) o << paramLine(p);
+  if (const std::string rules = rulesOf(c); !rules.empty()) o << "\nRules (checked by validate):\n" << rules;
   return o.str();
 }
 
@@ -59,6 +91,8 @@ std::string describeResource(const ResourceType& t) {
   o << "\nParameters:\n";
   if (t.contract.params().empty()) o << "  (none)\n";
   for (auto& p : t.contract.params()) o << paramLine(p);
+  if (!t.contract.orders().empty()) o << "\nRules (checked by validate):\n";
+  for (const ParamOrder& r : t.contract.orders()) o << "  " << r.lesser << " <= " << r.greater << "\n";
   return o.str();
 }
 

@@ -297,7 +297,7 @@ class Camera : public Source {
 class Loopback : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("test.loopback", "out = 10 in; records the optional `prev` it was given.")
+    return StageContract("test.loopback", "out = 10 in; records (and logs) the optional `prev` it was given.")
         .input<std::int64_t>("in", "value of this frame")
         .optionalInput<std::int64_t>("prev", "a value of the previous frame")
         .output<std::int64_t>("out", "10 × in");
@@ -306,6 +306,8 @@ class Loopback : public Stage {
   void process(Frame& f) override {
     const std::int64_t* prev = f.tryIn<std::int64_t>("prev");
     Probe::get().event("prev:" + std::to_string(f.index()) + ":" + (prev ? std::to_string(*prev) : "none"));
+    if (prev) f.log().info("fed back " + std::to_string(*prev));
+    else f.log().warn("nothing fed back");
     f.out("out", 10 * f.in<std::int64_t>("in"));
   }
 };

@@ -2,6 +2,7 @@
 // bounds, failures and safe stops, interruption, the clocks.
 #include <chrono>
 #include <future>
+#include <mutex>
 
 #include "helpers.hpp"
 #include "probe.hpp"
@@ -374,4 +375,46 @@ run: { frames: 7 }
     const bool skipped = (n - 1) % 3 == 0;
     EXPECT_EQ(got[n], "prev:" + std::to_string(n) + ":" + (skipped ? std::string("none") : std::to_string(10 * (n - 1)))) << n;
   }
+}
+
+// ---- logging -----------------------------------------------------------------------------------
+
+namespace {
+struct CapturedLog : rhecs::LogSink {
+  std::mutex mutex;
+  std::vector<std::string> lines;
+  void write(rhecs::LogLevel, std::string_view line) override {
+    std::lock_guard lock(mutex);
+    lines.emplace_back(line);
+  }
+};
+
+std::vector<std::string> logOf(rhecs::LogLevel level) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: loop.out@prev } }
+run: { frames: 3 }
+)");
+  EXPECT_TRUE(l.ok()) << allErrors(l);
+  auto sink = std::make_shared<CapturedLog>();
+  rhecs::Engine engine(*l.pipeline, rhecs::EngineOptions{sink, level});
+  EXPECT_EQ(engine.run().status, RunStatus::Completed);
+  return sink->lines;
+}
+}  // namespace
+
+TEST(Engine, EveryLogLineCarriesLevelStageAndFrame) {
+  const std::vector<std::string> info = {"warn  loop frame 0: nothing fed back", "info  loop frame 1: fed back 0",
+                                         "info  loop frame 2: fed back 10"};
+  EXPECT_EQ(logOf(rhecs::LogLevel::Info), info);
+  EXPECT_EQ(logOf(rhecs::LogLevel::Warn), std::vector<std::string>{info[0]});
+  EXPECT_TRUE(logOf(rhecs::LogLevel::Off).empty());
+}
+
+TEST(Engine, LogLevelsParseByName) {
+  EXPECT_EQ(rhecs::parseLogLevel("debug"), rhecs::LogLevel::Debug);
+  EXPECT_EQ(rhecs::parseLogLevel("warn"), rhecs::LogLevel::Warn);
+  EXPECT_EQ(rhecs::parseLogLevel("off"), rhecs::LogLevel::Off);
+  EXPECT_FALSE(rhecs::parseLogLevel("loud"));
+  EXPECT_EQ(rhecs::formatted("%.3f mm at %d", 1.23456, 7), "1.235 mm at 7");
 }

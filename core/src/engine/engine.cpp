@@ -389,6 +389,78 @@ struct Engine::Impl {
     return result;
   }
 
+  /// The frame clock: the number and time of the next frame to start, or none (the run is over).
+  /// On the realtime clock it waits for the frame's time, and drops frames it is late for or
+  /// that find the graph full.
+  struct Ticker {
+    Impl& e;
+    const RunOptions& opt;
+    Clock::time_point start = Clock::now();
+    Clock::duration period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / opt.rate_hz));
+    std::uint64_t next_index = 0, next_seq = 0;
+
+    std::optional<Msg> next() {
+      for (;;) {
+        if (e.stopRequested() || e.source_ended.load() || (opt.frames && next_seq >= opt.frames)) return std::nullopt;
+        const std::uint64_t index = next_index++;
+        double time_s = static_cast<double>(index) / opt.rate_hz;
+        if (opt.clock == ClockKind::Realtime) {
+          const auto tick = start + period * static_cast<long>(index);
+          if (Clock::now() >= tick + period) {  // we are late: a newer frame exists, this one is gone
+            ++e.dropped;
+            continue;
+          }
+          while (Clock::now() < tick && !e.stopRequested())  // sleep in slices so that a stop is seen promptly
+            std::this_thread::sleep_for(std::min<Clock::duration>(tick - Clock::now(), std::chrono::milliseconds(10)));
+          if (e.stopRequested()) continue;
+          if (e.in_flight.load() >= opt.max_in_flight) {  // the graph is behind: this frame is lost
+            ++e.dropped;
+            continue;
+          }
+          time_s = std::chrono::duration<double>(Clock::now() - start).count();
+        }
+        e.in_flight.fetch_add(1);
+        return Msg{next_seq++, index, time_s, {}, nullptr};
+      }
+    }
+  };
+
+  /// The source stage on a tick admitted by the limiter.
+  Msg runSource(const Msg& tick) {
+    StageRuntime& source = *stages.front();
+    Msg head = tick;
+    head.started = Clock::now();
+    if (source_ended.load()) return remember(source, head);  // admitted before the end was known: passes empty
+    bool end_of_stream = false;
+    Msg m = runStage(source, head, nullptr, &end_of_stream);
+    if (end_of_stream) {
+      source_ended = true;
+      return remember(source, head);
+    }
+    if (m.outputs) ++entered;
+    return remember(source, m);
+  }
+
+  /// A node per stage after the source, and the edges between them; terminal stages into `done`.
+  void buildStageNodes(flow::graph& g, flow::sender<Msg>& source_node, flow::receiver<Msg>& done) {
+    for (std::size_t i = 1; i < stages.size(); ++i) {
+      StageRuntime& rt = *stages[i];
+      rt.node = makeNode(rt.upstreams.size(), g, !rt.contract->isStateless(), [this, &rt](const Msg* const* ups) {
+        return remember(rt, runStage(rt, *ups[0], ups));
+      });
+    }
+    for (std::size_t i = 1; i < stages.size(); ++i) {
+      StageRuntime& rt = *stages[i];
+      for (std::size_t slot = 0; slot < rt.upstreams.size(); ++slot) {
+        std::size_t up = rt.upstreams[slot];
+        flow::sender<Msg>& from = up == 0 ? source_node : stages[up]->node->output();
+        flow::make_edge(from, rt.node->input(slot));
+      }
+      if (!rt.has_consumers) flow::make_edge(rt.node->output(), done);
+    }
+    if (!stages.front()->has_consumers) flow::make_edge(source_node, done);
+  }
+
   void runGraph() {
     flow::graph g;
     graph = &g;
@@ -399,61 +471,18 @@ struct Engine::Impl {
         for (auto& rt : stages) rt->node.reset();
       }
     } nodes_before_graph{stages};
-    const RunOptions& opt = pipeline.run;
-    StageRuntime& source = *stages.front();
-    const bool realtime = opt.clock == ClockKind::Realtime;
-    const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / opt.rate_hz));
-    const auto start = Clock::now();
-    std::uint64_t next_index = 0;
-
     // The input node only issues ticks (frame number, time). oneTBB's input_node fetches one
     // item ahead of what its successor accepts, so the source stage itself runs after the
     // limiter: a camera grabs a frame only when the graph has room for it, never ahead.
-    std::uint64_t next_seq = 0;
-    flow::input_node<Msg> ticks(g, [&, this](tbb::flow_control& fc) -> Msg {
-      for (;;) {
-        if (stopRequested() || source_ended.load() || (opt.frames && next_seq >= opt.frames)) {
-          fc.stop();
-          return {};
-        }
-        const std::uint64_t index = next_index++;
-        double time_s = static_cast<double>(index) / opt.rate_hz;
-        if (realtime) {
-          const auto tick = start + period * static_cast<long>(index);
-          if (Clock::now() >= tick + period) {  // we are late: a newer frame exists, this one is gone
-            ++dropped;
-            continue;
-          }
-          while (Clock::now() < tick) {  // sleep in slices so that a stop is seen promptly
-            if (stopRequested()) break;
-            std::this_thread::sleep_for(std::min<Clock::duration>(tick - Clock::now(), std::chrono::milliseconds(10)));
-          }
-          if (stopRequested()) continue;
-          if (in_flight.load() >= opt.max_in_flight) {  // the graph is behind: this frame is lost
-            ++dropped;
-            continue;
-          }
-          time_s = std::chrono::duration<double>(Clock::now() - start).count();
-        }
-        in_flight.fetch_add(1);
-        return Msg{next_seq++, index, time_s, {}, nullptr};
-      }
+    Ticker ticker{*this, pipeline.run};
+    flow::input_node<Msg> ticks(g, [&](tbb::flow_control& fc) -> Msg {
+      std::optional<Msg> m = ticker.next();
+      if (!m) fc.stop();
+      return m.value_or(Msg{});
     });
-    flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(opt.max_in_flight));
+    flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(pipeline.run.max_in_flight));
     flow::make_edge(ticks, limiter);
-    flow::function_node<Msg, Msg> source_node(g, flow::serial, [&, this](const Msg& tick) {
-      Msg head = tick;
-      head.started = Clock::now();
-      if (source_ended.load()) return remember(source, head);  // admitted before the end was known: passes empty
-      bool end_of_stream = false;
-      Msg m = runStage(source, head, nullptr, &end_of_stream);
-      if (end_of_stream) {
-        source_ended = true;
-        return remember(source, head);
-      }
-      if (m.outputs) ++entered;
-      return remember(source, m);
-    });
+    flow::function_node<Msg, Msg> source_node(g, flow::serial, [this](const Msg& tick) { return runSource(tick); });
     flow::make_edge(limiter, source_node);
 
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
@@ -468,24 +497,7 @@ struct Engine::Impl {
       limiter.decrementer().try_put(1);
       return flow::continue_msg();
     });
-
-    for (std::size_t i = 1; i < stages.size(); ++i) {
-      StageRuntime& rt = *stages[i];
-      rt.node = makeNode(rt.upstreams.size(), g, !rt.contract->isStateless(), [this, &rt](const Msg* const* ups) {
-        return remember(rt, runStage(rt, *ups[0], ups));
-      });
-    }
-    for (std::size_t i = 1; i < stages.size(); ++i) {
-      StageRuntime& rt = *stages[i];
-      for (std::size_t slot = 0; slot < rt.upstreams.size(); ++slot) {
-        std::size_t up = rt.upstreams[slot];
-        flow::sender<Msg>& from = up == 0 ? static_cast<flow::sender<Msg>&>(source_node) : stages[up]->node->output();
-        flow::make_edge(from, rt.node->input(slot));
-      }
-      if (!rt.has_consumers) flow::make_edge(rt.node->output(), done);
-    }
-    if (!source.has_consumers) flow::make_edge(source_node, done);
-
+    buildStageNodes(g, source_node, done);
     ticks.activate();
     g.wait_for_all();
     graph = nullptr;

@@ -571,8 +571,9 @@ void Plan::oneFrameAtATime(RunOptions& run) {
   std::string why;
   if (!edges.empty()) why = "the graph has a feedback edge (" + text::join(edges) + ")";
   if (!sensing.empty() && !acting.empty())
-    why += (why.empty() ? "" : ", and ") + std::string("the loop closes through the world (") + text::join(acting) +
-           " acts on what " + text::join(sensing) + " senses)";
+    why += (why.empty() ? "" : ", and ") + std::string("the loop closes through the world (") + text::join(acting, " and ") +
+           (acting.size() > 1 ? " act" : " acts") + " on what " + text::join(sensing, " and ") +
+           (sensing.size() > 1 ? " sense)" : " senses)");
   if (!why.empty() && run.max_in_flight > 1)
     c.error(run.max_in_flight_loc, "run.max_in_flight is " + std::to_string(run.max_in_flight) + ", but " + why +
                                        ": a frame must end before the next begins; use 1 (or leave it out)");
