@@ -328,10 +328,8 @@ struct Engine::Impl {
 
   RunResult run(const std::atomic<bool>* stop) {
     stop_request = stop;
-    RunResult result;
     const auto wall0 = Clock::now();
-    bool created = createAll();
-    if (created) {
+    if (createAll()) {
       try {
         wire();
         runGraph();
@@ -340,8 +338,20 @@ struct Engine::Impl {
       }
     }
     graph = nullptr;
-    // Safe stop after a failure or an interruption: stages downstream first (actuators are
-    // near the end of the graph), then resources.
+    stopAndClose();
+    RunResult result;
+    result.stats = statistics(std::chrono::duration<double>(Clock::now() - wall0).count());  // may fail a summary
+    result.status = failed ? RunStatus::Failed
+                    : task_failed ? RunStatus::TaskFailed
+                    : interrupted ? RunStatus::Interrupted
+                                  : RunStatus::Completed;
+    result.error = error;
+    return result;
+  }
+
+  /// Safe stop after a failure, a failed task or an interruption: stages downstream first
+  /// (actuators are near the end of the graph), then resources. Then every stage's close().
+  void stopAndClose() {
     if (failed || interrupted || task_failed) {
       for (auto it = stages.rbegin(); it != stages.rend(); ++it) (*it)->stage->safeStop();
       for (auto it = resources.rbegin(); it != resources.rend(); ++it) (*it)->safeStop();
@@ -355,16 +365,14 @@ struct Engine::Impl {
         fail(who(*rt) + " failed to close: " + e.what());
       }
     }
-    result.status = failed ? RunStatus::Failed
-                    : task_failed ? RunStatus::TaskFailed
-                    : interrupted ? RunStatus::Interrupted
-                                  : RunStatus::Completed;
-    result.error = error;
-    RunStats& st = result.stats;
+  }
+
+  RunStats statistics(double wall_s) {
+    RunStats st;
     st.pipeline = pipeline.name;
     st.frames = entered;
     st.dropped_frames = dropped;
-    st.wall_s = std::chrono::duration<double>(Clock::now() - wall0).count();
+    st.wall_s = wall_s;
     st.frames_per_s = st.wall_s > 0 ? static_cast<double>(st.frames) / st.wall_s : 0;
     LatencySummary fl = summarizeLatencies(std::move(frame_latency_us));
     st.frame_latency_p50_us = fl.p50;
@@ -385,8 +393,7 @@ struct Engine::Impl {
       }
       st.stages.push_back(std::move(ss));
     }
-    if (failed && result.status != RunStatus::Failed) result.status = RunStatus::Failed, result.error = error;
-    return result;
+    return st;
   }
 
   /// The frame clock: the number and time of the next frame to start, or none (the run is over).

@@ -106,58 +106,64 @@ struct Checker {
         }
         return s;
       }
-      case ParamType::DoubleList: {
-        if (!n.IsSequence()) {
-          error(v.loc, what + " expects a list of numbers like [1, 2, 3], got " + describe(n));
-          return std::nullopt;
-        }
-        std::vector<double> out;
-        bool ok = true;
-        for (const auto& item : n) {
-          double d;
-          SourceLoc il = spec::locOf(item, v.loc.file);
-          if (v.loc.line == 0) il = v.loc;
-          if (!item.IsScalar() || !parseDouble(item.Scalar(), d)) {
-            error(il, what + ": list item " + describe(item) + " is not a number");
-            ok = false;
-          } else if (!inRange(p, d)) {
-            error(il, what + ": list item " + text::formatNumber(d) + " is out of range " + rangeText(p));
-            ok = false;
-          } else {
-            out.push_back(d);
-          }
-        }
-        if (ok && p.list_size && out.size() != *p.list_size) {
-          error(v.loc, what + " expects exactly " + std::to_string(*p.list_size) + " numbers, got " + std::to_string(out.size()));
-          ok = false;
-        }
-        if (!ok) return std::nullopt;
-        return out;
-      }
-      case ParamType::Resource: {
-        if (!n.IsScalar()) {
-          error(v.loc, what + " expects the name of a resource, got " + describe(n));
-          return std::nullopt;
-        }
-        const std::string& name = n.Scalar();
-        auto it = resource_types.find(name);
-        if (it == resource_types.end()) {
-          std::vector<std::string> names;
-          for (auto& [k, t] : resource_types) names.push_back(k);
-          error(v.loc, what + ": no resource named '" + name + "' under resources:; declared: " + text::join(names) +
-                           text::didYouMean(name, names) + " (it must be a '" + p.resource_type + "')");
-          return std::nullopt;
-        }
-        auto contract = resource_contracts.find(name);
-        if (!it->second.empty() && contract != resource_contracts.end() && !contract->second->serves(p.resource_type)) {
-          error(v.loc, what + ": resource '" + name + "' is a '" + it->second + "', this parameter needs a '" +
-                           p.resource_type + "' (a resource of that type, or one that provides it)");
-          return std::nullopt;
-        }
-        return name;
-      }
+      case ParamType::DoubleList: return convertList(p, v, what);
+      case ParamType::Resource: return convertResource(p, v, what);
     }
     return std::nullopt;
+  }
+
+  std::optional<ParamValue> convertList(const ParamSpec& p, const Value& v, const std::string& what) {
+    const YAML::Node& n = v.node;
+    if (!n.IsSequence()) {
+      error(v.loc, what + " expects a list of numbers like [1, 2, 3], got " + describe(n));
+      return std::nullopt;
+    }
+    std::vector<double> out;
+    bool ok = true;
+    for (const auto& item : n) {
+      double d;
+      SourceLoc il = spec::locOf(item, v.loc.file);
+      if (v.loc.line == 0) il = v.loc;
+      if (!item.IsScalar() || !parseDouble(item.Scalar(), d)) {
+        error(il, what + ": list item " + describe(item) + " is not a number");
+        ok = false;
+      } else if (!inRange(p, d)) {
+        error(il, what + ": list item " + text::formatNumber(d) + " is out of range " + rangeText(p));
+        ok = false;
+      } else {
+        out.push_back(d);
+      }
+    }
+    if (ok && p.list_size && out.size() != *p.list_size) {
+      error(v.loc, what + " expects exactly " + std::to_string(*p.list_size) + " numbers, got " + std::to_string(out.size()));
+      ok = false;
+    }
+    if (!ok) return std::nullopt;
+    return out;
+  }
+
+  std::optional<ParamValue> convertResource(const ParamSpec& p, const Value& v, const std::string& what) {
+    const YAML::Node& n = v.node;
+    if (!n.IsScalar()) {
+      error(v.loc, what + " expects the name of a resource, got " + describe(n));
+      return std::nullopt;
+    }
+    const std::string& name = n.Scalar();
+    auto it = resource_types.find(name);
+    if (it == resource_types.end()) {
+      std::vector<std::string> names;
+      for (auto& [k, t] : resource_types) names.push_back(k);
+      error(v.loc, what + ": no resource named '" + name + "' under resources:; declared: " + text::join(names) +
+                       text::didYouMean(name, names) + " (it must be a '" + p.resource_type + "')");
+      return std::nullopt;
+    }
+    auto contract = resource_contracts.find(name);
+    if (!it->second.empty() && contract != resource_contracts.end() && !contract->second->serves(p.resource_type)) {
+      error(v.loc, what + ": resource '" + name + "' is a '" + it->second + "', this parameter needs a '" +
+                       p.resource_type + "' (a resource of that type, or one that provides it)");
+      return std::nullopt;
+    }
+    return name;
   }
 
   /// All declared params, given or defaulted; reports unknown and missing ones.
