@@ -49,9 +49,11 @@ class ModelBasedStage : public Stage {
   Metrics summary() const override { return {{"frames_commanded", static_cast<double>(commanded_)}}; }
 
  private:
-  /// Solves a new target's goal once. Returns why it cannot be reached, or "".
+  /// Solves a goal once: a new target, or the same one measured anew (a moving target). Returns
+  /// why it cannot be reached, or "".
   std::string aim(const Target& t, const WorldPoints* reference, const Eigen::Vector3d& joints) {
-    if (t.id != goal_id_) goal_id_ = t.id, goal_failure_ = solve(t, reference, joints);
+    if (t.id != goal_id_ || t.reference_frame != goal_frame_)
+      goal_id_ = t.id, goal_frame_ = t.reference_frame, goal_failure_ = solve(t, reference, joints);
     return goal_failure_;
   }
   std::string solve(const Target& t, const WorldPoints* reference, const Eigen::Vector3d& joints) {
@@ -63,7 +65,7 @@ class ModelBasedStage : public Stage {
 
   ModelBased model_;
   ReferenceMeasurement<WorldPoints> reference_;
-  std::optional<std::uint64_t> goal_id_;
+  std::optional<std::uint64_t> goal_id_, goal_frame_;
   std::string goal_failure_;
   std::uint64_t commanded_ = 0;
 };

@@ -8,10 +8,6 @@
 
 namespace rhecs::control {
 
-namespace {
-Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
-}  // namespace
-
 class PickPlace : public Sequencer {
  public:
   static StageContract contract() {
@@ -60,10 +56,10 @@ class PickPlace : public Sequencer {
  private:
   void step(Frame& f, const PixelFeatures& features, const JointState& joints) {
     const ControlStatus* status = statusFor(f);
-    if (status && !std::isnan(status->error_px)) last_error_px_ = status->error_px;
     const PlaceGoal& place = *target_.place;
     if (target_.phase != TaskPhase::Measure && sinceEntered(f) > timeout_s_)
-      return fail(f, "phase " + std::string(toString(target_.phase)) + formatted(" did not finish within %.2f s (image error %.3f px)", timeout_s_, last_error_px_));
+      return fail(f, "phase " + std::string(toString(target_.phase)) + formatted(" did not finish within %.2f s", timeout_s_) +
+                         (status && !std::isnan(status->error_px) ? formatted(" (image error %.3f px)", status->error_px) : ""));
     switch (target_.phase) {
       case TaskPhase::Measure:
         if (seen(features, place.object_feature) && seen(features, place.pad_feature)) {
@@ -105,16 +101,12 @@ class PickPlace : public Sequencer {
       default: return;
     }
   }
-  static bool seen(const PixelFeatures& f, const std::string& name) {
-    const StereoPoint* p = f.find(name);
-    return p && p->bothValid();
-  }
+  static bool seen(const PixelFeatures& f, const std::string& name) { return seenByBoth(f, name).has_value(); }
 
   Eigen::Vector3d grasp_, up_;
   double timeout_s_;
   bool end_run_;
   std::uint64_t last_frame_ = 0;
-  double last_error_px_ = 0;
 };
 
 RHECS_REGISTER_STAGE(PickPlace);

@@ -23,10 +23,8 @@ class Reach : public Sequencer {
   }
   explicit Reach(const Config& c)
       : feature_(c.param<std::string>("target_feature")), follow_(c.param<bool>("follow_target")),
-        timeout_s_(c.param<double>("timeout_s")), end_run_(c.param<bool>("end_run")) {
-    const auto o = c.param<std::vector<double>>("target_offset_m");
-    offset_ = {o[0], o[1], o[2]};
-  }
+        offset_(vec3(c.param<std::vector<double>>("target_offset_m"))), timeout_s_(c.param<double>("timeout_s")),
+        end_run_(c.param<bool>("end_run")) {}
 
   void process(Frame& f) override {
     if (!target_.ended()) step(f, f.in<PixelFeatures>("features"));
@@ -39,8 +37,7 @@ class Reach : public Sequencer {
 
  private:
   void step(Frame& f, const PixelFeatures& features) {
-    const StereoPoint* p = features.find(feature_);
-    const bool seen = p && p->bothValid();
+    const bool seen = seenByBoth(features, feature_).has_value();
     const ControlStatus* status = statusFor(f);
     if (target_.phase == TaskPhase::Measure && seen) {
       target_.reference_frame = f.index();
@@ -50,7 +47,7 @@ class Reach : public Sequencer {
       if (follow_ && seen) target_.reference_frame = f.index();  // the same goal, measured anew
       if (status && !status->failure.empty()) return fail(f, status->failure);
       if (status && status->arrived && target_.phase == TaskPhase::Reach) {
-        arrived_frame_ = static_cast<double>(f.index());
+        arrived_frame_ = static_cast<double>(f.index() - 1);  // the controller arrived on the frame before it said so
         if (end_run_) enter(f, TaskPhase::Done);
         else target_.phase = TaskPhase::Hold;  // the same goal: the controller keeps the tip there
       }
@@ -60,8 +57,8 @@ class Reach : public Sequencer {
   }
 
   std::string feature_;
-  Eigen::Vector3d offset_;
   bool follow_;
+  Eigen::Vector3d offset_;
   double timeout_s_;
   bool end_run_;
   double arrived_frame_ = -1;

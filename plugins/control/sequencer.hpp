@@ -4,10 +4,14 @@
 // (`status: control.status@prev`). A task owns no controller: the graph's controller stage does
 // what the target asks, so that swapping the controller (or the model-based chain's
 // triangulation) in the pipeline changes what the task runs.
+#include "controllers.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::control {
+
+/// A size-3 list parameter as a vector (the contract checks the size).
+inline Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
 
 class Sequencer : public Stage {
  public:

@@ -34,7 +34,8 @@ class TaskError : public Stage {
       if (target.hasGoal() && !goal_)
         throw std::runtime_error("no ground truth for the target's feature '" + target.feature + "'");
     }
-    if (status && status->arrived && status->target_id == target.id && goal_) {
+    if (status && status->arrived && status->target_id == target.id && goal_ && logged_id_ != target.id) {
+      logged_id_ = target.id;  // once per goal: a task that holds the tip there arrives on every frame
       const double mm = (world(truth, tip_) - *goal_).norm() * 1e3;
       const std::string phase(toString(target.phase));
       f.log().info(formatted("%-8s %5llu frames, true tip error %.3f mm", phase.c_str(),
@@ -62,7 +63,7 @@ class TaskError : public Stage {
     return f->world_m;
   }
   std::string tip_;
-  std::optional<std::uint64_t> goal_id_;
+  std::optional<std::uint64_t> goal_id_, logged_id_;
   std::uint64_t phase_start_ = 0;
   std::optional<Eigen::Vector3d> goal_;
   std::map<std::string, double> error_mm_;

@@ -22,8 +22,11 @@ class Merge : public Stage {
   void process(Frame& f) override {
     PixelFeatures out;
     for (const std::string& port : ports_) {
-      const PixelFeatures& in = f.in<PixelFeatures>(port);
-      out.points.insert(out.points.end(), in.points.begin(), in.points.end());
+      for (const StereoPoint& p : f.in<PixelFeatures>(port).points) {
+        // Validation refuses clashes it can see; a detector that does not declare its names cannot be seen.
+        if (out.find(p.name)) throw std::runtime_error("two inputs both carry a feature named '" + p.name + "'");
+        out.points.push_back(p);
+      }
     }
     f.out("features", std::move(out));
   }

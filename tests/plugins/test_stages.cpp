@@ -35,8 +35,9 @@ class Recorded : public Stage {
 
 class Source : public Recorded {
  public:
-  static StageContract contract() {
-    return StageContract("test.source", "Emits the frame number; counts frames in flight.")
+  static StageContract contract() { return contractAs("test.source", "Emits the frame number; counts frames in flight."); }
+  static StageContract contractAs(const char* type, const char* doc) {
+    return StageContract(type, doc)
         .output<std::int64_t>("value", "the frame number")
         .param("end_at", -1, "end of stream at this frame (-1: never)")
         .param("spin_us", 0.0, "busy time per frame").min(0).unit("us");
@@ -282,13 +283,7 @@ class Actuator : public Recorded {
 /// A source that senses the world (a camera, for the loop-through-the-world rule).
 class Camera : public Source {
  public:
-  static StageContract contract() {
-    return StageContract("test.camera", "A test.source that senses the world.")
-        .output<std::int64_t>("value", "the frame number")
-        .param("end_at", -1, "end of stream at this frame (-1: never)")
-        .param("spin_us", 0.0, "busy time per frame").min(0).unit("us")
-        .sensesWorld();
-  }
+  static StageContract contract() { return contractAs("test.camera", "A test.source that senses the world.").sensesWorld(); }
   using Source::Source;
 };
 

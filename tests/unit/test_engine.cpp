@@ -358,14 +358,17 @@ run: { frames: 6 }
 }
 
 TEST(Engine, AFeedbackEdgeFromAStageSkippedLastFrameIsEmpty) {
-  // test.delay skips every third frame (skip_every: 3): the frame after a skip gets nothing back,
-  // not a stale value from two frames before.
+  // test.delay emits nothing on every third frame (skip_every: 3), so the engine skips `late`
+  // (its required input is absent): the frame after gets nothing back, not `late`'s output of
+  // two frames before, which is still in the engine's other slot.
   RunResult r = runWithDeadline(R"(stages:
   src:  { type: test.source }
-  loop: { type: test.loopback, in: { in: src.value, prev: gap.out@prev } }
+  loop: { type: test.loopback, in: { in: src.value, prev: late.out@prev } }
   gap:  { type: test.delay, in: { in: loop.out }, params: { skip_every: 3 } }
+  late: { type: test.pass_serial, in: { in: gap.out } }
 run: { frames: 7 }
 )");
+  EXPECT_EQ(statsOf(r, "late").skipped, 3u);  // frames 0, 3, 6
   ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
   std::vector<std::string> got;
   for (const std::string& e : Probe::get().events())

@@ -522,3 +522,41 @@ TEST(Validation, AFeatureNamedByAParameterMustReachItsInput) {
       << allErrors(l);
   EXPECT_TRUE(loadText(text, {"stages.use.params.feature=tip"}).ok());
 }
+
+TEST(Validation, MalformedFeedbackReferencesAreErrorsAtTheirValue) {
+  for (const char* ref : {"\"@prev\"", "loop.@prev", ".out@prev", "loop.out@prev@prev"}) {
+    auto l = loadText(std::string(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: src.value, prev: )") + ref + " } }\n");
+    ASSERT_FALSE(l.ok()) << ref;
+    EXPECT_EQ(l.errors.at(0).loc.line, 3) << ref << "\n" << allErrors(l);
+    EXPECT_EQ(l.errors.at(0).loc.col, 59) << ref << "\n" << allErrors(l);
+  }
+}
+
+TEST(Validation, AStageNeedsAnInputOfThisFrame) {
+  auto l = loadText(R"(stages:
+  src:  { type: test.source }
+  a:    { type: test.pass_serial, in: { in: src.value } }
+  sink: { type: test.loopback, in: { in: a.out@prev } }
+)");
+  // Two errors: a required input may not take @prev, and nothing of this frame reaches `sink`.
+  EXPECT_TRUE(hasError(l, 4, 3, "takes all its inputs from the previous frame")) << allErrors(l);
+  // An input that fails for another reason does not also count as "all from the previous frame".
+  auto typo = loadText(R"(stages:
+  src:  { type: test.source }
+  loop: { type: test.loopback, in: { in: sr.value, prev: loop.out@prev } }
+)");
+  ASSERT_EQ(typo.errors.size(), 1u) << allErrors(typo);
+  EXPECT_NE(typo.errors[0].message.find("no stage named 'sr'"), std::string::npos);
+}
+
+TEST(Validation, AMergeWithABadCountReportsOnlyTheCount) {
+  auto l = loadText(R"(stages:
+  src: { type: test.source }
+  a:   { type: test.detector, in: { in: src.value }, params: { feature: tip } }
+  all: { type: vision.merge, in: { in0: a.features }, params: { inputs: 0 } }
+)");
+  ASSERT_EQ(l.errors.size(), 1u) << allErrors(l);
+  EXPECT_TRUE(hasError(l, 4, 73, "parameter 'inputs' of stage 'all' (vision.merge): 0 is out of range [1, 16]"));
+}

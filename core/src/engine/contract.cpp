@@ -20,6 +20,12 @@ std::string toString(ParamType type) {
   return "?";
 }
 
+double numericValue(const ParamValue& v) {
+  if (auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
+  if (auto* d = std::get_if<double>(&v)) return *d;
+  return 0;
+}
+
 std::string formatValue(const ParamValue& value) {
   struct Visitor {
     std::string operator()(bool b) const { return b ? "true" : "false"; }
@@ -62,8 +68,7 @@ StageContract& StageContract::namesFrom(std::initializer_list<const char*> input
 }
 
 StageContract StageContract::resolved(const std::map<std::string, ParamValue, std::less<>>& params) const {
-  StageContract c = *this;
-  c.repeated_.clear();
+  StageContract c = *this;  // keeps repeated_: a stage with repeated inputs is no source, whatever its count
   for (const RepeatedPortSpec& r : repeated_) {
     const auto it = params.find(r.count_param);
     const auto* n = it == params.end() ? nullptr : std::get_if<std::int64_t>(&it->second);
@@ -113,27 +118,16 @@ void checkParams(const std::vector<ParamSpec>& params, std::vector<std::string>&
   }
 }
 
-const ParamSpec* findIn(const std::vector<ParamSpec>& params, const std::string& name) {
-  for (const ParamSpec& p : params)
-    if (p.name == name) return &p;
-  return nullptr;
-}
-
-double numberOf(const ParamValue& v) {
-  if (auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
-  if (auto* d = std::get_if<double>(&v)) return *d;
-  return 0;
-}
-
-void checkOrders(const std::vector<ParamSpec>& params, const std::vector<ParamOrder>& orders, std::vector<std::string>& problems) {
-  for (const ParamOrder& o : orders) {
-    const ParamSpec *a = findIn(params, o.lesser), *b = findIn(params, o.greater);
+template <class Contract>
+void checkOrders(const Contract& c, std::vector<std::string>& problems) {
+  for (const ParamOrder& o : c.orders()) {
+    const ParamSpec *a = c.findParam(o.lesser), *b = c.findParam(o.greater);
     const auto numeric = [](const ParamSpec* p) { return p && (p->type == ParamType::Int || p->type == ParamType::Double); };
     if (!numeric(a) || !numeric(b)) {
       problems.push_back("rule " + o.lesser + " <= " + o.greater + ": both must be declared numeric parameters");
       continue;
     }
-    if (a->default_value && b->default_value && numberOf(*a->default_value) > numberOf(*b->default_value))
+    if (a->default_value && b->default_value && numericValue(*a->default_value) > numericValue(*b->default_value))
       problems.push_back("rule " + o.lesser + " <= " + o.greater + ": the defaults break it");
   }
 }
@@ -158,16 +152,16 @@ std::vector<std::string> checkContract(const StageContract& c) {
       problems.push_back("input '" + p.name + "' takes ground truth ('" + p.type + "'): declare the stage .evaluation()");
   checkPorts(c.outputs(), "output", problems);
   checkParams(c.params(), problems);
-  checkOrders(c.params(), c.orders(), problems);
+  checkOrders(c, problems);
   for (const RepeatedPortSpec& r : c.repeatedInputs()) {
-    const ParamSpec* n = findIn(c.params(), r.count_param);
+    const ParamSpec* n = c.findParam(r.count_param);
     if (!n || n->type != ParamType::Int || !n->min || *n->min < 0 || !n->max || *n->max > 32)
       problems.push_back("repeated input '" + r.prefix + "': its count '" + r.count_param +
                          "' must be an Int parameter with a range within [0, 32]");
   }
   for (const PortSpec& o : c.outputs()) {
     if (!o.names_param.empty()) {
-      const ParamSpec* p = findIn(c.params(), o.names_param);
+      const ParamSpec* p = c.findParam(o.names_param);
       if (!p || p->type != ParamType::String) problems.push_back("output '" + o.name + "': names its point by '" + o.names_param + "', not a String parameter");
     }
     for (const std::string& in : o.names_from)
@@ -184,7 +178,7 @@ std::vector<std::string> checkContract(const ResourceContract& c) {
   if (c.type().empty() || c.type().find_first_of(" \t:") != std::string::npos)
     problems.push_back("resource type '" + c.type() + "' is not a valid name");
   checkParams(c.params(), problems);
-  checkOrders(c.params(), c.orders(), problems);
+  checkOrders(c, problems);
   return problems;
 }
 

@@ -183,7 +183,7 @@ struct Engine::Impl {
   /// A stage says the run's task failed: the run ends after this frame (the first reason wins).
   void failTask(const StageRuntime& rt, std::optional<std::uint64_t> frame, const std::string& reason) {
     std::lock_guard lock(fail_mutex);
-    if (failed || task_failed) return;
+    if (failed || task_failed || interrupted) return;  // a run stopped by the user is interrupted, whatever drains
     task_failed = true;
     error = who(rt) + (frame ? ", frame " + std::to_string(*frame) : std::string(", at the end of the run")) + ": " + reason;
     source_ended = true;
@@ -239,6 +239,9 @@ struct Engine::Impl {
     const auto t0 = Clock::now();
     try {
       rt.stage->process(frame);
+    } catch (const TaskFailure& e) {  // a task failure, not the stage's: the frame's outputs are lost
+      failTask(rt, head.index, e.what());
+      return out;
     } catch (const std::exception& e) {
       fail(who(rt) + " failed on frame " + std::to_string(head.index) + ": " + e.what());
       return out;
@@ -301,8 +304,11 @@ struct Engine::Impl {
   }
 
   void wire() {
-    if (!pipeline.one_frame_at_a_time.empty() && pipeline.run.max_in_flight > 1)  // validation refuses it
-      throw std::logic_error("max_in_flight > 1, but " + pipeline.one_frame_at_a_time);
+    bool feedback = false;
+    for (const PipelineStage& s : pipeline.stages)
+      for (const InputBinding& b : s.inputs) feedback = feedback || b.previous_frame;
+    if (feedback && pipeline.run.max_in_flight > 1)  // validation refuses it; a pipeline built in code might not
+      throw std::logic_error("a feedback edge needs max_in_flight 1, not " + std::to_string(pipeline.run.max_in_flight));
     for (auto& rt : stages) {
       const auto& ins = rt->contract->inputs();
       if (ins.size() > kMaxInputs) throw std::logic_error(who(*rt) + " declares more than 32 inputs");
@@ -360,7 +366,7 @@ struct Engine::Impl {
       try {
         rt->stage->close();
       } catch (const TaskFailure& e) {
-        if (!interrupted) failTask(*rt, std::nullopt, e.what());  // a run stopped by the user is interrupted, not failed
+        failTask(*rt, std::nullopt, e.what());
       } catch (const std::exception& e) {
         fail(who(*rt) + " failed to close: " + e.what());
       }

@@ -287,17 +287,14 @@ std::string ownerOf(const spec::Node& n, bool stage) {
   return std::string(stage ? "stage '" : "resource '") + n.name + "' (" + n.type + ")";
 }
 
-/// Where a parameter's value is in the file: the given value, or (a default) the node itself.
-SourceLoc paramLoc(const spec::Node& n, const std::string& param) {
-  for (const Entry& e : n.params)
-    if (e.key == param) return e.value.loc;
-  return n.loc;
+/// Where an entry's value is in the file, or (not given: a default) the node itself.
+SourceLoc entryLoc(const std::vector<Entry>& entries, const std::string& key, const SourceLoc& node) {
+  for (const Entry& e : entries)
+    if (e.key == key) return e.value.loc;
+  return node;
 }
-SourceLoc inputLoc(const spec::Node& n, const std::string& input) {
-  for (const Entry& e : n.inputs)
-    if (e.key == input) return e.value.loc;
-  return n.loc;
-}
+SourceLoc paramLoc(const spec::Node& n, const std::string& param) { return entryLoc(n.params, param, n.loc); }
+SourceLoc inputLoc(const spec::Node& n, const std::string& input) { return entryLoc(n.inputs, input, n.loc); }
 
 /// Of two values' places, the one given last: a --set override after the file, a value after a default.
 const SourceLoc& laterOf(const SourceLoc& a, const SourceLoc& b, const SourceLoc& node) {
@@ -308,17 +305,12 @@ const SourceLoc& laterOf(const SourceLoc& a, const SourceLoc& b, const SourceLoc
   return rank(a) >= rank(b) ? a : b;
 }
 
-double numeric(const ParamValue& v) {
-  if (auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
-  return std::get<double>(v);
-}
-
 /// The contract's rules between parameters (min ≤ max), reported at the value given last.
 void checkOrders(const std::vector<ParamOrder>& orders, const std::map<std::string, ParamValue, std::less<>>& values,
                  const spec::Node& n, const std::string& owner, Checker& c) {
   for (const ParamOrder& o : orders) {
     const auto a = values.find(o.lesser), b = values.find(o.greater);
-    if (a == values.end() || b == values.end() || numeric(a->second) <= numeric(b->second)) continue;
+    if (a == values.end() || b == values.end() || numericValue(a->second) <= numericValue(b->second)) continue;
     c.error(laterOf(paramLoc(n, o.lesser), paramLoc(n, o.greater), n.loc),
             owner + ": " + o.lesser + " (" + formatValue(a->second) + ") must not exceed " + o.greater + " (" +
                 formatValue(b->second) + ")");
@@ -394,7 +386,6 @@ std::optional<InputBinding> Plan::bind(std::size_t i, const Entry& e, const Port
   std::string ref = n.IsScalar() ? n.Scalar() : "";
   InputBinding b;
   b.port = e.key;
-  b.loc = e.value.loc;
   if (const auto at = ref.find('@'); at != std::string::npos) {
     if (ref.substr(at) != "@prev") {
       c.error(e.value.loc, what + ": unknown delay '" + ref.substr(at) + "'; '@prev' takes the output of the previous frame");
@@ -461,6 +452,11 @@ void Plan::stage(std::size_t i) {
   ps.contract = ps.type->contract.resolved(ps.params);
   const StageContract& contract = ps.contract;
   if (contract.isSource()) sources.push_back(i);
+  for (const RepeatedPortSpec& r : contract.repeatedInputs())
+    if (!ps.params.count(r.count_param)) return;  // its count is in error (reported): its ports are not known
+  if (contract.inputs().size() > 32)
+    c.error(paramLoc(st, contract.repeatedInputs().empty() ? "" : contract.repeatedInputs()[0].count_param),
+            owner + " has " + std::to_string(contract.inputs().size()) + " inputs; the engine takes at most 32");
   std::vector<std::string> in_names;
   for (auto& p : contract.inputs()) in_names.push_back(p.name);
   for (const Entry& e : st.inputs) {
@@ -477,7 +473,10 @@ void Plan::stage(std::size_t i) {
     if (!p.optional && std::none_of(st.inputs.begin(), st.inputs.end(), [&](const Entry& e) { return e.key == p.name; }))
       c.error(st.loc, owner + " needs input '" + p.name + "' (" + p.type + ": " + p.doc + "); connect it under in: as '" +
                           p.name + ": stage.port'");
-  if (!contract.isSource() && sdeps[i].empty() && !ps.inputs.empty())
+  const bool this_frame = std::any_of(st.inputs.begin(), st.inputs.end(), [](const Entry& e) {
+    return !e.value.node.IsScalar() || e.value.node.Scalar().find("@prev") == std::string::npos;
+  });
+  if (!contract.isSource() && !this_frame && !st.inputs.empty())
     c.error(st.loc, owner + " takes all its inputs from the previous frame (@prev); it needs one from this frame to run on");
   else if (!contract.isSource() && ps.inputs.empty() &&
            std::none_of(contract.inputs().begin(), contract.inputs().end(), [](auto& p) { return !p.optional; }))
@@ -563,17 +562,22 @@ void Plan::featureNames() {
   }
 }
 
+/// The stages of a pipeline that sense (or act on) the world, by name.
+std::vector<std::string> stagesThat(WorldRole role, const std::vector<PipelineStage>& stages) {
+  std::vector<std::string> names;
+  for (const PipelineStage& ps : stages)
+    if (ps.type && ps.contract.world() == role) names.push_back(ps.name);
+  return names;
+}
+
 /// A feedback edge, or stages that sense and act on the world, need each frame to end before the
 /// next begins: run.max_in_flight above 1 is refused where it was given.
 void Plan::oneFrameAtATime(RunOptions& run) {
-  std::vector<std::string> edges, sensing, acting;
-  for (const PipelineStage& ps : stages) {
-    if (!ps.type) continue;
+  std::vector<std::string> edges;
+  for (const PipelineStage& ps : stages)
     for (const InputBinding& b : ps.inputs)
       if (b.previous_frame) edges.push_back(ps.name + "." + b.port + " <- " + stages[b.from_stage].name + "." + b.from_port + "@prev");
-    if (ps.contract.world() == WorldRole::Senses) sensing.push_back(ps.name);
-    if (ps.contract.world() == WorldRole::Acts) acting.push_back(ps.name);
-  }
+  const std::vector<std::string> sensing = stagesThat(WorldRole::Senses, stages), acting = stagesThat(WorldRole::Acts, stages);
   std::string why;
   if (!edges.empty()) why = "the graph has a feedback edge (" + text::join(edges) + ")";
   if (!sensing.empty() && !acting.empty())
@@ -666,11 +670,9 @@ std::string toDot(const Pipeline& p) {
       // A feedback edge: dashed, and not allowed to rank its source before its target.
       o << (b.previous_frame ? ", style=dashed, constraint=false" : "") << "];\n";
     }
-  for (const PipelineStage& actor : p.stages)  // the loop through the world: actuator to sensor
-    for (const PipelineStage& sensor : p.stages)
-      if (actor.contract.world() == WorldRole::Acts && sensor.contract.world() == WorldRole::Senses)
-        o << "  \"" << actor.name << "\" -> \"" << sensor.name
-          << "\" [style=dotted, constraint=false, label=\"through the world\\n(next frame)\"];\n";
+  for (const std::string& actor : stagesThat(WorldRole::Acts, p.stages))  // the loop through the world
+    for (const std::string& sensor : stagesThat(WorldRole::Senses, p.stages))
+      o << "  \"" << actor << "\" -> \"" << sensor << "\" [style=dotted, constraint=false, label=\"through the world\\n(next frame)\"];\n";
   for (const PipelineStage& s : p.stages)
     for (const ParamSpec& ps : s.contract.params())
       if (ps.type == ParamType::Resource)

@@ -186,7 +186,8 @@ class StageContract : public ParamDeclarations<StageContract> {
   bool hasDistinctNames() const { return distinct_names_; }
   WorldRole world() const { return world_; }
   const std::vector<RepeatedPortSpec>& repeatedInputs() const { return repeated_; }
-  /// This contract for a stage with these parameters: its repeated inputs made concrete.
+  /// This contract for a stage with these parameters: its repeated inputs made concrete (added to
+  /// inputs(); none when the count is missing).
   StageContract resolved(const std::map<std::string, ParamValue, std::less<>>& params) const;
   /// A stage without inputs is a source: it starts every frame.
   bool isSource() const { return inputs_.empty() && repeated_.empty(); }

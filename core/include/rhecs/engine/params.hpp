@@ -16,6 +16,8 @@ using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::ve
 
 std::string toString(ParamType type);
 std::string formatValue(const ParamValue& value);
+/// The number an Int or Double value holds (0 for other kinds).
+double numericValue(const ParamValue& value);
 
 struct ParamSpec {
   std::string name;

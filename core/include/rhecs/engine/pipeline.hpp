@@ -45,7 +45,6 @@ struct InputBinding {
   std::string from_port;
   std::size_t from_output = 0;  ///< index of from_port in that stage's outputs
   bool previous_frame = false;  ///< a feedback edge (@prev)
-  SourceLoc loc;
 };
 
 struct PipelineResource {

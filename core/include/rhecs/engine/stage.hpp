@@ -81,6 +81,7 @@ class Frame {
   /// lost): this frame's outputs go on downstream (a hold command reaches the hand), no new
   /// frame starts, devices are stopped safely, and the run ends as failed with `reason`
   /// (`rhecs run` exits 1 and prints it last). The stage itself has not failed: to say that, throw.
+  /// From a source, as with endOfStream(), the frame is discarded.
   void failTask(std::string reason) {
     end_of_stream_ = true;
     task_failure_ = std::move(reason);
@@ -108,7 +109,8 @@ class Frame {
 
 /// Thrown from Stage::close() by a task that the run left unfinished (it ended after
 /// run.frames, or its source ran out, before the task was done): the run ends as a failed task
-/// with what() as the reason. Interrupted runs (Ctrl-C) stay interrupted.
+/// with what() as the reason. Thrown from process(), the same, but the frame's outputs are lost
+/// (prefer Frame::failTask there). Interrupted runs (Ctrl-C) stay interrupted.
 class TaskFailure : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
