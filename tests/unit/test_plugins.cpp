@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "rhecs/domain/types.hpp"
+#include "rhecs/engine/plugin.hpp"
 #include "rhecs/engine/registry.hpp"
 
 namespace fs = std::filesystem;
@@ -48,7 +49,10 @@ TEST(Plugins, EachBadPluginIsReportedWithItsReason) {
   auto* abi = entryFor(report, "wrong_abi.so");
   ASSERT_NE(abi, nullptr);
   EXPECT_FALSE(abi->loaded);
-  EXPECT_NE(problemsOf(abi).find("ABI version mismatch: plugin built for ABI 42, this engine is ABI 1"), std::string::npos)
+  // wrong_abi.so declares kPluginAbiVersion + 41: the message names both numbers, whatever the version is.
+  const std::string mismatch = "ABI version mismatch: plugin built for ABI " + std::to_string(rhecs::kPluginAbiVersion + 41) +
+                               ", this engine is ABI " + std::to_string(rhecs::kPluginAbiVersion);
+  EXPECT_NE(problemsOf(abi).find(mismatch), std::string::npos)
       << problemsOf(abi);
 
   auto* garbage = entryFor(report, "garbage.so");
