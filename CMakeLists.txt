@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(rhecs VERSION 0.1.0 DESCRIPTION "Stereo-vision robot hand-eye coordination" LANGUAGES CXX)
+project(rhecs VERSION 0.2.0 DESCRIPTION "Stereo-vision robot hand-eye coordination" LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -36,6 +36,8 @@ set(RHECS_BUILD_PLUGIN_DIR "${PROJECT_BINARY_DIR}/lib/rhecs/plugins")
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(TBB REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
 # Only the modules used are linked (each target names its own); the list is what the project needs.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
 find_package(Threads REQUIRED)

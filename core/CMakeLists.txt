@@ -10,7 +10,6 @@ add_library(rhecs_core SHARED
   src/engine/interrupt.cpp
   src/engine/text.cpp
   src/engine/log.cpp
-  src/engine/batch.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp
@@ -24,7 +23,7 @@ target_include_directories(rhecs_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(rhecs_core PUBLIC cxx_std_20)
-target_link_libraries(rhecs_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
+target_link_libraries(rhecs_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
 target_compile_definitions(rhecs_core PRIVATE
   RHECS_BUILD_PLUGIN_DIR="${RHECS_BUILD_PLUGIN_DIR}"
   RHECS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${RHECS_PLUGIN_INSTALL_DIR}")

@@ -32,9 +32,11 @@ function(rhecs_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 endfunction()
 
-rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp
-  unit/test_batch.cpp)
+rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
 target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
+target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json)
+rhecs_test(test_batch unit/test_batch.cpp)
+target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp
   unit/test_control.cpp)

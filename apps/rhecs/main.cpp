@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "describe.hpp"
-#include "plots.hpp"
-#include "rhecs/engine/batch.hpp"
+#include "batch/plots.hpp"
+#include "batch/batch.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
 #include "rhecs/engine/pipeline.hpp"
@@ -59,7 +59,7 @@ const char* kBatchHelp = R"(usage: rhecs batch FILE [--jobs N] [--resume] [--sha
        rhecs batch merge FILE RESULTS.csv...
 
 Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
-repeat with, the metrics to collect; see core/include/rhecs/engine/batch.hpp), each in its own
+repeat with, the metrics to collect; see apps/rhecs/batch/batch.hpp), each in its own
 engine, N at a time. Every combination is checked before anything runs. Writes OUTPUT/results.csv
 (a row per run, as runs finish) and OUTPUT/summary.csv (per variant: median, p90, mean, std of each
 metric over the seeds), and prints the summary. A run that fails is recorded and the batch goes on.

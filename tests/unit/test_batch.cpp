@@ -7,7 +7,7 @@
 #include <fstream>
 
 #include "helpers.hpp"
-#include "rhecs/engine/batch.hpp"
+#include "batch/batch.hpp"
 
 namespace fs = std::filesystem;
 

@@ -1,7 +1,9 @@
 // Engine semantics, observed from inside the stages (the Probe): order, joins, in-flight
 // bounds, failures and safe stops, interruption, the clocks.
 #include <chrono>
+#include <cmath>
 #include <future>
+#include <nlohmann/json.hpp>
 
 #include "helpers.hpp"
 #include "probe.hpp"
@@ -324,16 +326,70 @@ TEST(Engine, StatsCountFramesAndLatency) {
   EXPECT_GE(mid.mean_us, 0.3 * 200.0);  // the stage sleeps 0–400 us, 200 us on average: at least that long
   EXPECT_EQ(statsOf(r, "sink").summary.at(0).first, "frames_seen");
   EXPECT_EQ(statsOf(r, "sink").summary.at(0).second, 50.0);
-  std::string json = r.stats.json();
-  EXPECT_NE(json.find("\"name\": \"mid\", \"type\": \"test.delay\", \"frames\": 50"), std::string::npos) << json;
+  const auto json = nlohmann::json::parse(r.stats.json());
+  ASSERT_EQ(json["stages"].size(), r.stats.stages.size());
+  auto stageJson = [&](const std::string& name) {
+    for (const auto& st : json["stages"])
+      if (st["name"] == name) return st;
+    return nlohmann::json();
+  };
+  const auto mid_json = stageJson("mid");
+  EXPECT_EQ(mid_json["name"], "mid");
+  EXPECT_EQ(mid_json["type"], "test.delay");
+  EXPECT_EQ(mid_json["frames"], 50);
+  EXPECT_EQ(mid_json["p99_us"].get<double>(), mid.p99_us);
+  EXPECT_EQ(stageJson("sink")["summary"]["frames_seen"], 50.0);
+  EXPECT_EQ(json["frames"], 50);
 }
 
-TEST(Latency, SummaryUsesNearestRankPercentiles) {
+TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
+  RunResult r;
+  r.status = RunStatus::TaskFailed;
+  r.error = "stage 'task' (t), frame 5: \"lost\"\n";
+  r.stats.pipeline = "p";
+  r.stats.wall_s = NAN;
+  r.stats.frames_per_s = INFINITY;
+  r.stats.stages.push_back({"s", "test.sink", 3, 0, 1.5, 1, 2, 3, 0.25, {{"k", NAN}, {"j", 0.1}}});
+  const auto json = nlohmann::json::parse(rhecs::json(r));
+  EXPECT_EQ(json["status"], "task failed");
+  EXPECT_EQ(json["error"], r.error);  // quotes and the newline escaped, and read back
+  EXPECT_TRUE(json["wall_s"].is_null());
+  EXPECT_TRUE(json["frames_per_s"].is_null());
+  EXPECT_TRUE(json["stages"][0]["summary"]["k"].is_null());
+  EXPECT_EQ(json["stages"][0]["summary"]["j"], 0.1);
+  EXPECT_EQ(json["stages"][0]["mean_us"], 1.5);
+  const auto ordered = nlohmann::ordered_json::parse(rhecs::json(r));
+  std::vector<std::string> keys;
+  for (const auto& [key, value] : ordered.items()) keys.push_back(key);
+  EXPECT_EQ(keys, (std::vector<std::string>{"pipeline", "status", "error", "frames", "dropped_frames", "wall_s", "frames_per_s",
+                                            "frame_latency_p50_us", "frame_latency_p99_us", "stages"}));
+  r.status = RunStatus::Completed, r.error.clear();
+  EXPECT_FALSE(nlohmann::json::parse(rhecs::json(r)).contains("error"));
+}
+
+TEST(Latency, SummaryInterpolatesBetweenOrderStatistics) {
   std::vector<float> s;
-  for (int i = 1; i <= 100; ++i) s.push_back(static_cast<float>(i));
+  for (int i = 100; i >= 1; --i) s.push_back(static_cast<float>(i));
   auto l = rhecs::summarizeLatencies(s);
   EXPECT_DOUBLE_EQ(l.mean, 50.5);
-  EXPECT_DOUBLE_EQ(l.p50, 50);
-  EXPECT_DOUBLE_EQ(l.p99, 99);
+  // 1..100: h = q·99, so p50 is halfway between 50 and 51, p99 is 99 + 0.01·(100 − 99).
+  EXPECT_DOUBLE_EQ(l.p50, 50.5);
+  EXPECT_DOUBLE_EQ(l.p99, 99.01);
   EXPECT_DOUBLE_EQ(l.max, 100);
+}
+
+TEST(Percentile, LinearBetweenOrderStatistics) {
+  using rhecs::percentile;
+  // By hand: sorted {1, 2, 4, 10}, h = q·3.
+  const std::vector<double> v = {10, 1, 4, 2};
+  EXPECT_DOUBLE_EQ(percentile(v, 0), 1);
+  EXPECT_DOUBLE_EQ(percentile(v, 1), 10);
+  EXPECT_DOUBLE_EQ(percentile(v, 0.5), 3);      // h = 1.5: 2 + 0.5·(4 − 2)
+  EXPECT_DOUBLE_EQ(percentile(v, 0.25), 1.75);  // h = 0.75: 1 + 0.75·(2 − 1)
+  EXPECT_DOUBLE_EQ(percentile(v, 0.9), 8.2);    // h = 2.7: 4 + 0.7·(10 − 4)
+  EXPECT_DOUBLE_EQ(percentile(v, 2), 10);       // q clamped to [0, 1]
+  EXPECT_DOUBLE_EQ(percentile({7}, 0.3), 7);
+  EXPECT_DOUBLE_EQ(percentile({5, 5, 5, 1}, 0.5), 5);  // ties: h = 1.5 between 5 and 5
+  EXPECT_TRUE(std::isnan(percentile({}, 0.5)));
+  EXPECT_TRUE(std::isnan(percentile(v, NAN)));
 }

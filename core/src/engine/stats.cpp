@@ -4,53 +4,37 @@
 #include <cmath>
 #include <cstdio>
 #include <numeric>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "rhecs/engine/engine.hpp"
 #include "text.hpp"
 
 namespace rhecs {
 
+double percentile(std::vector<double> v, double q) {
+  if (v.empty() || std::isnan(q)) return NAN;
+  const double h = std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(h);
+  // Only the two order statistics around h are needed: a partial sort, O(n).
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(lo), v.end());
+  const double below = v[lo];
+  if (lo + 1 == v.size()) return below;
+  const double above = *std::min_element(v.begin() + static_cast<long>(lo) + 1, v.end());
+  return below + (h - static_cast<double>(lo)) * (above - below);
+}
+
 LatencySummary summarizeLatencies(std::vector<float> s) {
   LatencySummary out;
   if (s.empty()) return out;
-  double sum = std::accumulate(s.begin(), s.end(), 0.0);
-  out.mean = sum / static_cast<double>(s.size());
-  // Nearest-rank percentiles.
-  auto rank = [&](double q) {
-    std::size_t k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(s.size())));
-    k = std::clamp<std::size_t>(k, 1, s.size()) - 1;
-    std::nth_element(s.begin(), s.begin() + static_cast<long>(k), s.end());
-    return static_cast<double>(s[k]);
-  };
-  out.p50 = rank(0.50);
-  out.p99 = rank(0.99);
-  out.max = *std::max_element(s.begin(), s.end());
+  const std::vector<double> v(s.begin(), s.end());
+  out.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+  out.p50 = percentile(v, 0.50);
+  out.p99 = percentile(v, 0.99);
+  out.max = *std::max_element(v.begin(), v.end());
   return out;
 }
 
-namespace {
-std::string fmt(const char* f, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, f, v);
-  return buf;
-}
-std::string jsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) out += fmt("\\u%04x", c);
-        else out += c;
-    }
-  }
-  return out + "\"";
-}
-std::string jsonNumber(double v) { return std::isfinite(v) ? text::formatNumber(v) : "null"; }
-}  // namespace
 
 std::string RunStats::table() const {
   std::ostringstream o;
@@ -76,25 +60,43 @@ std::string RunStats::table() const {
   return o.str();
 }
 
-std::string RunStats::json() const {
-  std::ostringstream o;
-  o << "{\n  \"pipeline\": " << jsonString(pipeline) << ",\n  \"frames\": " << frames
-    << ",\n  \"dropped_frames\": " << dropped_frames << ",\n  \"wall_s\": " << jsonNumber(wall_s)
-    << ",\n  \"frames_per_s\": " << jsonNumber(frames_per_s) << ",\n  \"frame_latency_p50_us\": "
-    << jsonNumber(frame_latency_p50_us) << ",\n  \"frame_latency_p99_us\": " << jsonNumber(frame_latency_p99_us)
-    << ",\n  \"stages\": [";
-  for (std::size_t i = 0; i < stages.size(); ++i) {
-    const StageStats& s = stages[i];
-    o << (i ? "," : "") << "\n    {\"name\": " << jsonString(s.name) << ", \"type\": " << jsonString(s.type)
-      << ", \"frames\": " << s.frames << ", \"skipped\": " << s.skipped << ", \"mean_us\": " << jsonNumber(s.mean_us)
-      << ", \"p50_us\": " << jsonNumber(s.p50_us) << ", \"p99_us\": " << jsonNumber(s.p99_us)
-      << ", \"max_us\": " << jsonNumber(s.max_us) << ", \"busy_s\": " << jsonNumber(s.busy_s) << ", \"summary\": {";
-    for (std::size_t k = 0; k < s.summary.size(); ++k)
-      o << (k ? ", " : "") << jsonString(s.summary[k].first) << ": " << jsonNumber(s.summary[k].second);
-    o << "}}";
+namespace {
+
+using Json = nlohmann::ordered_json;  // ordered: the keys in the order written, as a person reads them
+
+/// JSON has no NaN or infinity: a figure that does not exist (no frames) is null.
+Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+Json statsJson(const RunStats& r) {
+  Json stages = Json::array();
+  for (const StageStats& s : r.stages) {
+    Json summary = Json::object();
+    for (const auto& [key, value] : s.summary) summary[key] = number(value);
+    stages.push_back({{"name", s.name}, {"type", s.type}, {"frames", s.frames}, {"skipped", s.skipped},
+                      {"mean_us", number(s.mean_us)}, {"p50_us", number(s.p50_us)}, {"p99_us", number(s.p99_us)},
+                      {"max_us", number(s.max_us)}, {"busy_s", number(s.busy_s)}, {"summary", std::move(summary)}});
   }
-  o << "\n  ]\n}\n";
-  return o.str();
+  return {{"pipeline", r.pipeline},
+          {"frames", r.frames},
+          {"dropped_frames", r.dropped_frames},
+          {"wall_s", number(r.wall_s)},
+          {"frames_per_s", number(r.frames_per_s)},
+          {"frame_latency_p50_us", number(r.frame_latency_p50_us)},
+          {"frame_latency_p99_us", number(r.frame_latency_p99_us)},
+          {"stages", std::move(stages)}};
+}
+
+}  // namespace
+
+std::string RunStats::json() const { return statsJson(*this).dump(2) + "\n"; }
+
+std::string json(const RunResult& result) {
+  Json j = statsJson(result.stats);
+  Json out = {{"pipeline", j["pipeline"]}, {"status", toString(result.status)}};
+  if (!result.error.empty()) out["error"] = result.error;
+  for (auto& [key, value] : j.items())
+    if (key != "pipeline") out[key] = value;
+  return out.dump(2) + "\n";
 }
 
 }  // namespace rhecs

@@ -27,10 +27,24 @@ struct RunStats {
   std::vector<StageStats> stages;
 
   std::string table() const;  ///< human-readable, for the end of a run
+  /// {pipeline, frames, dropped_frames, wall_s, frames_per_s, frame_latency_p50_us,
+  /// frame_latency_p99_us, stages: [{name, type, frames, skipped, mean_us, p50_us, p99_us,
+  /// max_us, busy_s, summary: {KEY: value}}]}; a figure that is not finite is null.
   std::string json() const;
 };
 
-/// Latency samples → summary figures (mean, p50, p99, max), microseconds.
+struct RunResult;
+/// RunStats::json() of the run, with its "status" after "pipeline" ("completed", "task failed",
+/// "failed", "interrupted") and, when there is one, its "error" (what `rhecs run --stats` writes).
+std::string json(const RunResult& result);
+
+/// The q-quantile (0 ≤ q ≤ 1, clamped) of values by linear interpolation between order
+/// statistics: sorted x[0..n-1], h = q (n - 1), x[⌊h⌋] + (h - ⌊h⌋)(x[⌊h⌋+1] - x[⌊h⌋]) (the
+/// definition of R's type 7 and NumPy's default). NaN for no values. The one percentile of the
+/// project: run statistics, batch summaries and plots all use it.
+double percentile(std::vector<double> values, double q);
+
+/// Latency samples → summary figures (mean, p50, p99 by percentile(), max), microseconds.
 struct LatencySummary {
   double mean = 0, p50 = 0, p99 = 0, max = 0;
 };

@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "rhecs/engine/batch.hpp"
+#include "batch/batch.hpp"
 
 namespace rhecs::app {
 

@@ -1,4 +1,4 @@
-#include "rhecs/engine/batch.hpp"
+#include "batch/batch.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/stats.hpp"
 
 namespace rhecs {
 
@@ -63,14 +64,6 @@ std::string number(double v) {
   o.precision(8);
   o << v;
   return o.str();
-}
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double at = q * static_cast<double>(v.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(at)), hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (at - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
 }  // namespace
@@ -449,7 +442,7 @@ void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& re
     for (const std::string& l : variants[v].labels) summary << "," << csvField(l);
     summary << "," << variants[v].runs << "," << variants[v].ok;
     for (const auto& values : variants[v].values)
-      summary << "," << number(quantile(values, 0.5)) << "," << number(quantile(values, 0.9)) << "," << number(mean(values)) << ","
+      summary << "," << number(percentile(values, 0.5)) << "," << number(percentile(values, 0.9)) << "," << number(mean(values)) << ","
               << number(stddev(values));
     summary << "\n";
   }
@@ -496,7 +489,7 @@ std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResu
       if (values.empty()) std::snprintf(b, sizeof b, "-");
       else if (values.size() == 1) std::snprintf(b, sizeof b, "%.4g", values[0]);
       else
-        std::snprintf(b, sizeof b, "%.4g, %.4g (%.4g ± %.2g)", quantile(values, 0.5), quantile(values, 0.9), mean(values),
+        std::snprintf(b, sizeof b, "%.4g, %.4g (%.4g ± %.2g)", percentile(values, 0.5), percentile(values, 0.9), mean(values),
                       stddev(values));
       row.push_back(b);
     }

@@ -1,4 +1,4 @@
-#include "plots.hpp"
+#include "batch/plots.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,16 +7,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "rhecs/engine/stats.hpp"
+
 namespace rhecs::app {
 
 namespace {
-
-double at(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  const double i = q * static_cast<double>(v.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(i)), hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (i - static_cast<double>(lo)) * (v[hi] - v[lo]);
-}
 
 std::string join(const std::vector<std::string>& labels) {
   std::string s;
@@ -82,9 +77,9 @@ std::vector<std::string> writeBatchPlots(const BatchSpec& spec, const std::vecto
       text(im, std::to_string(i), {cx - 4, top + plot_h + 16});
       if (v.empty()) continue;
       const cv::Scalar c(180, 110, 30);
-      cv::line(im, {cx, y(at(v, 0))}, {cx, y(at(v, 1))}, c);
-      cv::rectangle(im, {cx - half, y(at(v, 0.75))}, {cx + half, y(at(v, 0.25))}, c, cv::FILLED);
-      cv::line(im, {cx - half - 2, y(at(v, 0.5))}, {cx + half + 2, y(at(v, 0.5))}, {20, 20, 160}, 2);  // the median
+      cv::line(im, {cx, y(percentile(v, 0))}, {cx, y(percentile(v, 1))}, c);
+      cv::rectangle(im, {cx - half, y(percentile(v, 0.75))}, {cx + half, y(percentile(v, 0.25))}, c, cv::FILLED);
+      cv::line(im, {cx - half - 2, y(percentile(v, 0.5))}, {cx + half + 2, y(percentile(v, 0.5))}, {20, 20, 160}, 2);  // the median
     }
     for (int i = 0; i < n; ++i)
       text(im, std::to_string(i) + ": " + join(variants[static_cast<std::size_t>(i)].first), {left, top + plot_h + 40 + 14 * i});
@@ -105,7 +100,7 @@ std::vector<std::string> writeBatchPlots(const BatchSpec& spec, const std::vecto
       if (v.empty() || labels.size() != 2) continue;
       const auto r = std::find(rows.labels.begin(), rows.labels.end(), labels[0]) - rows.labels.begin();
       const auto c = std::find(cols.labels.begin(), cols.labels.end(), labels[1]) - cols.labels.begin();
-      const double med = at(v, 0.5), f = std::clamp((scale(med) - a) / (b - a), 0.0, 1.0);
+      const double med = percentile(v, 0.5), f = std::clamp((scale(med) - a) / (b - a), 0.0, 1.0);
       cv::Mat one(1, 1, CV_8U, cv::Scalar(static_cast<int>(f * 255)));
       cv::Mat coloured;
       cv::applyColorMap(one, coloured, cv::COLORMAP_VIRIDIS);
