@@ -2,16 +2,19 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
+
 #include <algorithm>
-#include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/stats.hpp"
@@ -68,6 +71,153 @@ std::string number(double v) {
 
 }  // namespace
 
+namespace {
+
+/// Reads a batch file's YAML into a BatchSpec, every problem with its place in the file.
+class BatchFileParser {
+ public:
+  BatchFileParser(const std::string& path, std::vector<Diagnostic>& errors)
+      : path_(path), dir_(fs::path(path).parent_path()), errors_(errors) {}
+
+  BatchSpec parse(const YAML::Node& root) {
+    BatchSpec spec;
+    spec.file = path_;
+    for (const auto& kv : root)
+      if (!std::set<std::string>{"base", "vary", "repeat", "metrics", "output"}.count(kv.first.as<std::string>()))
+        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' (valid: base, vary, repeat, metrics, output)");
+    spec.base = resolvedPath(root, "base");
+    spec.output = resolvedPath(root, "output");
+    if (!root["output"]) error(SourceLoc{path_, 1, 1}, "missing 'output'");
+    if (const YAML::Node vary = root["vary"]; vary && !vary.IsSequence()) error(vary, "'vary' must be a list of axes");
+    else if (vary)
+      for (const YAML::Node& a : vary) axis(a, spec);
+    checkBases(root, spec);
+    if (const YAML::Node r = root["repeat"]) repeat(r, spec);
+    metrics(root["metrics"], spec);
+    return spec;
+  }
+
+ private:
+  SourceLoc at(const YAML::Node& n) const { return locOf(n, path_); }
+  void error(const SourceLoc& l, std::string m) { errors_.push_back({l, std::move(m)}); }
+  void error(const YAML::Node& n, std::string m) { error(at(n), std::move(m)); }
+
+  /// `key`, a path relative to the batch file; empty when absent or not a path (an error then).
+  std::string resolvedPath(const YAML::Node& map, const char* key) {
+    const YAML::Node n = map[key];
+    if (!n) return "";
+    if (!n.IsScalar() || n.Scalar().empty()) return error(n, std::string("'") + key + "' must be a path"), "";
+    return (dir_ / n.Scalar()).lexically_normal().string();
+  }
+
+  void axis(const YAML::Node& a, BatchSpec& spec) {
+    BatchAxis axis;
+    axis.loc = at(a);
+    if (!a.IsMap() || !a["name"] || !a["name"].IsScalar())
+      return error(axis.loc, "an axis needs 'name' and either 'alternatives' or 'path' with 'values' or 'range'");
+    axis.name = a["name"].Scalar();
+    for (const auto& kv : a)
+      if (!std::set<std::string>{"name", "alternatives", "path", "values", "range"}.count(kv.first.as<std::string>()))
+        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' in axis '" + axis.name +
+                            "' (valid: name, alternatives, path, values, range)");
+    bool ok = false;
+    if (const YAML::Node alts = a["alternatives"]) ok = alternatives(alts, axis);
+    else if (const YAML::Node p = a["path"]; p && p.IsScalar()) ok = sweep(a, p.Scalar(), axis);
+    else error(axis.loc, "axis '" + axis.name + "' needs 'alternatives', or 'path' with 'values' or 'range'");
+    if (!ok) return;
+    for (const BatchAxis& other : spec.axes)
+      if (other.name == axis.name) error(axis.loc, "two axes are named '" + axis.name + "'");
+    spec.axes.push_back(std::move(axis));
+  }
+
+  /// label: { base: FILE (optional), path: value, ... } for each alternative.
+  bool alternatives(const YAML::Node& alts, BatchAxis& axis) {
+    if (!alts.IsMap() || alts.size() == 0)
+      return error(alts, "'alternatives' must map each label to its overrides { path: value, ... }"), false;
+    for (const auto& kv : alts) {
+      if (!kv.second.IsMap()) {
+        error(kv.second, "alternative '" + kv.first.as<std::string>() + "' must be a map { path: value, ... }");
+        continue;
+      }
+      axis.labels.push_back(kv.first.as<std::string>());
+      axis.bases.push_back(resolvedPath(kv.second, "base"));
+      axis.overrides.emplace_back();
+      for (const auto& o : kv.second)
+        if (o.first.as<std::string>() != "base") axis.overrides.back().push_back(o.first.as<std::string>() + "=" + yamlText(o.second));
+    }
+    return true;
+  }
+
+  /// path: P with values: [..] or range: [from, to, step].
+  bool sweep(const YAML::Node& a, const std::string& path, BatchAxis& axis) {
+    const YAML::Node values = a["values"], range = a["range"];
+    if (values && values.IsSequence() && values.size() > 0) {
+      for (const YAML::Node& v : values) axis.labels.push_back(yamlText(v));
+    } else if (range && range.IsSequence() && range.size() == 3) {
+      double from = 0, to = 0, step = 0;
+      try {
+        from = range[0].as<double>(), to = range[1].as<double>(), step = range[2].as<double>();
+      } catch (const YAML::Exception&) {
+        return error(range, "'range' is [from, to, step], three numbers"), false;
+      }
+      if (!(step > 0) || to < from || (to - from) / step > 10000)
+        return error(range, "'range' needs step > 0, to ≥ from and at most 10000 values"), false;
+      for (int i = 0; from + i * step <= to + 1e-9 * step; ++i) axis.labels.push_back(number(from + i * step));
+    } else {
+      return error(axis.loc, "axis '" + axis.name + "' needs 'values' (a non-empty list) or 'range' [from, to, step]"), false;
+    }
+    for (const std::string& v : axis.labels) axis.overrides.push_back({path + "=" + v}), axis.bases.emplace_back();
+    return true;
+  }
+
+  /// Every run has a base: the top-level one, or its alternative's own; one axis at most names them.
+  void checkBases(const YAML::Node& root, const BatchSpec& spec) {
+    const BatchAxis* naming = nullptr;
+    for (const BatchAxis& axis : spec.axes) {
+      if (std::all_of(axis.bases.begin(), axis.bases.end(), [](const std::string& b) { return b.empty(); })) continue;
+      if (naming) error(axis.loc, "only one axis may name a base per alternative (axis '" + naming->name + "' does)");
+      else naming = &axis;
+    }
+    const bool all_named =
+        naming && std::none_of(naming->bases.begin(), naming->bases.end(), [](const std::string& b) { return b.empty(); });
+    if (!root["base"] && !all_named)
+      error(SourceLoc{path_, 1, 1}, "missing 'base' (the pipeline every run starts from, unless each alternative of an axis names its own)");
+  }
+
+  void repeat(const YAML::Node& r, BatchSpec& spec) {
+    spec.repeat_loc = at(r);
+    if (!r.IsMap() || !r["path"] || !r["path"].IsScalar() || !(r["seeds"] || r["count"]))
+      return error(spec.repeat_loc, "'repeat' is { path: resources.NAME.params.seed, seeds: [..] } or { path: ..., count: N }");
+    spec.seed_path = r["path"].Scalar();
+    try {
+      if (r["seeds"]) spec.seeds = r["seeds"].as<std::vector<std::int64_t>>();
+      else
+        for (std::int64_t s = 1; s <= r["count"].as<std::int64_t>(); ++s) spec.seeds.push_back(s);
+    } catch (const YAML::Exception&) {
+      error(spec.repeat_loc, "'seeds' must be a list of whole numbers, 'count' a whole number");
+    }
+    if (spec.seeds.empty()) error(spec.repeat_loc, "'repeat' gives no seeds");
+  }
+
+  void metrics(const YAML::Node& m, BatchSpec& spec) {
+    if (!m || !m.IsSequence() || m.size() == 0)
+      return error(m ? at(m) : SourceLoc{path_, 1, 1}, "'metrics' must list the summary values to collect, e.g. [errors.reach_error_mm]");
+    for (const YAML::Node& x : m) {
+      if (!x.IsScalar() || x.Scalar().find('.') == std::string::npos) {
+        error(x, "a metric is STAGE.KEY, stats.KEY or stats.STAGE.KEY");
+        continue;
+      }
+      spec.metrics.push_back(x.Scalar()), spec.metric_locs.push_back(at(x));
+    }
+  }
+
+  std::string path_;
+  fs::path dir_;
+  std::vector<Diagnostic>& errors_;
+};
+
+}  // namespace
+
 BatchLoad loadBatchFile(const std::string& path) {
   BatchLoad out;
   auto error = [&](const SourceLoc& l, std::string m) { out.errors.push_back({l, std::move(m)}); };
@@ -85,111 +235,7 @@ BatchLoad loadBatchFile(const std::string& path) {
     error(locOf(root, path), "a batch file is a map with base, vary, repeat, metrics, output");
     return out;
   }
-  BatchSpec spec;
-  spec.file = path;
-  const fs::path dir = fs::path(path).parent_path();
-  const std::set<std::string> known = {"base", "vary", "repeat", "metrics", "output"};
-  for (const auto& kv : root)
-    if (!known.count(kv.first.as<std::string>()))
-      error(locOf(kv.first, path), "unknown key '" + kv.first.as<std::string>() + "' (valid: base, vary, repeat, metrics, output)");
-  auto scalar = [&](const char* key, bool required) -> std::string {
-    const YAML::Node n = root[key];
-    if (!n) {
-      if (required) error({path, 1, 1}, std::string("missing '") + key + "'");
-      return "";
-    }
-    if (!n.IsScalar()) return error(locOf(n, path), std::string("'") + key + "' must be a path"), "";
-    return n.Scalar();
-  };
-  if (const std::string base = scalar("base", true); !base.empty()) spec.base = (dir / base).lexically_normal().string();
-  if (const std::string o = scalar("output", true); !o.empty()) spec.output = (dir / o).lexically_normal().string();
-  if (const YAML::Node vary = root["vary"]; vary) {
-    if (!vary.IsSequence()) error(locOf(vary, path), "'vary' must be a list of axes");
-    else
-      for (const YAML::Node& a : vary) {
-        BatchAxis axis;
-        axis.loc = locOf(a, path);
-        if (!a.IsMap() || !a["name"] || !a["name"].IsScalar()) {
-          error(axis.loc, "an axis needs 'name' and either 'alternatives' or 'path' with 'values' or 'range'");
-          continue;
-        }
-        axis.name = a["name"].Scalar();
-        for (const auto& kv : a)
-          if (!std::set<std::string>{"name", "alternatives", "path", "values", "range"}.count(kv.first.as<std::string>()))
-            error(locOf(kv.first, path), "unknown key '" + kv.first.as<std::string>() + "' in axis '" + axis.name +
-                                             "' (valid: name, alternatives, path, values, range)");
-        if (const YAML::Node alts = a["alternatives"]; alts) {
-          if (!alts.IsMap() || alts.size() == 0) {
-            error(locOf(alts, path), "'alternatives' must map each label to its overrides { path: value, ... }");
-            continue;
-          }
-          for (const auto& kv : alts) {
-            if (!kv.second.IsMap()) {
-              error(locOf(kv.second, path), "alternative '" + kv.first.as<std::string>() + "' must be a map { path: value, ... }");
-              continue;
-            }
-            axis.labels.push_back(kv.first.as<std::string>());
-            axis.overrides.emplace_back();
-            for (const auto& o : kv.second) axis.overrides.back().push_back(o.first.as<std::string>() + "=" + yamlText(o.second));
-          }
-        } else if (const YAML::Node p = a["path"]; p && p.IsScalar()) {
-          const YAML::Node values = a["values"], range = a["range"];
-          if (values && values.IsSequence() && values.size() > 0) {
-            for (const YAML::Node& v : values) axis.labels.push_back(yamlText(v));
-          } else if (range && range.IsSequence() && range.size() == 3) {
-            double from = 0, to = 0, step = 0;
-            try {
-              from = range[0].as<double>(), to = range[1].as<double>(), step = range[2].as<double>();
-            } catch (const YAML::Exception&) {
-              error(locOf(range, path), "'range' is [from, to, step], three numbers");
-              continue;
-            }
-            if (!(step > 0) || to < from || (to - from) / step > 10000) {
-              error(locOf(range, path), "'range' needs step > 0, to ≥ from and at most 10000 values");
-              continue;
-            }
-            for (int i = 0; from + i * step <= to + 1e-9 * step; ++i) axis.labels.push_back(number(from + i * step));
-          } else {
-            error(axis.loc, "axis '" + axis.name + "' needs 'values' (a non-empty list) or 'range' [from, to, step]");
-            continue;
-          }
-          for (const std::string& v : axis.labels) axis.overrides.push_back({p.Scalar() + "=" + v});
-        } else {
-          error(axis.loc, "axis '" + axis.name + "' needs 'alternatives', or 'path' with 'values' or 'range'");
-          continue;
-        }
-        for (const BatchAxis& other : spec.axes)
-          if (other.name == axis.name) error(axis.loc, "two axes are named '" + axis.name + "'");
-        spec.axes.push_back(std::move(axis));
-      }
-  }
-  if (const YAML::Node r = root["repeat"]; r) {
-    spec.repeat_loc = locOf(r, path);
-    if (!r.IsMap() || !r["path"] || !r["path"].IsScalar() || !(r["seeds"] || r["count"])) {
-      error(spec.repeat_loc, "'repeat' is { path: resources.NAME.params.seed, seeds: [..] } or { path: ..., count: N }");
-    } else {
-      spec.seed_path = r["path"].Scalar();
-      try {
-        if (r["seeds"]) spec.seeds = r["seeds"].as<std::vector<std::int64_t>>();
-        else
-          for (std::int64_t s = 1; s <= r["count"].as<std::int64_t>(); ++s) spec.seeds.push_back(s);
-      } catch (const YAML::Exception&) {
-        error(spec.repeat_loc, "'seeds' must be a list of whole numbers, 'count' a whole number");
-      }
-      if (spec.seeds.empty()) error(spec.repeat_loc, "'repeat' gives no seeds");
-    }
-  }
-  if (const YAML::Node m = root["metrics"]; !m || !m.IsSequence() || m.size() == 0) {
-    error(m ? locOf(m, path) : SourceLoc{path, 1, 1}, "'metrics' must list the summary values to collect, e.g. [errors.reach_error_mm]");
-  } else {
-    for (const YAML::Node& x : m) {
-      if (!x.IsScalar() || x.Scalar().find('.') == std::string::npos) {
-        error(locOf(x, path), "a metric is STAGE.KEY, stats.KEY or stats.STAGE.KEY");
-        continue;
-      }
-      spec.metrics.push_back(x.Scalar()), spec.metric_locs.push_back(locOf(x, path));
-    }
-  }
+  BatchSpec spec = BatchFileParser(path, out.errors).parse(root);
   if (out.errors.empty()) out.spec = std::move(spec);
   return out;
 }
@@ -200,14 +246,41 @@ std::string BatchRun::key() const {
   return k + (seed ? std::to_string(*seed) : "");
 }
 
+namespace {
+
+bool namesBases(const BatchAxis& axis) {
+  return std::any_of(axis.bases.begin(), axis.bases.end(), [](const std::string& b) { return !b.empty(); });
+}
+
+/// The base a choice's runs load: its own, or the batch's.
+const std::string& baseOf(const BatchSpec& spec, const BatchAxis& axis, std::size_t choice) {
+  return axis.bases[choice].empty() ? spec.base : axis.bases[choice];
+}
+
+/// Every pipeline file the runs load, each once, in the order of the batch file.
+std::vector<std::string> basesInUse(const BatchSpec& spec) {
+  for (const BatchAxis& axis : spec.axes)
+    if (namesBases(axis)) {  // one axis at most (loadBatchFile checks)
+      std::vector<std::string> out;
+      for (std::size_t c = 0; c < axis.labels.size(); ++c)
+        if (std::find(out.begin(), out.end(), baseOf(spec, axis, c)) == out.end()) out.push_back(baseOf(spec, axis, c));
+      return out;
+    }
+  return {spec.base};
+}
+
+}  // namespace
+
 std::vector<BatchRun> expandBatch(const BatchSpec& spec) {
   std::vector<BatchRun> runs(1);
+  runs[0].base = spec.base;
   for (const BatchAxis& axis : spec.axes) {
     std::vector<BatchRun> next;
     for (const BatchRun& r : runs)
       for (std::size_t c = 0; c < axis.labels.size(); ++c) {
         BatchRun n = r;
         n.labels.push_back(axis.labels[c]);
+        if (!axis.bases[c].empty()) n.base = axis.bases[c];
         n.overrides.insert(n.overrides.end(), axis.overrides[c].begin(), axis.overrides[c].end());
         next.push_back(std::move(n));
       }
@@ -230,26 +303,36 @@ std::vector<BatchRun> expandBatch(const BatchSpec& spec) {
 
 std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& registry) {
   std::vector<Diagnostic> out;
-  const PipelineLoad base = loadPipelineFile(spec.base, registry);
-  if (!base.ok()) {
-    for (const Diagnostic& d : base.errors) out.push_back(d);
-    return out;
-  }
-  // Each axis choice on its own (with the seed override), so a problem names its axis and label.
-  std::set<std::string> seen;
+  std::set<std::string> seen;  // a problem that several choices share, once
+  auto report = [&](const SourceLoc& at, const std::string& who, const PipelineLoad& l) {
+    for (const Diagnostic& d : l.errors)
+      if (seen.insert(d.str()).second) out.push_back({at, who + d.str()});
+  };
+  auto choice = [](const BatchAxis& axis, std::size_t c, const std::string& with = "") {
+    return "axis '" + axis.name + "', choice '" + axis.labels[c] + "'" + (with.empty() ? "" : " with " + with) + ": ";
+  };
+  // Each base as it is first: the top-level one's problems at their own place, an alternative's
+  // own at its axis; a broken file is reported once, not once per choice.
+  const std::vector<std::string> bases = basesInUse(spec);
+  if (std::find(bases.begin(), bases.end(), spec.base) != bases.end())
+    for (const Diagnostic& d : loadPipelineFile(spec.base, registry).errors) out.push_back(d);
+  for (const BatchAxis& axis : spec.axes)
+    for (std::size_t c = 0; c < axis.labels.size(); ++c)
+      if (!axis.bases[c].empty()) report(axis.loc, choice(axis, c), loadPipelineFile(axis.bases[c], registry));
+  if (!out.empty()) return out;
+  // Each axis choice with the seed override, against every base its runs load: a problem names
+  // its axis and label (and the base, where there are several).
+  std::vector<std::string> seed;
+  if (!spec.seeds.empty()) seed.push_back(spec.seed_path + "=" + std::to_string(spec.seeds.front()));
   for (const BatchAxis& axis : spec.axes)
     for (std::size_t c = 0; c < axis.labels.size(); ++c) {
       std::vector<std::string> o = axis.overrides[c];
-      if (!spec.seeds.empty()) o.push_back(spec.seed_path + "=" + std::to_string(spec.seeds.front()));
-      const PipelineLoad l = loadPipelineFile(spec.base, registry, o);
-      for (const Diagnostic& d : l.errors)
-        if (seen.insert(d.str()).second)
-          out.push_back({axis.loc, "axis '" + axis.name + "', choice '" + axis.labels[c] + "': " + d.str()});
+      o.insert(o.end(), seed.begin(), seed.end());
+      if (namesBases(axis)) report(axis.loc, choice(axis, c), loadPipelineFile(baseOf(spec, axis, c), registry, o));
+      else
+        for (const std::string& b : bases) report(axis.loc, choice(axis, c, bases.size() > 1 ? b : ""), loadPipelineFile(b, registry, o));
     }
-  if (spec.axes.empty() && !spec.seeds.empty()) {
-    const PipelineLoad l = loadPipelineFile(spec.base, registry, {spec.seed_path + "=" + std::to_string(spec.seeds.front())});
-    for (const Diagnostic& d : l.errors) out.push_back({spec.repeat_loc, "repeat: " + d.str()});
-  }
+  if (spec.axes.empty() && !seed.empty()) report(spec.repeat_loc, "repeat: ", loadPipelineFile(spec.base, registry, seed));
   return out;
 }
 
@@ -283,21 +366,37 @@ double metricOf(const RunResult& r, const std::string& metric) {
   return NAN;
 }
 
-BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry) {
+std::string batchLogPath(const BatchSpec& spec, const BatchRun& run) {
+  char name[32];
+  std::snprintf(name, sizeof name, "run-%04zu.log", run.index);
+  return (fs::path(spec.output) / "logs" / name).string();
+}
+
+BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options) {
   BatchResult out;
   out.run = run;
   out.metrics.assign(spec.metrics.size(), NAN);
   const auto t0 = std::chrono::steady_clock::now();
-  const PipelineLoad l = loadPipelineFile(spec.base, registry, run.overrides);
+  // A log per run: the lines of runs in parallel do not interleave, and each run's can be read
+  // on its own afterwards.
+  const std::string log_path = batchLogPath(spec, run);
+  fs::create_directories(fs::path(log_path).parent_path());
+  const std::shared_ptr<LogSink> log = fileLogSink(log_path);
+  const PipelineLoad l = loadPipelineFile(run.base, registry, run.overrides);
   if (!l.ok()) {
     out.status = "invalid", out.error = l.errors.empty() ? "does not load" : l.errors.front().str();
+    for (const Diagnostic& d : l.errors) Logger(log, options.log_level, "batch").error(d.str());
     return out;
   }
-  Engine engine(*l.pipeline);
-  const RunResult r = engine.run();
+  Engine engine(*l.pipeline, EngineOptions{log, options.log_level});
+  const RunResult r = engine.run(options.stop_request);
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  out.status = r.status == RunStatus::Completed ? "ok" : "failed";
-  out.error = r.error;
+  switch (r.status) {
+    case RunStatus::Completed: out.status = "ok"; break;
+    case RunStatus::TaskFailed: out.status = "failed", out.error = "the task failed: " + r.error; break;
+    case RunStatus::Failed: out.status = "failed", out.error = r.error; break;
+    case RunStatus::Interrupted: out.status = "interrupted"; break;
+  }
   for (std::size_t i = 0; i < spec.metrics.size(); ++i) out.metrics[i] = metricOf(r, spec.metrics[i]);
   return out;
 }
@@ -384,16 +483,27 @@ double stddev(const std::vector<double>& v) {
 
 }  // namespace
 
+namespace {
+
+/// The combinations of this shard that results.csv does not have yet.
+std::vector<BatchRun> runsToDo(const BatchSpec& spec, const BatchOptions& options, const std::map<std::string, BatchResult>& done) {
+  std::vector<BatchRun> todo;
+  for (const BatchRun& r : expandBatch(spec))
+    if (static_cast<int>(r.index % static_cast<std::size_t>(options.shard_count)) == options.shard_index && !done.count(r.key()))
+      todo.push_back(r);
+  return todo;
+}
+
+bool stopRequested(const BatchOptions& options) { return options.stop_request && options.stop_request->load(); }
+
+}  // namespace
+
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
   fs::create_directories(spec.output);
   const std::string results_path = (fs::path(spec.output) / "results.csv").string();
-  const std::vector<BatchRun> all = expandBatch(spec);
   std::map<std::string, BatchResult> done;
   if (options.resume) done = readResults(spec, results_path);
-  std::vector<BatchRun> todo;
-  for (const BatchRun& r : all)
-    if (static_cast<int>(r.index % static_cast<std::size_t>(options.shard_count)) == options.shard_index && !done.count(r.key()))
-      todo.push_back(r);
+  const std::vector<BatchRun> todo = runsToDo(spec, options, done);
   const bool append = options.resume && !done.empty();
   std::ofstream csv(results_path, append ? std::ios::app : std::ios::trunc);
   if (!csv) throw std::runtime_error("cannot write " + results_path);
@@ -402,28 +512,33 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
   std::vector<BatchResult> results;
   for (const auto& [k, r] : done) results.push_back(r);
   std::mutex mutex;
-  std::atomic<std::size_t> next{0};
   std::size_t finished = 0;
-  auto worker = [&] {
-    for (std::size_t i; (i = next.fetch_add(1)) < todo.size();) {
-      BatchResult r;
-      try {
-        r = runBatchOne(spec, todo[i], registry);
-      } catch (const std::exception& e) {
-        r.run = todo[i], r.status = "failed", r.error = e.what(), r.metrics.assign(spec.metrics.size(), NAN);
-      }
-      std::lock_guard lock(mutex);
-      csv << resultsRow(r) << "\n" << std::flush;  // a crash loses at most the runs in progress
-      results.push_back(r);
-      ++finished;
-      if (options.progress) options.progress(r, finished, todo.size());
+  auto runOne = [&](const BatchRun& run) {
+    if (stopRequested(options)) return;
+    BatchResult r;
+    try {
+      r = runBatchOne(spec, run, registry, options);
+    } catch (const std::exception& e) {
+      r.run = run, r.status = "failed", r.error = e.what(), r.metrics.assign(spec.metrics.size(), NAN);
     }
+    if (r.status == "interrupted") return;  // not recorded: --resume runs it again
+    std::lock_guard lock(mutex);
+    csv << resultsRow(r) << "\n" << std::flush;  // a crash loses at most the runs in progress
+    results.push_back(std::move(r));
+    if (options.progress) options.progress(results.back(), ++finished, todo.size());
   };
-  std::vector<std::thread> threads;
-  for (int j = 0; j < std::max(1, options.jobs); ++j) threads.emplace_back(worker);
-  for (std::thread& t : threads) t.join();
+  tbb::task_arena arena(std::max(1, options.jobs));
+  arena.execute([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, todo.size(), 1),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+          // Isolated: a thread that waits in this run's flow graph takes only this run's tasks,
+          // never a whole other run, which would hold this one up until that one ended.
+          for (std::size_t i = range.begin(); i != range.end(); ++i) tbb::this_task_arena::isolate([&] { runOne(todo[i]); });
+        },
+        tbb::simple_partitioner());  // one run per task: a free thread starts the next run
+  });
   std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
-
   writeBatchSummary(spec, results);
   return results;
 }

@@ -1,7 +1,7 @@
 #pragma once
 // Batch: a base pipeline, what varies (named alternatives or a sweep per axis), the seeds to
 // repeat each combination with, and the run summaries to collect. `rhecs batch FILE` runs every
-// combination, each in its own engine (own graph, resources and seed), in parallel.
+// combination, each in its own engine (own graph, resources, seed and log file), in parallel.
 //
 //   base: ../sim_reach.yaml                # relative to this file
 //   vary:
@@ -18,6 +18,23 @@
 //   repeat: { path: resources.world.params.seed, seeds: [1, 2, 3] }   # or count: N (seeds 1..N)
 //   metrics: [errors.reach_error_mm, reach.frames_to_arrive, stats.frames_per_s, stats.tip.p99_us]
 //   output: results/reach                  # relative to this file
+//
+// An alternative may name its own base pipeline besides its overrides, to compare pipelines
+// whose graphs differ (its overrides, if any, apply to that file):
+//
+//   vary:
+//     - name: method
+//       alternatives:
+//         visual_servo: { base: ../sim_reach.yaml }
+//         model_based:  { base: ../sim_reach_ik.yaml, run.frames: 120 }  # the model-based chain
+//
+// Only one axis may do so; the top-level `base` is then needed only for its alternatives that
+// name none. Every combination loads its own base, and is checked before anything runs.
+//
+// OUTPUT gets results.csv (a row per run), summary.csv (a row per variant), the plots, and
+// logs/run-NNNN.log: each run's own log (the stages' and the engine's lines; NNNN is the run's
+// index in results.csv).
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -35,11 +52,13 @@ struct BatchAxis {
   SourceLoc loc;
   std::vector<std::string> labels;                  ///< one per choice
   std::vector<std::vector<std::string>> overrides;  ///< "path=value" per choice
+  std::vector<std::string> bases;  ///< per choice: its own base pipeline (resolved), or empty: the batch's
 };
 
 struct BatchSpec {
   std::string file;  ///< the batch file
-  std::string base;  ///< the base pipeline, resolved against the batch file's folder
+  std::string base;  ///< the base pipeline, resolved against the batch file's folder; may be empty
+                     ///< when every alternative of an axis names its own
   std::vector<BatchAxis> axes;
   std::string seed_path;  ///< empty: no repeat
   std::vector<std::int64_t> seeds;
@@ -63,19 +82,23 @@ struct BatchRun {
   std::size_t index = 0;
   std::vector<std::string> labels;  ///< the choice of each axis
   std::optional<std::int64_t> seed;
+  std::string base;  ///< the pipeline file it loads: the batch's base or its alternative's own
   std::vector<std::string> overrides;
   std::string key() const;  ///< labels and seed, as results.csv identifies a run
 };
 std::vector<BatchRun> expandBatch(const BatchSpec& spec);
 
-/// Loads every combination against the registry before anything runs: each override path and
-/// value is checked as `rhecs validate --set` would. Returns the problems, each prefixed with the
-/// batch file's place of the axis that caused it.
+/// Loads every combination against the registry before anything runs: each base, and each
+/// override path and value as `rhecs validate --set` would, against every base its runs load.
+/// Returns the problems: those of the top-level base as they are, every other one at the batch
+/// file's place of the axis that caused it, naming the axis and the choice.
 std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& registry);
 
 struct BatchResult {
   BatchRun run;
-  std::string status;  ///< "ok", "failed" (the run failed) or "invalid" (did not load)
+  /// "ok", "failed" (the run or its task failed; error says why), "invalid" (did not load) or
+  /// "interrupted" (stopped by a stop request: not written to results.csv, so --resume runs it)
+  std::string status;
   std::string error;
   std::vector<double> metrics;  ///< per spec.metrics; NaN where the run did not report it
   double wall_s = 0;
@@ -86,14 +109,22 @@ struct BatchResult {
 /// p99_us, max_us, busy_s). NaN when absent.
 double metricOf(const RunResult& result, const std::string& metric);
 
-BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry);
-
 struct BatchOptions {
-  int jobs = 1;
+  int jobs = 1;                   ///< runs at a time
   bool resume = false;            ///< skip runs already in results.csv
   int shard_index = 0, shard_count = 1;  ///< run every shard_count-th combination from shard_index
+  LogLevel log_level = LogLevel::Info;   ///< of each run's log file
+  const std::atomic<bool>* stop_request = nullptr;  ///< when set: runs in progress stop, no new one starts
+  /// Called after each run, one call at a time.
   std::function<void(const BatchResult&, std::size_t done, std::size_t total)> progress;
 };
+
+/// OUTPUT/logs/run-NNNN.log: the run's index, zero-padded to 4 digits.
+std::string batchLogPath(const BatchSpec& spec, const BatchRun& run);
+
+/// Loads and runs one combination in an engine of its own, its lines into batchLogPath(). Uses
+/// options.log_level and options.stop_request only.
+BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options = {});
 
 /// Runs the batch into spec.output: results.csv (one row per run, appended as runs finish) and
 /// summary.csv (per variant: n, ok, and median, p90, mean, std of each metric over its seeds).
