@@ -1,5 +1,7 @@
 add_subdirectory(batch)
-add_executable(rhecs main.cpp describe.cpp)
-target_link_libraries(rhecs PRIVATE rhecs_core rhecs_batch)
+add_executable(rhecs main.cpp cli.cpp describe.cpp batch_command.cpp)
+target_link_libraries(rhecs PRIVATE rhecs_core rhecs_batch CLI11::CLI11)
+# `rhecs --version`: the project's version, from project() in the top CMakeLists.txt.
+target_compile_definitions(rhecs PRIVATE RHECS_VERSION="${PROJECT_VERSION}")
 set_target_properties(rhecs PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS rhecs RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,154 @@
+#include "batch_command.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <optional>
+#include <thread>
+
+#include "batch/batch.hpp"
+#include "batch/plots.hpp"
+#include "rhecs/engine/interrupt.hpp"
+
+namespace rhecs::app {
+
+namespace {
+
+/// "I/N" with 0 <= I < N.
+std::optional<std::pair<int, int>> parseShard(const std::string& text) {
+  int i = -1, n = 0;
+  char end = 0;
+  if (std::sscanf(text.c_str(), "%d/%d%c", &i, &n, &end) != 2 || n < 1 || i < 0 || i >= n) return std::nullopt;
+  return std::pair{i, n};
+}
+
+CLI::Validator check(bool (*valid)(const std::string&), std::string message) {
+  return CLI::Validator([valid, message](std::string& s) { return valid(s) ? std::string() : message; }, "");
+}
+
+void addMerge(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) {
+  out.merge = addCommand(*batch, "merge", "merge the results of shards into the batch's output");
+  help.usage(out.merge, "rhecs batch merge FILE RESULTS.csv...");
+  out.merge->footer(R"(Reads the results.csv of each shard and writes the whole batch's results.csv, summary.csv
+and plots into the batch FILE's output, as one run of the whole batch would have.
+)");
+  out.merge->add_option("FILE", args.merge_file, "the batch file")->option_text("FILE");
+  out.merge->add_option("RESULTS.csv", args.merge_results, "a shard's results")->option_text("RESULTS.csv...");
+}
+
+}  // namespace
+
+BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& log) {
+  BatchCommands out;
+  out.run = addCommand(app, "batch", "run every combination of a batch file, tabulate the results");
+  help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--log-level LEVEL] [--quiet]\n"
+                      "       rhecs batch merge FILE RESULTS.csv...");
+  out.run->footer(R"(Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
+repeat with, the metrics to collect; see apps/rhecs/batch/batch.hpp), each in its own engine,
+N at a time. Every combination is checked before anything runs. Writes into OUTPUT:
+results.csv (a row per run, as runs finish), summary.csv (per variant: median, p90, mean, std
+of each metric over the seeds), the plots, and logs/run-NNNN.log (each run's own messages; NNNN
+is its row in results.csv); then prints the summary. A run that fails is recorded with its
+reason and the batch goes on. Ctrl-C stops the runs in progress (they are not recorded, so
+--resume runs them again) and exits 130.
+)");
+  args.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  out.run->add_option("FILE", args.file, "the batch file")->option_text("FILE");
+  out.run->add_option("--jobs", args.jobs, "runs at a time (default: the machine's cores)")
+      ->option_text("N")
+      ->check(check([](const std::string& s) { return s.find_first_not_of("0123456789") == std::string::npos && std::atoi(s.c_str()) >= 1; },
+                    "needs a whole number >= 1"));
+  out.run->add_flag("--resume", args.resume, "skip the runs already in results.csv");
+  out.run->add_option("--shard", args.shard, "run only every N-th combination, from the I-th (0-based),\ne.g. one per machine")
+      ->option_text("I/N")
+      ->check(check([](const std::string& s) { return parseShard(s).has_value(); }, "needs I/N with 0 <= I < N"));
+  out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
+  log.addTo(out.run);
+  addMerge(out.run, help, args, out);
+  return out;
+}
+
+namespace {
+
+std::optional<BatchSpec> loadBatch(const std::string& file) {
+  BatchLoad batch = loadBatchFile(file);
+  printDiagnostics(batch.errors);
+  return std::move(batch.spec);
+}
+
+/// A line per finished run: a bar redrawn in place on a terminal, plain lines otherwise.
+std::function<void(const BatchResult&, std::size_t, std::size_t)> progressPrinter() {
+  const bool terminal = isatty(fileno(stderr));
+  const auto started = std::chrono::steady_clock::now();
+  return [terminal, started](const BatchResult& r, std::size_t done, std::size_t total) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    const double eta = elapsed / static_cast<double>(done) * static_cast<double>(total - done);
+    std::string what;
+    for (const auto& l : r.run.labels) what += l + " ";
+    if (r.run.seed) what += "seed " + std::to_string(*r.run.seed);
+    char line[256];
+    std::snprintf(line, sizeof line, "[%zu/%zu] %s: %s%s  (ETA %.0f s)", done, total, what.c_str(), r.status.c_str(),
+                  r.status == "ok" ? "" : (" - " + r.error.substr(0, 80)).c_str(), eta);
+    if (!terminal) {
+      std::cerr << line << "\n";
+      return;
+    }
+    const int width = 30, filled = static_cast<int>(width * done / std::max<std::size_t>(total, 1));
+    std::cerr << "\r[" << std::string(filled, '#') << std::string(width - filled, '.') << "] " << line << "\033[K" << std::flush;
+    if (done == total) std::cerr << "\n";
+  };
+}
+
+void printTableAndPlots(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  std::cout << batchSummaryTable(spec, results);
+  for (const std::string& png : writeBatchPlots(spec, results)) std::cout << "plot: " << png << "\n";
+}
+
+}  // namespace
+
+int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args, const LogOptions& log) {
+  std::optional<BatchSpec> spec = loadBatch(args.file);
+  if (!spec) return kBadInput;
+  if (!args.output.empty()) spec->output = args.output;
+  InterruptGuard guard;  // Ctrl-C: the runs in progress stop, no new one starts
+  Registry registry;
+  loadPlugins(registry, plugin_dirs);
+  const std::vector<Diagnostic> problems = checkBatch(*spec, registry);
+  if (!problems.empty()) return printDiagnostics(problems), kBadInput;
+  BatchOptions options;
+  options.jobs = args.jobs, options.resume = args.resume, options.log_level = log.level();
+  if (const auto shard = parseShard(args.shard)) options.shard_index = shard->first, options.shard_count = shard->second;
+  options.stop_request = &guard.flag();
+  options.progress = progressPrinter();
+  const std::vector<BatchResult> results = runBatch(*spec, registry, options);
+  printTableAndPlots(*spec, results);
+  const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
+  std::cout << results.size() << " runs, " << failed << " failed; " << spec->output
+            << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
+  if (!guard.interrupted()) return kOk;
+  std::cerr << "rhecs: interrupted; the runs not in results.csv run with --resume\n";
+  return kInterrupted;
+}
+
+int cmdBatchMerge(const BatchArgs& args) {
+  if (args.merge_file.empty() || args.merge_results.empty()) {
+    std::cerr << "rhecs: batch merge needs the batch FILE and at least one results.csv ('rhecs batch merge --help')\n";
+    return kBadInput;
+  }
+  const std::optional<BatchSpec> spec = loadBatch(args.merge_file);
+  if (!spec) return kBadInput;
+  try {
+    const auto results = mergeBatchResults(*spec, args.merge_results);
+    printTableAndPlots(*spec, results);
+    std::cout << results.size() << " runs merged into " << spec->output << "/results.csv, summary.csv\n";
+  } catch (const std::exception& e) {
+    std::cerr << "rhecs: " << e.what() << "\n";
+    return kBadInput;
+  }
+  return kOk;
+}
+
+}  // namespace rhecs::app
