@@ -7,7 +7,7 @@ set(RHECS_BAD_PLUGIN_DIR "${PROJECT_BINARY_DIR}/tests/bad_plugins")
 add_library(rhecs_test_probe SHARED plugins/probe.cpp)
 target_include_directories(rhecs_test_probe PUBLIC plugins)
 
-rhecs_add_plugin(rhecs_test SOURCES plugins/test_stages.cpp LIBRARIES rhecs_test_probe
+rhecs_add_plugin(rhecs_test SOURCES plugins/test_stages.cpp plugins/log_stages.cpp LIBRARIES rhecs_test_probe
                  OUTPUT_DIRECTORY "${RHECS_TEST_PLUGIN_DIR}")
 
 # Plugins that must fail to load, each for its own reason.
@@ -22,6 +22,7 @@ set(RHECS_TEST_DEFINITIONS
   RHECS_BAD_PLUGIN_DIR="${RHECS_BAD_PLUGIN_DIR}"
   RHECS_PLUGIN_DIR="${RHECS_BUILD_PLUGIN_DIR}"
   RHECS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RHECS_PROJECT_VERSION="${PROJECT_VERSION}"
   RHECS_BINARY="$<TARGET_FILE:rhecs>")
 
 function(rhecs_test name)
@@ -38,6 +39,7 @@ target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json)
 rhecs_test(test_batch unit/test_batch.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
+target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 rhecs_test(test_domain unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp
   unit/test_control.cpp)
 target_link_libraries(test_domain PRIVATE rhecs_geometry_model opencv_calib3d)

@@ -11,9 +11,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <sstream>
 #include <thread>
+
+#include "rhecs/engine/plugin.hpp"
 
 extern char** environ;
 namespace fs = std::filesystem;
@@ -44,9 +47,9 @@ fs::path writeFile(const std::string& name, const std::string& text) {
   return p;
 }
 
-/// Runs rhecs with args; `interrupt_after_ms` > 0 sends SIGINT after that long. Fails the test
+/// Runs the rhecs tool with args; `interrupt_after_ms` > 0 sends SIGINT after that long. Fails the test
 /// (and kills the child) if it has not ended within 30 s.
-Result rhecs(std::vector<std::string> args, int interrupt_after_ms = 0) {
+Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0) {
   static int counter = 0;
   fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
   posix_spawn_file_actions_t actions;
@@ -96,13 +99,15 @@ const std::string kTestPlugins = "--plugin-path=" RHECS_TEST_PLUGIN_DIR;
 
 TEST(Cli, DefaultPipelineRunsAndMatchesTheFilterTheory) {
   fs::path stats = scratch() / "stats.json";
-  Result r = rhecs({"run", kDefault, "--stats", stats.string()});
+  Result r = runTool({"run", kDefault, "--stats", stats.string()});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("600 frames in"), std::string::npos) << r.out;
-  std::string json = slurp(stats);
-  auto at = json.find("\"rms_error\": ");
-  ASSERT_NE(at, std::string::npos) << json;
-  double rms = std::stod(json.substr(at + 13));
+  const auto json = nlohmann::json::parse(slurp(stats));
+  EXPECT_EQ(json["status"], "completed");
+  EXPECT_FALSE(json.contains("error"));
+  double rms = NAN;
+  for (const auto& stage : json["stages"])
+    if (stage["name"] == "check") rms = stage["summary"]["rms_error"].get<double>();
   // Independent truth: a 1 Hz unit sine through y += a (x - y), a = 1 - exp(-2 pi 4/60), sampled
   // at 60 Hz, plus N(0, 0.2^2) noise. Steady-state error = sine * (H - 1) and filtered noise of
   // variance sigma^2 a / (2 - a).
@@ -116,27 +121,27 @@ TEST(Cli, DefaultPipelineRunsAndMatchesTheFilterTheory) {
 }
 
 TEST(Cli, SetOverridesAndFramesOption) {
-  Result r = rhecs({"run", kDefault, "--frames", "120", "--set", "stages.noisy.params.sigma=0"});
+  Result r = runTool({"run", kDefault, "--frames", "120", "--set", "stages.noisy.params.sigma=0"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("120 frames in"), std::string::npos) << r.out;
 }
 
 TEST(Cli, InvalidPipelineExitsTwoWithLocations) {
   fs::path bad = writeFile("bad.yaml", "stages:\n  sine: { type: signal.sine, params: { amplitud: 2 } }\n");
-  Result r = rhecs({"validate", bad.string()});
+  Result r = runTool({"validate", bad.string()});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find(bad.string() + ":2:40: error: unknown parameter 'amplitud'"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("did you mean 'amplitude'"), std::string::npos);
   EXPECT_NE(r.err.find("1 error in"), std::string::npos);
-  r = rhecs({"run", bad.string()});
+  r = runTool({"run", bad.string()});
   EXPECT_EQ(r.exit_code, 2);
-  r = rhecs({"run", kDefault, "--set", "stages.noisy.params.sigma=-1"});
+  r = runTool({"run", kDefault, "--set", "stages.noisy.params.sigma=-1"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--set stages.noisy.params.sigma=-1: error:"), std::string::npos) << r.err;
 }
 
 TEST(Cli, ValidateAcceptsTheDefault) {
-  Result r = rhecs({"validate", kDefault});
+  Result r = runTool({"validate", kDefault});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("ok (4 stages, 0 resources)"), std::string::npos);
 }
@@ -146,7 +151,7 @@ TEST(Cli, ARunFailureExitsOneNamingStageAndFrame) {
   src:  { type: test.source }
   sink: { type: test.sink, in: { in: src.value }, params: { throw_at: 5 } }
 )");
-  Result r = rhecs({kTestPlugins, "run", p.string()});
+  Result r = runTool({kTestPlugins, "run", p.string()});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("rhecs: stage 'sink' (test.sink) failed on frame 5: boom at frame 5"), std::string::npos) << r.err;
 }
@@ -159,51 +164,59 @@ stages:
   act: { type: test.actuator, in: { in: src.value }, params: { device: dev } }
 run: { frames: 0, clock: realtime, rate_hz: 100 }
 )");
-  Result r = rhecs({"run", p.string(), kTestPlugins}, 200);
+  Result r = runTool({"run", p.string(), kTestPlugins}, 200);
   EXPECT_EQ(r.exit_code, 130) << r.err;
   EXPECT_NE(r.err.find("interrupted after"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("frames in"), std::string::npos) << "the statistics are still printed";
 }
 
 TEST(Cli, DescribeShowsPortsAndParameters) {
-  Result r = rhecs({"describe", "signal.lowpass"});
+  Result r = runTool({"describe", "signal.lowpass"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* s : {"Stage signal.lowpass", "in  <double>", "out  <double>", "cutoff_hz  (double)",
                         "default: '5'", "range: [1e-06, 1e+06]", "unit: Hz", "stateful"})
     EXPECT_NE(r.out.find(s), std::string::npos) << s << "\n" << r.out;
-  r = rhecs({"describe", "lowpass"});
+  r = runTool({"describe", "lowpass"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("did you mean: signal.lowpass"), std::string::npos) << r.err;
 }
 
 TEST(Cli, StagesVerboseShowsTheLoadReport) {
-  Result r = rhecs({"--plugin-path", RHECS_BAD_PLUGIN_DIR, "stages", "-v"});
+  Result r = runTool({"--plugin-path", RHECS_BAD_PLUGIN_DIR, "stages", "-v"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("Plugin search path (in order):\n  " RHECS_BAD_PLUGIN_DIR), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("wrong_abi.so: NOT LOADED"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("! ABI version mismatch"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("+ stage signal.sine"), std::string::npos) << r.out;
-  r = rhecs({"--plugin-path", RHECS_BAD_PLUGIN_DIR, "stages"});
+  r = runTool({"--plugin-path", RHECS_BAD_PLUGIN_DIR, "stages"});
   EXPECT_NE(r.err.find("warning: " RHECS_BAD_PLUGIN_DIR "/not_a_plugin.so: not a rhecs plugin"), std::string::npos) << r.err;
 }
 
 TEST(Cli, GraphPrintsDotWithPortTypes) {
-  Result r = rhecs({"graph", kDefault});
+  Result r = runTool({"graph", kDefault});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.out.rfind("digraph \"signal_filter\"", 0), 0u);
   EXPECT_NE(r.out.find("\"sine\" -> \"noisy\" [label=\"value → in\\ndouble\"]"), std::string::npos) << r.out;
 }
 
 TEST(Cli, UsageErrorsExitTwo) {
-  EXPECT_EQ(rhecs({}).exit_code, 2);
-  EXPECT_EQ(rhecs({"fly"}).exit_code, 2);
-  EXPECT_EQ(rhecs({"run"}).exit_code, 2);
-  EXPECT_EQ(rhecs({"run", kDefault, "--bogus"}).exit_code, 2);
-  EXPECT_EQ(rhecs({"run", "/no/such/file.yaml"}).exit_code, 2);
-  for (const char* cmd : {"run", "validate", "stages", "describe", "graph"}) {
-    Result r = rhecs({cmd, "--help"});
+  EXPECT_EQ(runTool({}).exit_code, 2);
+  EXPECT_EQ(runTool({"fly"}).exit_code, 2);
+  EXPECT_EQ(runTool({"run"}).exit_code, 2);
+  EXPECT_EQ(runTool({"run", kDefault, "--bogus"}).exit_code, 2);
+  EXPECT_EQ(runTool({"run", "/no/such/file.yaml"}).exit_code, 2);
+  EXPECT_EQ(runTool({"run", "a.yaml", "b.yaml"}).exit_code, 2);
+  EXPECT_EQ(runTool({"--plugin-path"}).exit_code, 2);
+  EXPECT_EQ(runTool({"batch", "--jobs", "0", "b.yaml"}).exit_code, 2);
+  EXPECT_EQ(runTool({"batch", "--shard", "2/2", "b.yaml"}).exit_code, 2);
+  EXPECT_EQ(runTool({"batch", "merge", "b.yaml"}).exit_code, 2);
+  for (const std::string cmd : {"run", "validate", "stages", "describe", "graph", "batch", "batch merge"}) {
+    std::vector<std::string> args = {cmd.substr(0, cmd.find(' '))};
+    if (cmd.find(' ') != std::string::npos) args.push_back(cmd.substr(cmd.find(' ') + 1));
+    args.push_back("--help");
+    Result r = runTool(args);
     EXPECT_EQ(r.exit_code, 0);
-    EXPECT_NE(r.out.find(std::string("usage: rhecs ") + cmd), std::string::npos) << cmd;
+    EXPECT_NE(r.out.find("usage: rhecs " + cmd), std::string::npos) << cmd;
   }
 }
 
@@ -218,14 +231,14 @@ TEST(Cli, BatchRunsTheCombinationsTabulatesAndPlots) {
                                      "repeat: { path: stages.noisy.params.seed, seeds: [1, 2] }\n"
                                      "metrics: [check.rms_error]\noutput: out\n";
   }
-  Result r = rhecs({"batch", (dir / "b.yaml").string(), "--jobs", "2"});
+  Result r = runTool({"batch", (dir / "b.yaml").string(), "--jobs", "2"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("4 runs, 0 failed"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir / "out" / "results.csv"));
   EXPECT_TRUE(fs::exists(dir / "out" / "summary.csv"));
   EXPECT_GT(fs::file_size(dir / "out" / "check.rms_error.box.png"), 1000u);
   // Each row is what `rhecs run` gives for that combination on its own.
-  Result one = rhecs({"run", kDefault, "--set", "stages.smooth.params.cutoff_hz=8", "--set", "stages.noisy.params.seed=2"});
+  Result one = runTool({"run", kDefault, "--set", "stages.smooth.params.cutoff_hz=8", "--set", "stages.noisy.params.seed=2"});
   ASSERT_EQ(one.exit_code, 0) << one.err;
   const auto at = one.out.find("check.rms_error = ");
   ASSERT_NE(at, std::string::npos) << one.out;
@@ -248,9 +261,115 @@ TEST(Cli, BatchRunsTheCombinationsTabulatesAndPlots) {
                                     << "vary:\n  - { name: c, path: stages.smooth.params.cutof_hz, values: [2] }\n"
                                        "metrics: [check.rms_error]\noutput: out_bad\n";
   }
-  Result bad = rhecs({"batch", (dir / "bad.yaml").string()});
+  Result bad = runTool({"batch", (dir / "bad.yaml").string()});
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("bad.yaml:3:5"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("cutof_hz"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(dir / "out_bad" / "results.csv"));
+}
+
+TEST(Cli, VersionNamesTheProjectVersionAndThePluginAbi) {
+  Result r = runTool({"--version"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  // Both numbers from where they are defined: project() in CMake, kPluginAbiVersion in plugin.hpp.
+  EXPECT_EQ(r.out, "rhecs " RHECS_PROJECT_VERSION " (plugin ABI " + std::to_string(rhecs::kPluginAbiVersion) + ")\n");
+}
+
+namespace {
+
+/// A source, a stage that logs an info and a warn line on frames 0, 2, 4 with its tag, and a task
+/// that fails on `fail_at` (-1: never).
+fs::path loggingPipeline(const std::string& name, int fail_at) {
+  return writeFile(name, "stages:\n  src:    { type: test.source }\n"
+                         "  logger: { type: test.logger, in: { in: src.value }, params: { every: 2, tag: t } }\n"
+                         "  task:   { type: test.task, in: { in: logger.out }, params: { fail_at: " + std::to_string(fail_at) +
+                         " } }\nrun: { frames: 6 }\n");
+}
+
+std::vector<std::string> linesOf(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream ss(text);
+  for (std::string l; std::getline(ss, l);) out.push_back(l);
+  return out;
+}
+
+std::size_t countLines(const std::string& text, const std::string& prefix) {
+  std::size_t n = 0;
+  for (const std::string& l : linesOf(text)) n += l.rfind(prefix, 0) == 0;
+  return n;
+}
+
+}  // namespace
+
+TEST(Cli, LogLevelAndQuietChooseTheLinesShown) {
+  const fs::path p = loggingPipeline("logging.yaml", -1);
+  Result r = runTool({kTestPlugins, "run", p.string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(countLines(r.err, "info  logger frame "), 3u) << r.err;  // frames 0, 2, 4 of 6
+  EXPECT_EQ(countLines(r.err, "info  logger frame 2: info line, tag t"), 1u) << r.err;
+  EXPECT_EQ(countLines(r.err, "warn  logger frame "), 3u) << r.err;
+  EXPECT_EQ(countLines(r.err, "debug "), 0u) << r.err;
+  r = runTool({kTestPlugins, "run", p.string(), "--quiet"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(countLines(r.err, "info  "), 0u) << r.err;
+  EXPECT_EQ(countLines(r.err, "warn  logger frame "), 3u) << r.err;
+  r = runTool({kTestPlugins, "run", p.string(), "--log-level", "debug"});
+  EXPECT_EQ(countLines(r.err, "debug logger: debug at construction, tag t"), 1u) << r.err;
+  EXPECT_EQ(countLines(r.err, "info  logger frame "), 3u) << r.err;
+  r = runTool({kTestPlugins, "run", p.string(), "--log-level=off"});
+  EXPECT_EQ(countLines(r.err, "warn  "), 0u) << r.err;
+  // A level that does not exist is bad usage, and the message names the valid ones.
+  r = runTool({kTestPlugins, "run", p.string(), "--log-level", "loud"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("'loud' is not a log level (valid: debug, info, warn, error, off)"), std::string::npos) << r.err;
+  EXPECT_EQ(runTool({"batch", "b.yaml", "--log-level", "loud"}).exit_code, 2);
+}
+
+TEST(Cli, ATaskThatFailsExitsOneWithTheReasonLast) {
+  const fs::path p = loggingPipeline("task_fails.yaml", 5);
+  const fs::path stats = scratch() / "task_fails.json";
+  Result r = runTool({kTestPlugins, "run", p.string(), "--stats", stats.string()});
+  EXPECT_EQ(r.exit_code, 1);
+  const auto lines = linesOf(r.err);
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines.back(), "rhecs: the task failed: stage 'task' (test.task), frame 5: the target was lost at frame 5") << r.err;
+  EXPECT_NE(r.out.find("6 frames in"), std::string::npos) << "the statistics are still printed\n" << r.out;
+  const auto json = nlohmann::json::parse(slurp(stats));
+  EXPECT_EQ(json["status"], "task failed");
+  EXPECT_EQ(json["error"], "stage 'task' (test.task), frame 5: the target was lost at frame 5");
+}
+
+TEST(Cli, BatchWritesEachRunsLinesToItsOwnLog) {
+  // Two tags × a task that fails at frame 3 or never: four runs, each logging with its own tag.
+  const fs::path dir = scratch() / "batch_logs";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path base = loggingPipeline("batch_logs_base.yaml", -1);
+  std::ofstream(dir / "b.yaml") << "base: " << base.string() << "\n"
+                                << "vary:\n  - { name: tag, path: stages.logger.params.tag, values: [alpha, beta] }\n"
+                                   "  - { name: fail_at, path: stages.task.params.fail_at, values: [-1, 3] }\n"
+                                   "metrics: [stats.frames]\noutput: out\n";
+  Result r = runTool({kTestPlugins, "batch", (dir / "b.yaml").string(), "--jobs", "2"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("4 runs, 2 failed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("logs/run-NNNN.log"), std::string::npos) << r.out;
+  EXPECT_EQ(r.err.find("info line"), std::string::npos) << "the stages' lines are in the logs only\n" << r.err;
+  EXPECT_EQ(r.out.find("info line"), std::string::npos) << r.out;
+  // Runs in results.csv order: alpha -1, alpha 3, beta -1, beta 3.
+  const char* tags[] = {"alpha", "alpha", "beta", "beta"};
+  for (int i = 0; i < 4; ++i) {
+    const std::string log = slurp(dir / "out" / "logs" / ("run-000" + std::to_string(i) + ".log"));
+    const bool fails = i % 2 == 1;  // frames 0, 2 logged before the task fails at 3; 0, 2, 4 otherwise
+    EXPECT_EQ(countLines(log, "info  logger frame "), fails ? 2u : 3u) << i << "\n" << log;
+    EXPECT_EQ(countLines(log, "warn  logger frame "), fails ? 2u : 3u) << i << "\n" << log;
+    EXPECT_EQ(countLines(log, "info  logger frame 0: info line, tag " + std::string(tags[i])), 1u) << i << "\n" << log;
+    EXPECT_EQ(log.find(tags[3 - i]), std::string::npos) << "another run's line in run " << i << "\n" << log;
+  }
+  EXPECT_FALSE(fs::exists(dir / "out" / "logs" / "run-0004.log"));
+  // --quiet: only the warnings.
+  r = runTool({kTestPlugins, "batch", (dir / "b.yaml").string(), "--quiet", "--output", (dir / "quiet").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string log = slurp(dir / "quiet" / "logs" / "run-0000.log");
+  EXPECT_EQ(countLines(log, "info  "), 0u) << log;
+  EXPECT_EQ(countLines(log, "warn  logger frame "), 3u) << log;
 }
