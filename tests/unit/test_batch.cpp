@@ -2,12 +2,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "helpers.hpp"
 #include "batch/batch.hpp"
+#include "rhecs/engine/engine.hpp"
 
 namespace fs = std::filesystem;
 
@@ -191,4 +193,193 @@ TEST(Batch, ShardsMergedGiveTheTableOfOneFullRun) {
   // Another batch's results are refused.
   rhecs::BatchSpec other = load(writeBatch("batch_other", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n"));
   EXPECT_THROW(rhecs::mergeBatchResults(other, parts), std::runtime_error);
+}
+
+namespace {
+
+/// signal_filter.yaml with a second low-pass stage after the first: a different graph.
+const char* kTwoFilters = R"(name: two_filters
+stages:
+  sine:    { type: signal.sine, params: { amplitude: 1.0, frequency_hz: 1.0 } }
+  noisy:   { type: signal.noise, in: { in: sine.value }, params: { sigma: 0.2, seed: 7 } }
+  smooth:  { type: signal.lowpass, in: { in: noisy.out }, params: { cutoff_hz: 4.0 } }
+  smooth2: { type: signal.lowpass, in: { in: smooth.out }, params: { cutoff_hz: 4.0 } }
+  check:   { type: signal.compare, in: { measured: smooth2.out, reference: sine.value } }
+run: { frames: 600, max_in_flight: 4, clock: simulated, rate_hz: 60 }
+)";
+
+const std::string kSignalFilter = std::string(RHECS_SOURCE_DIR) + "/pipelines/signal_filter.yaml";
+
+/// A folder with two_filters.yaml and the batch file `text`.
+std::string writeTwoBases(const std::string& folder, const std::string& text) {
+  const fs::path dir = fs::path(::testing::TempDir()) / folder;
+  fs::remove_all(dir);
+  fs::create_directories(dir / "batch");
+  std::ofstream(dir / "two_filters.yaml") << kTwoFilters;
+  std::ofstream(dir / "batch" / "b.yaml") << text;
+  return (dir / "batch" / "b.yaml").string();
+}
+
+/// The metric of `file` run alone with these overrides, in an engine of its own.
+double runAlone(const std::string& file, const std::vector<std::string>& overrides, const std::string& metric) {
+  const rhecs::PipelineLoad l = rhecs::loadPipelineFile(file, rhecs::test::testRegistry(), overrides);
+  EXPECT_TRUE(l.ok()) << rhecs::test::allErrors(l);
+  if (!l.ok()) return NAN;
+  rhecs::Engine engine(*l.pipeline, rhecs::EngineOptions{nullptr, rhecs::LogLevel::Off});
+  return rhecs::metricOf(engine.run(), metric);
+}
+
+std::vector<std::string> linesOf(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> v;
+  for (std::string l; std::getline(in, l);) v.push_back(l);
+  return v;
+}
+
+}  // namespace
+
+TEST(Batch, AnAlternativeMayNameItsOwnBase) {
+  const rhecs::BatchSpec spec = load(writeTwoBases("batch_bases", "vary:\n  - name: graph\n    alternatives:\n"
+                                                                  "      one: { base: " + kSignalFilter + " }\n"
+                                                                  "      two: { base: ../two_filters.yaml, stages.smooth2.params.cutoff_hz: 6 }\n"
+                                                                  "  - { name: cutoff, path: stages.smooth.params.cutoff_hz, values: [3, 5] }\n"
+                                                                  "repeat: { path: stages.noisy.params.seed, seeds: [1, 2] }\n"
+                                                                  "metrics: [check.rms_error]\noutput: out\n"));
+  ASSERT_EQ(spec.axes.size(), 2u);
+  const fs::path two = fs::path(spec.file).parent_path().parent_path() / "two_filters.yaml";  // relative to the batch file
+  EXPECT_EQ(spec.axes[0].bases, (std::vector<std::string>{kSignalFilter, two.lexically_normal().string()}));
+  const auto runs = rhecs::expandBatch(spec);
+  ASSERT_EQ(runs.size(), 8u);
+  EXPECT_EQ(runs[0].base, kSignalFilter);
+  EXPECT_EQ(runs[7].base, two.lexically_normal().string());
+  EXPECT_EQ(runs[7].overrides, (std::vector<std::string>{"stages.smooth2.params.cutoff_hz=6", "stages.smooth.params.cutoff_hz=5",
+                                                         "stages.noisy.params.seed=2"}));
+  ASSERT_TRUE(rhecs::checkBatch(spec, rhecs::test::testRegistry()).empty());
+  rhecs::BatchOptions options;
+  options.jobs = 2;
+  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  ASSERT_EQ(results.size(), 8u);
+  // Each row is its own file run alone with the row's overrides; the two graphs give different errors.
+  for (const auto& r : results) {
+    ASSERT_EQ(r.status, "ok") << r.run.key() << ": " << r.error;
+    EXPECT_EQ(r.metrics[0], runAlone(r.run.base, r.run.overrides, "check.rms_error")) << r.run.key();
+  }
+  EXPECT_NE(results[0].metrics[0], results[4].metrics[0]);  // one and two, same cutoff and seed
+  EXPECT_EQ(results[0].metrics[0], runAlone(kSignalFilter, {"stages.smooth.params.cutoff_hz=3", "stages.noisy.params.seed=1"},
+                                            "check.rms_error"));
+}
+
+TEST(Batch, EachBaseAndEachChoiceIsCheckedAgainstTheBasesItRuns) {
+  const std::string alternatives = "vary:\n  - name: graph\n    alternatives:\n"
+                                   "      one: { base: " + kSignalFilter + " }\n"
+                                   "      two: { base: ../two_filters.yaml }\n";
+  // smooth2 exists in one of the two bases only: the problem is at the axis, naming the other base.
+  rhecs::BatchSpec spec = load(writeTwoBases("batch_bases_check", alternatives +
+                                             "  - { name: c2, path: stages.smooth2.params.cutoff_hz, values: [3] }\n"
+                                             "metrics: [check.rms_error]\noutput: out\n"));
+  auto problems = rhecs::checkBatch(spec, rhecs::test::testRegistry());
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0].loc.line, 6);
+  EXPECT_NE(problems[0].message.find("axis 'c2', choice '3' with " + kSignalFilter + ": "), std::string::npos) << problems[0].message;
+  EXPECT_NE(problems[0].message.find("smooth2"), std::string::npos) << problems[0].message;
+  // An alternative's base that does not load: at its axis, once.
+  spec = load(writeTwoBases("batch_bases_missing", "vary:\n  - name: graph\n    alternatives:\n"
+                                                   "      one: { base: " + kSignalFilter + " }\n"
+                                                   "      gone: { base: ../nothing.yaml }\n"
+                                                   "metrics: [check.rms_error]\noutput: out\n"));
+  problems = rhecs::checkBatch(spec, rhecs::test::testRegistry());
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0].loc.line, 2);
+  EXPECT_NE(problems[0].message.find("axis 'graph', choice 'gone': "), std::string::npos) << problems[0].message;
+  EXPECT_NE(problems[0].message.find("nothing.yaml"), std::string::npos) << problems[0].message;
+  // No top-level base while an alternative names none; two axes that name bases.
+  const rhecs::BatchLoad bad = rhecs::loadBatchFile(writeTwoBases("batch_bases_bad", alternatives +
+                                                                  "      three: { stages.smooth.params.cutoff_hz: 2 }\n"
+                                                                  "  - name: again\n    alternatives:\n"
+                                                                  "      x: { base: ../two_filters.yaml }\n"
+                                                                  "metrics: [check.rms_error]\noutput: out\n"));
+  ASSERT_EQ(bad.errors.size(), 2u);
+  EXPECT_EQ(bad.errors[0].loc.line, 7);
+  EXPECT_NE(bad.errors[0].message.find("only one axis may name a base per alternative (axis 'graph' does)"), std::string::npos);
+  EXPECT_EQ(bad.errors[1].loc.line, 1);
+  EXPECT_NE(bad.errors[1].message.find("missing 'base'"), std::string::npos) << bad.errors[1].message;
+}
+
+TEST(Batch, ATaskThatFailsIsRecordedAsFailedWithItsReason) {
+  const std::string path = writeBatch("batch_task", R"(base: base.yaml
+vary:
+  - { name: fail_at, path: stages.task.params.fail_at, values: [-1, 4] }
+metrics: [stats.frames]
+output: out
+)");
+  std::ofstream(fs::path(path).parent_path() / "base.yaml") << "stages:\n  src:  { type: test.source }\n"
+                                                              "  task: { type: test.task, in: { in: src.value } }\nrun: { frames: 20 }\n";
+  const rhecs::BatchSpec spec = load(path);
+  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), {});
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].status, "ok");
+  EXPECT_EQ(results[0].metrics[0], 20);
+  EXPECT_EQ(results[1].status, "failed");
+  EXPECT_EQ(results[1].error, "the task failed: stage 'task' (test.task), frame 4: the target was lost at frame 4");
+  EXPECT_EQ(results[1].metrics[0], 5);  // frames 0..4 entered the graph, no new one after the failure
+  const auto rows = linesOf(fs::path(spec.output) / "results.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  // run, fail_at, seed (none), stats.frames, status, error (quoted: it has a comma), wall_s
+  EXPECT_EQ(rows[2].substr(0, rows[2].rfind(',')),
+            "1,4,,5,failed,\"the task failed: stage 'task' (test.task), frame 4: the target was lost at frame 4\"");
+}
+
+TEST(Batch, EachRunLogsIntoItsOwnFileAtTheLevelAsked) {
+  const std::string path = writeBatch("batch_logs", R"(base: base.yaml
+vary:
+  - { name: tag, path: stages.logger.params.tag, values: [red, green, blue] }
+metrics: [stats.frames]
+output: out
+)");
+  std::ofstream(fs::path(path).parent_path() / "base.yaml")
+      << "stages:\n  src:    { type: test.source }\n  logger: { type: test.logger, in: { in: src.value }, params: { every: 5 } }\n"
+         "  sink:   { type: test.sink, in: { in: logger.out } }\nrun: { frames: 20 }\n";
+  rhecs::BatchSpec spec = load(path);
+  rhecs::BatchOptions options;
+  options.jobs = 3;
+  ASSERT_EQ(rhecs::runBatch(spec, rhecs::test::testRegistry(), options).size(), 3u);
+  const char* tags[] = {"red", "green", "blue"};
+  for (std::size_t i = 0; i < 3; ++i) {
+    const fs::path log = fs::path(spec.output) / "logs" / ("run-000" + std::to_string(i) + ".log");
+    EXPECT_EQ(rhecs::batchLogPath(spec, rhecs::expandBatch(spec)[i]), log.string());
+    std::vector<std::string> expected;  // frames 0, 5, 10, 15: this run's tag only, in frame order
+    for (int frame = 0; frame < 20; frame += 5)
+      for (const char* level : {"info  ", "warn  "})
+        expected.push_back(std::string(level) + "logger frame " + std::to_string(frame) + ": " + (level[0] == 'i' ? "info" : "warn") +
+                           " line, tag " + tags[i]);
+    EXPECT_EQ(linesOf(log), expected) << log;
+  }
+  // Warnings and errors only: the same runs' warn lines.
+  options.log_level = rhecs::LogLevel::Warn;
+  spec.output += "_warn";
+  rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  const auto warned = linesOf(fs::path(spec.output) / "logs" / "run-0002.log");
+  ASSERT_EQ(warned.size(), 4u);
+  for (const std::string& l : warned) EXPECT_EQ(l.rfind("warn  logger frame ", 0), 0u) << l;
+}
+
+TEST(Batch, JobsRunsAtATimeEvenBeyondTheCores) {
+  // Three runs that each sleep 20 × 15 ms: in turn 0.9 s, all at once 0.3 s. Sleeping, not
+  // computing, so the cores do not limit it: --jobs 3 on two cores runs the three at once.
+  const rhecs::BatchSpec spec = load(writeBatch("batch_jobs", R"(base: base.yaml
+vary:
+  - { name: sleep, path: stages.sink.params.sleep_us, values: [15000, 15001, 15002] }
+metrics: [stats.frames]
+output: out
+)"));
+  rhecs::BatchOptions options;
+  options.jobs = 3;
+  const rhecs::Registry& registry = rhecs::test::testRegistry();  // loaded before the clock starts
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto results = rhecs::runBatch(spec, registry, options);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(results.size(), 3u);
+  for (const auto& r : results) EXPECT_EQ(r.status, "ok") << r.error;
+  EXPECT_GE(wall_s, 0.3);
+  EXPECT_LT(wall_s, 0.6) << "the runs did not overlap";
 }

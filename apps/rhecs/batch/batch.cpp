@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_arena.h>
 
@@ -527,7 +528,12 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
     results.push_back(std::move(r));
     if (options.progress) options.progress(results.back(), ++finished, todo.size());
   };
-  tbb::task_arena arena(std::max(1, options.jobs));
+  // More runs at a time than cores is allowed (runs that wait on a realtime clock): the pool may
+  // then grow past oneTBB's default of a thread per core while the batch runs.
+  const std::size_t jobs = static_cast<std::size_t>(std::max(1, options.jobs));
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
+                                    std::max(jobs, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+  tbb::task_arena arena(static_cast<int>(jobs));
   arena.execute([&] {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, todo.size(), 1),
