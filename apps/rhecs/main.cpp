@@ -29,7 +29,9 @@ struct PipelineOptions {
   }
 };
 
-std::optional<rhecs::Pipeline> load(const PipelineOptions& p, const rhecs::Registry& registry) {
+/// The plugins into registry, then the pipeline, checked; nullopt (its problems printed) when invalid.
+std::optional<rhecs::Pipeline> load(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p, rhecs::Registry& registry) {
+  loadPlugins(registry, plugin_dirs);
   rhecs::PipelineLoad loaded = rhecs::loadPipelineFile(p.file, registry, p.all());
   if (loaded.ok()) return std::move(loaded.pipeline);
   printDiagnostics(loaded.errors);
@@ -50,8 +52,7 @@ int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p
   // From here on Ctrl-C stops cleanly, even while plugins load: the run then ends at once.
   rhecs::InterruptGuard guard;
   rhecs::Registry registry;
-  loadPlugins(registry, plugin_dirs);
-  auto pipeline = load(p, registry);
+  auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
   rhecs::Engine engine(*pipeline, rhecs::EngineOptions{nullptr, log.level()});  // its lines: stderr
   std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly" << std::endl;
@@ -76,8 +77,7 @@ int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p
 
 int cmdValidate(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p) {
   rhecs::Registry registry;
-  loadPlugins(registry, plugin_dirs);
-  auto pipeline = load(p, registry);
+  auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
   std::cout << p.file << ": ok (" << pipeline->stages.size() << " stages, " << pipeline->resources.size() << " resources)\n";
   return kOk;
@@ -85,8 +85,7 @@ int cmdValidate(const std::vector<std::string>& plugin_dirs, const PipelineOptio
 
 int cmdGraph(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p) {
   rhecs::Registry registry;
-  loadPlugins(registry, plugin_dirs);
-  auto pipeline = load(p, registry);
+  auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
   std::cout << rhecs::toDot(*pipeline);
   return kOk;
