@@ -13,6 +13,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -47,9 +48,9 @@ fs::path writeFile(const std::string& name, const std::string& text) {
   return p;
 }
 
-/// Runs the rhecs tool with args; `interrupt_after_ms` > 0 sends SIGINT after that long. Fails the test
-/// (and kills the child) if it has not ended within 30 s.
-Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0) {
+/// Runs the rhecs tool with args; `interrupt_after_ms` > 0 sends SIGINT that long after `started`
+/// is on its stderr. Fails the test (and kills the child) if it has not ended within 30 s.
+Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0, const std::string& started = "rhecs: running ") {
   static int counter = 0;
   fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
   posix_spawn_file_actions_t actions;
@@ -68,13 +69,15 @@ Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0) {
   int status = 0;
   auto start = std::chrono::steady_clock::now();
   bool interrupted = false;
+  std::optional<std::chrono::steady_clock::time_point> seen_start;
   for (;;) {
     pid_t done = waitpid(pid, &status, WNOHANG);
     if (done == pid) break;
     auto elapsed = std::chrono::steady_clock::now() - start;
     // Interrupt once the run has started (it says so on stderr), and the given time later.
-    if (interrupt_after_ms > 0 && !interrupted && elapsed > std::chrono::milliseconds(interrupt_after_ms) &&
-        slurp(err).find("rhecs: running ") != std::string::npos) {
+    if (interrupt_after_ms > 0 && !interrupted && !seen_start && slurp(err).find(started) != std::string::npos)
+      seen_start = std::chrono::steady_clock::now();
+    if (seen_start && !interrupted && std::chrono::steady_clock::now() - *seen_start > std::chrono::milliseconds(interrupt_after_ms)) {
       kill(pid, SIGINT);
       interrupted = true;
     }
@@ -372,4 +375,27 @@ TEST(Cli, BatchWritesEachRunsLinesToItsOwnLog) {
   const std::string log = slurp(dir / "quiet" / "logs" / "run-0000.log");
   EXPECT_EQ(countLines(log, "info  "), 0u) << log;
   EXPECT_EQ(countLines(log, "warn  logger frame "), 3u) << log;
+}
+
+TEST(Cli, CtrlCStopsABatchAndLeavesTheUnfinishedRunsForResume) {
+  // Two realtime runs at once: one of 5 frames, one without end. Ctrl-C after the first is recorded.
+  const fs::path dir = scratch() / "batch_interrupt";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path base = writeFile("batch_interrupt_base.yaml", "resources:\n  dev: { type: test.device }\nstages:\n"
+                                                               "  src: { type: test.source }\n"
+                                                               "  act: { type: test.actuator, in: { in: src.value }, params: { device: dev } }\n"
+                                                               "run: { frames: 0, clock: realtime, rate_hz: 100 }\n");
+  std::ofstream(dir / "b.yaml") << "base: " << base.string() << "\n"
+                                << "vary:\n  - { name: frames, path: run.frames, values: [5, 0] }\n"
+                                   "metrics: [stats.frames]\noutput: out\n";
+  Result r = runTool({kTestPlugins, "batch", (dir / "b.yaml").string(), "--jobs", "2"}, 200, "[1/2]");
+  EXPECT_EQ(r.exit_code, 130) << r.err;
+  const auto lines = linesOf(r.err);
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines.back(), "rhecs: interrupted; the runs not in results.csv run with --resume") << r.err;
+  const auto rows = linesOf(slurp(dir / "out" / "results.csv"));
+  ASSERT_EQ(rows.size(), 2u) << "the header and the finished run only";
+  EXPECT_EQ(rows[1].rfind("0,5,,5,ok,", 0), 0u) << rows[1];
+  EXPECT_NE(r.out.find("1 runs, 0 failed"), std::string::npos) << r.out;
 }

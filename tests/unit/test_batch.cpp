@@ -383,3 +383,23 @@ output: out
   EXPECT_GE(wall_s, 0.3);
   EXPECT_LT(wall_s, 0.6) << "the runs did not overlap";
 }
+
+TEST(Batch, RealtimeRunsEndWithOneJob) {
+  // The engine's realtime source waits for room in its graph inside the graph's input node: with
+  // only the run's own thread in the arena, the frame it waits for would never be processed.
+  const std::string path = writeBatch("batch_realtime", R"(base: base.yaml
+vary:
+  - { name: frames, path: run.frames, values: [5, 6] }
+metrics: [stats.frames]
+output: out
+)");
+  std::ofstream(fs::path(path).parent_path() / "base.yaml")
+      << "stages:\n  src:  { type: test.source }\n  sink: { type: test.sink, in: { in: src.value }, params: { sleep_us: 2000 } }\n"
+         "run: { frames: 5, clock: realtime, rate_hz: 200 }\n";
+  rhecs::BatchOptions options;
+  options.jobs = 1;
+  const auto results = rhecs::runBatch(load(path), rhecs::test::testRegistry(), options);  // ctest's timeout if it hangs
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].metrics[0], 5);
+  EXPECT_EQ(results[1].metrics[0], 6);
+}

@@ -2,9 +2,8 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include <oneapi/tbb/blocked_range.h>
 #include <oneapi/tbb/global_control.h>
-#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/parallel_pipeline.h>
 #include <oneapi/tbb/task_arena.h>
 
 #include <algorithm>
@@ -497,6 +496,33 @@ std::vector<BatchRun> runsToDo(const BatchSpec& spec, const BatchOptions& option
 
 bool stopRequested(const BatchOptions& options) { return options.stop_request && options.stop_request->load(); }
 
+/// run(0) ... run(n - 1), options.jobs at a time, on a oneTBB arena of their own.
+void inParallel(std::size_t n, const BatchOptions& options, const std::function<void(std::size_t)>& run) {
+  const std::size_t jobs = static_cast<std::size_t>(std::max(1, options.jobs));
+  // One thread more than runs: the engine's realtime source waits inside its graph's input node
+  // for room in the graph, and with each run's own thread isolated in its run, a thread that is
+  // in no run must be there to take the rest of that run's frame. More jobs than cores is fine
+  // (runs that wait on a realtime clock): the pool grows past a thread per core while the batch runs.
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
+                                    std::max(jobs + 1, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+  tbb::task_arena arena(static_cast<int>(jobs + 1));
+  std::size_t next = 0;
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        jobs,  // runs at a time
+        tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                            [&](tbb::flow_control& fc) -> std::size_t {
+                                              if (next == n || stopRequested(options)) fc.stop();
+                                              return next++;  // ignored after stop()
+                                            }) &
+            tbb::make_filter<std::size_t, void>(tbb::filter_mode::parallel, [&](std::size_t i) {
+              // Isolated: a thread that waits in this run's flow graph takes only this run's
+              // tasks, never a whole other run, which would hold this one up until that one ended.
+              tbb::this_task_arena::isolate([&] { run(i); });
+            }));
+  });
+}
+
 }  // namespace
 
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
@@ -528,22 +554,7 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
     results.push_back(std::move(r));
     if (options.progress) options.progress(results.back(), ++finished, todo.size());
   };
-  // More runs at a time than cores is allowed (runs that wait on a realtime clock): the pool may
-  // then grow past oneTBB's default of a thread per core while the batch runs.
-  const std::size_t jobs = static_cast<std::size_t>(std::max(1, options.jobs));
-  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
-                                    std::max(jobs, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
-  tbb::task_arena arena(static_cast<int>(jobs));
-  arena.execute([&] {
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, todo.size(), 1),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          // Isolated: a thread that waits in this run's flow graph takes only this run's tasks,
-          // never a whole other run, which would hold this one up until that one ended.
-          for (std::size_t i = range.begin(); i != range.end(); ++i) tbb::this_task_arena::isolate([&] { runOne(todo[i]); });
-        },
-        tbb::simple_partitioner());  // one run per task: a free thread starts the next run
-  });
+  inParallel(todo.size(), options, [&](std::size_t i) { runOne(todo[i]); });
   std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
   writeBatchSummary(spec, results);
   return results;
