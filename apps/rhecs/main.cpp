@@ -54,9 +54,13 @@ int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p
   rhecs::Registry registry;
   auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
-  rhecs::Engine engine(*pipeline, rhecs::EngineOptions{nullptr, log.level()});  // its lines: stderr
   std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly" << std::endl;
-  const rhecs::RunResult result = engine.run(&guard.flag());
+  // The engine, its stages and their loggers are gone before the outcome is printed: nothing they
+  // say can come after it.
+  const rhecs::RunResult result = [&] {
+    rhecs::Engine engine(*pipeline, rhecs::EngineOptions{nullptr, log.level()});  // its lines: stderr
+    return engine.run(&guard.flag());
+  }();
   std::cout << result.stats.table() << std::flush;
   const int stats_written = writeStatsFile(p.stats_file, result);
   // The outcome is the last line on stderr: what a person or a script reads first.
