@@ -126,9 +126,10 @@ std::string batchLogPath(const BatchSpec& spec, const BatchRun& run);
 /// options.log_level and options.stop_request only.
 BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options = {});
 
-/// Runs the batch into spec.output: results.csv (one row per run, appended as runs finish) and
-/// summary.csv (per variant: n, ok, and median, p90, mean, std of each metric over its seeds).
-/// Returns every result, those read back from results.csv with --resume included.
+/// Runs the batch into spec.output, options.jobs runs at a time on a oneTBB arena of its own:
+/// results.csv (one row per run, appended as runs finish), summary.csv (per variant: n, ok, and
+/// median, p90, mean, std of each metric over its seeds) and a log per run. Returns every result
+/// recorded, those read back from results.csv with --resume included (not the interrupted ones).
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
 
 /// Writes summary.csv into spec.output for these results.
