@@ -49,9 +49,10 @@ TEST(Plugins, EachBadPluginIsReportedWithItsReason) {
   auto* abi = entryFor(report, "wrong_abi.so");
   ASSERT_NE(abi, nullptr);
   EXPECT_FALSE(abi->loaded);
-  const std::string abi_text = "ABI version mismatch: plugin built for ABI " + std::to_string(rhecs::kPluginAbiVersion + 41) +
+  // wrong_abi.so declares kPluginAbiVersion + 41: the message names both numbers, whatever the version is.
+  const std::string mismatch = "ABI version mismatch: plugin built for ABI " + std::to_string(rhecs::kPluginAbiVersion + 41) +
                                ", this engine is ABI " + std::to_string(rhecs::kPluginAbiVersion);
-  EXPECT_NE(problemsOf(abi).find(abi_text), std::string::npos)
+  EXPECT_NE(problemsOf(abi).find(mismatch), std::string::npos)
       << problemsOf(abi);
 
   auto* garbage = entryFor(report, "garbage.so");

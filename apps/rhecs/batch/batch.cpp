@@ -1,0 +1,641 @@
+#include "batch/batch.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/parallel_pipeline.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+
+#include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/stats.hpp"
+
+namespace rhecs {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+SourceLoc locOf(const YAML::Node& n, const std::string& file) {
+  const YAML::Mark m = n.Mark();
+  return m.line < 0 ? SourceLoc{file, 0, 0} : SourceLoc{file, m.line + 1, m.column + 1};
+}
+
+/// A YAML value as the text an override takes (flow style for lists and maps).
+std::string yamlText(const YAML::Node& n) {
+  if (n.IsScalar()) return n.Scalar();
+  YAML::Emitter e;
+  e << YAML::Flow << n;
+  return e.c_str();
+}
+
+std::string csvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::vector<std::string> csvSplit(const std::string& line) {
+  std::vector<std::string> out(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') out.back() += '"', ++i;
+      else if (c == '"') quoted = false;
+      else out.back() += c;
+    } else if (c == '"') quoted = true;
+    else if (c == ',') out.emplace_back();
+    else out.back() += c;
+  }
+  return out;
+}
+
+std::string number(double v) {
+  if (std::isnan(v)) return "";
+  std::ostringstream o;
+  o.precision(8);
+  o << v;
+  return o.str();
+}
+
+}  // namespace
+
+namespace {
+
+/// Reads a batch file's YAML into a BatchSpec, every problem with its place in the file.
+class BatchFileParser {
+ public:
+  BatchFileParser(const std::string& path, std::vector<Diagnostic>& errors)
+      : path_(path), dir_(fs::path(path).parent_path()), errors_(errors) {}
+
+  BatchSpec parse(const YAML::Node& root) {
+    BatchSpec spec;
+    spec.file = path_;
+    for (const auto& kv : root)
+      if (!std::set<std::string>{"base", "vary", "repeat", "metrics", "output"}.count(kv.first.as<std::string>()))
+        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' (valid: base, vary, repeat, metrics, output)");
+    spec.base = resolvedPath(root, "base");
+    spec.output = resolvedPath(root, "output");
+    if (!root["output"]) error(SourceLoc{path_, 1, 1}, "missing 'output'");
+    if (const YAML::Node vary = root["vary"]; vary && !vary.IsSequence()) error(vary, "'vary' must be a list of axes");
+    else if (vary)
+      for (const YAML::Node& a : vary) axis(a, spec);
+    checkBases(root, spec);
+    if (const YAML::Node r = root["repeat"]) repeat(r, spec);
+    metrics(root["metrics"], spec);
+    return spec;
+  }
+
+ private:
+  SourceLoc at(const YAML::Node& n) const { return locOf(n, path_); }
+  void error(const SourceLoc& l, std::string m) { errors_.push_back({l, std::move(m)}); }
+  void error(const YAML::Node& n, std::string m) { error(at(n), std::move(m)); }
+
+  /// `key`, a path relative to the batch file; empty when absent or not a path (an error then).
+  std::string resolvedPath(const YAML::Node& map, const char* key) {
+    const YAML::Node n = map[key];
+    if (!n) return "";
+    if (!n.IsScalar() || n.Scalar().empty()) return error(n, std::string("'") + key + "' must be a path"), "";
+    return (dir_ / n.Scalar()).lexically_normal().string();
+  }
+
+  void axis(const YAML::Node& a, BatchSpec& spec) {
+    BatchAxis axis;
+    axis.loc = at(a);
+    if (!a.IsMap() || !a["name"] || !a["name"].IsScalar())
+      return error(axis.loc, "an axis needs 'name' and either 'alternatives' or 'path' with 'values' or 'range'");
+    axis.name = a["name"].Scalar();
+    for (const auto& kv : a)
+      if (!std::set<std::string>{"name", "alternatives", "path", "values", "range"}.count(kv.first.as<std::string>()))
+        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' in axis '" + axis.name +
+                            "' (valid: name, alternatives, path, values, range)");
+    bool ok = false;
+    if (const YAML::Node alts = a["alternatives"]) ok = alternatives(alts, axis);
+    else if (const YAML::Node p = a["path"]; p && p.IsScalar()) ok = sweep(a, p.Scalar(), axis);
+    else error(axis.loc, "axis '" + axis.name + "' needs 'alternatives', or 'path' with 'values' or 'range'");
+    if (!ok) return;
+    for (const BatchAxis& other : spec.axes)
+      if (other.name == axis.name) error(axis.loc, "two axes are named '" + axis.name + "'");
+    spec.axes.push_back(std::move(axis));
+  }
+
+  /// label: { base: FILE (optional), path: value, ... } for each alternative.
+  bool alternatives(const YAML::Node& alts, BatchAxis& axis) {
+    if (!alts.IsMap() || alts.size() == 0)
+      return error(alts, "'alternatives' must map each label to its overrides { path: value, ... }"), false;
+    for (const auto& kv : alts) {
+      if (!kv.second.IsMap()) {
+        error(kv.second, "alternative '" + kv.first.as<std::string>() + "' must be a map { path: value, ... }");
+        continue;
+      }
+      axis.labels.push_back(kv.first.as<std::string>());
+      axis.bases.push_back(resolvedPath(kv.second, "base"));
+      axis.overrides.emplace_back();
+      for (const auto& o : kv.second)
+        if (o.first.as<std::string>() != "base") axis.overrides.back().push_back(o.first.as<std::string>() + "=" + yamlText(o.second));
+    }
+    return true;
+  }
+
+  /// path: P with values: [..] or range: [from, to, step].
+  bool sweep(const YAML::Node& a, const std::string& path, BatchAxis& axis) {
+    const YAML::Node values = a["values"], range = a["range"];
+    if (values && values.IsSequence() && values.size() > 0) {
+      for (const YAML::Node& v : values) axis.labels.push_back(yamlText(v));
+    } else if (range && range.IsSequence() && range.size() == 3) {
+      double from = 0, to = 0, step = 0;
+      try {
+        from = range[0].as<double>(), to = range[1].as<double>(), step = range[2].as<double>();
+      } catch (const YAML::Exception&) {
+        return error(range, "'range' is [from, to, step], three numbers"), false;
+      }
+      if (!(step > 0) || to < from || (to - from) / step > 10000)
+        return error(range, "'range' needs step > 0, to ≥ from and at most 10000 values"), false;
+      for (int i = 0; from + i * step <= to + 1e-9 * step; ++i) axis.labels.push_back(number(from + i * step));
+    } else {
+      return error(axis.loc, "axis '" + axis.name + "' needs 'values' (a non-empty list) or 'range' [from, to, step]"), false;
+    }
+    for (const std::string& v : axis.labels) axis.overrides.push_back({path + "=" + v}), axis.bases.emplace_back();
+    return true;
+  }
+
+  /// Every run has a base: the top-level one, or its alternative's own; one axis at most names them.
+  void checkBases(const YAML::Node& root, const BatchSpec& spec) {
+    const BatchAxis* naming = nullptr;
+    for (const BatchAxis& axis : spec.axes) {
+      if (std::all_of(axis.bases.begin(), axis.bases.end(), [](const std::string& b) { return b.empty(); })) continue;
+      if (naming) error(axis.loc, "only one axis may name a base per alternative (axis '" + naming->name + "' does)");
+      else naming = &axis;
+    }
+    const bool all_named =
+        naming && std::none_of(naming->bases.begin(), naming->bases.end(), [](const std::string& b) { return b.empty(); });
+    if (!root["base"] && !all_named)
+      error(SourceLoc{path_, 1, 1}, "missing 'base' (the pipeline every run starts from, unless each alternative of an axis names its own)");
+  }
+
+  void repeat(const YAML::Node& r, BatchSpec& spec) {
+    spec.repeat_loc = at(r);
+    if (!r.IsMap() || !r["path"] || !r["path"].IsScalar() || !(r["seeds"] || r["count"]))
+      return error(spec.repeat_loc, "'repeat' is { path: resources.NAME.params.seed, seeds: [..] } or { path: ..., count: N }");
+    spec.seed_path = r["path"].Scalar();
+    try {
+      if (r["seeds"]) spec.seeds = r["seeds"].as<std::vector<std::int64_t>>();
+      else
+        for (std::int64_t s = 1; s <= r["count"].as<std::int64_t>(); ++s) spec.seeds.push_back(s);
+    } catch (const YAML::Exception&) {
+      error(spec.repeat_loc, "'seeds' must be a list of whole numbers, 'count' a whole number");
+    }
+    if (spec.seeds.empty()) error(spec.repeat_loc, "'repeat' gives no seeds");
+  }
+
+  void metrics(const YAML::Node& m, BatchSpec& spec) {
+    if (!m || !m.IsSequence() || m.size() == 0)
+      return error(m ? at(m) : SourceLoc{path_, 1, 1}, "'metrics' must list the summary values to collect, e.g. [errors.reach_error_mm]");
+    for (const YAML::Node& x : m) {
+      if (!x.IsScalar() || x.Scalar().find('.') == std::string::npos) {
+        error(x, "a metric is STAGE.KEY, stats.KEY or stats.STAGE.KEY");
+        continue;
+      }
+      spec.metrics.push_back(x.Scalar()), spec.metric_locs.push_back(at(x));
+    }
+  }
+
+  std::string path_;
+  fs::path dir_;
+  std::vector<Diagnostic>& errors_;
+};
+
+}  // namespace
+
+BatchLoad loadBatchFile(const std::string& path) {
+  BatchLoad out;
+  auto error = [&](const SourceLoc& l, std::string m) { out.errors.push_back({l, std::move(m)}); };
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::BadFile&) {
+    error({path, 0, 0}, "cannot read the batch file");
+    return out;
+  } catch (const YAML::Exception& e) {
+    error({path, e.mark.line + 1, e.mark.column + 1}, "not valid YAML: " + e.msg);
+    return out;
+  }
+  if (!root.IsMap()) {
+    error(locOf(root, path), "a batch file is a map with base, vary, repeat, metrics, output");
+    return out;
+  }
+  BatchSpec spec = BatchFileParser(path, out.errors).parse(root);
+  if (out.errors.empty()) out.spec = std::move(spec);
+  return out;
+}
+
+std::string BatchRun::key() const {
+  std::string k;
+  for (const std::string& l : labels) k += l + "|";
+  return k + (seed ? std::to_string(*seed) : "");
+}
+
+namespace {
+
+bool namesBases(const BatchAxis& axis) {
+  return std::any_of(axis.bases.begin(), axis.bases.end(), [](const std::string& b) { return !b.empty(); });
+}
+
+/// The base a choice's runs load: its own, or the batch's.
+const std::string& baseOf(const BatchSpec& spec, const BatchAxis& axis, std::size_t choice) {
+  return axis.bases[choice].empty() ? spec.base : axis.bases[choice];
+}
+
+/// Every pipeline file the runs load, each once, in the order of the batch file.
+std::vector<std::string> basesInUse(const BatchSpec& spec) {
+  for (const BatchAxis& axis : spec.axes)
+    if (namesBases(axis)) {  // one axis at most (loadBatchFile checks)
+      std::vector<std::string> out;
+      for (std::size_t c = 0; c < axis.labels.size(); ++c)
+        if (std::find(out.begin(), out.end(), baseOf(spec, axis, c)) == out.end()) out.push_back(baseOf(spec, axis, c));
+      return out;
+    }
+  return {spec.base};
+}
+
+}  // namespace
+
+std::vector<BatchRun> expandBatch(const BatchSpec& spec) {
+  std::vector<BatchRun> runs(1);
+  runs[0].base = spec.base;
+  for (const BatchAxis& axis : spec.axes) {
+    std::vector<BatchRun> next;
+    for (const BatchRun& r : runs)
+      for (std::size_t c = 0; c < axis.labels.size(); ++c) {
+        BatchRun n = r;
+        n.labels.push_back(axis.labels[c]);
+        if (!axis.bases[c].empty()) n.base = axis.bases[c];
+        n.overrides.insert(n.overrides.end(), axis.overrides[c].begin(), axis.overrides[c].end());
+        next.push_back(std::move(n));
+      }
+    runs = std::move(next);
+  }
+  if (!spec.seeds.empty()) {
+    std::vector<BatchRun> seeded;
+    for (const BatchRun& r : runs)
+      for (std::int64_t s : spec.seeds) {
+        BatchRun n = r;
+        n.seed = s;
+        n.overrides.push_back(spec.seed_path + "=" + std::to_string(s));
+        seeded.push_back(std::move(n));
+      }
+    runs = std::move(seeded);
+  }
+  for (std::size_t i = 0; i < runs.size(); ++i) runs[i].index = i;
+  return runs;
+}
+
+std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& registry) {
+  std::vector<Diagnostic> out;
+  std::set<std::string> seen;  // a problem that several choices share, once
+  auto report = [&](const SourceLoc& at, const std::string& who, const PipelineLoad& l) {
+    for (const Diagnostic& d : l.errors)
+      if (seen.insert(d.str()).second) out.push_back({at, who + d.str()});
+  };
+  auto choice = [](const BatchAxis& axis, std::size_t c, const std::string& with = "") {
+    return "axis '" + axis.name + "', choice '" + axis.labels[c] + "'" + (with.empty() ? "" : " with " + with) + ": ";
+  };
+  // Each base as it is first: the top-level one's problems at their own place, an alternative's
+  // own at its axis; a broken file is reported once, not once per choice.
+  const std::vector<std::string> bases = basesInUse(spec);
+  if (std::find(bases.begin(), bases.end(), spec.base) != bases.end())
+    for (const Diagnostic& d : loadPipelineFile(spec.base, registry).errors) out.push_back(d);
+  for (const BatchAxis& axis : spec.axes)
+    for (std::size_t c = 0; c < axis.labels.size(); ++c)
+      if (!axis.bases[c].empty()) report(axis.loc, choice(axis, c), loadPipelineFile(axis.bases[c], registry));
+  if (!out.empty()) return out;
+  // Each axis choice with the seed override, against every base its runs load: a problem names
+  // its axis and label (and the base, where there are several).
+  std::vector<std::string> seed;
+  if (!spec.seeds.empty()) seed.push_back(spec.seed_path + "=" + std::to_string(spec.seeds.front()));
+  for (const BatchAxis& axis : spec.axes)
+    for (std::size_t c = 0; c < axis.labels.size(); ++c) {
+      std::vector<std::string> o = axis.overrides[c];
+      o.insert(o.end(), seed.begin(), seed.end());
+      if (namesBases(axis)) report(axis.loc, choice(axis, c), loadPipelineFile(baseOf(spec, axis, c), registry, o));
+      else
+        for (const std::string& b : bases) report(axis.loc, choice(axis, c, bases.size() > 1 ? b : ""), loadPipelineFile(b, registry, o));
+    }
+  if (spec.axes.empty() && !seed.empty()) report(spec.repeat_loc, "repeat: ", loadPipelineFile(spec.base, registry, seed));
+  return out;
+}
+
+double metricOf(const RunResult& r, const std::string& metric) {
+  const auto dot = metric.find('.');
+  const std::string head = metric.substr(0, dot), rest = metric.substr(dot + 1);
+  if (head == "stats") {
+    const RunStats& s = r.stats;
+    if (rest == "frames") return static_cast<double>(s.frames);
+    if (rest == "wall_s") return s.wall_s;
+    if (rest == "frames_per_s") return s.frames_per_s;
+    if (rest == "dropped_frames") return static_cast<double>(s.dropped_frames);
+    const auto d2 = rest.find('.');
+    if (d2 == std::string::npos) return NAN;
+    const std::string stage = rest.substr(0, d2), key = rest.substr(d2 + 1);
+    for (const StageStats& st : s.stages)
+      if (st.name == stage) {
+        if (key == "frames") return static_cast<double>(st.frames);
+        if (key == "mean_us") return st.mean_us;
+        if (key == "p50_us") return st.p50_us;
+        if (key == "p99_us") return st.p99_us;
+        if (key == "max_us") return st.max_us;
+        if (key == "busy_s") return st.busy_s;
+      }
+    return NAN;
+  }
+  for (const StageStats& st : r.stats.stages)
+    if (st.name == head)
+      for (const auto& [k, v] : st.summary)
+        if (k == rest) return v;
+  return NAN;
+}
+
+std::string batchLogPath(const BatchSpec& spec, const BatchRun& run) {
+  char name[32];
+  std::snprintf(name, sizeof name, "run-%04zu.log", run.index);
+  return (fs::path(spec.output) / "logs" / name).string();
+}
+
+BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options) {
+  BatchResult out;
+  out.run = run;
+  out.metrics.assign(spec.metrics.size(), NAN);
+  const auto t0 = std::chrono::steady_clock::now();
+  // A log per run: the lines of runs in parallel do not interleave, and each run's can be read
+  // on its own afterwards.
+  const std::string log_path = batchLogPath(spec, run);
+  fs::create_directories(fs::path(log_path).parent_path());
+  const std::shared_ptr<LogSink> log = fileLogSink(log_path);
+  const PipelineLoad l = loadPipelineFile(run.base, registry, run.overrides);
+  if (!l.ok()) {
+    out.status = "invalid", out.error = l.errors.empty() ? "does not load" : l.errors.front().str();
+    for (const Diagnostic& d : l.errors) Logger(log, options.log_level, "batch").error(d.str());
+    return out;
+  }
+  Engine engine(*l.pipeline, EngineOptions{log, options.log_level});
+  const RunResult r = engine.run(options.stop_request);
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  switch (r.status) {
+    case RunStatus::Completed: out.status = "ok"; break;
+    case RunStatus::TaskFailed: out.status = "failed", out.error = "the task failed: " + r.error; break;
+    case RunStatus::Failed: out.status = "failed", out.error = r.error; break;
+    case RunStatus::Interrupted: out.status = "interrupted"; break;
+  }
+  for (std::size_t i = 0; i < spec.metrics.size(); ++i) out.metrics[i] = metricOf(r, spec.metrics[i]);
+  return out;
+}
+
+namespace {
+
+std::string resultsHeader(const BatchSpec& spec) {
+  std::string h = "run";
+  for (const BatchAxis& a : spec.axes) h += "," + csvField(a.name);
+  h += ",seed";
+  for (const std::string& m : spec.metrics) h += "," + csvField(m);
+  return h + ",status,error,wall_s";
+}
+
+std::string resultsRow(const BatchResult& r) {
+  std::string row = std::to_string(r.run.index);
+  for (const std::string& l : r.run.labels) row += "," + csvField(l);
+  row += "," + (r.run.seed ? std::to_string(*r.run.seed) : std::string());
+  for (double m : r.metrics) row += "," + number(m);
+  return row + "," + r.status + "," + csvField(r.error) + "," + number(r.wall_s);
+}
+
+/// The results already in results.csv (for --resume), by run key; the header must match.
+std::map<std::string, BatchResult> readResults(const BatchSpec& spec, const std::string& path) {
+  std::map<std::string, BatchResult> out;
+  std::ifstream in(path);
+  std::string line;
+  if (!std::getline(in, line)) return out;
+  if (line != resultsHeader(spec))
+    throw std::runtime_error(path + " was written by a different batch (its header differs): move it away or run without --resume");
+  const std::size_t axes = spec.axes.size(), metrics = spec.metrics.size();
+  while (std::getline(in, line)) {
+    const auto f = csvSplit(line);
+    if (f.size() != 1 + axes + 1 + metrics + 3) continue;  // a row cut short by a crash: run it again
+    BatchResult r;
+    r.run.index = std::stoul(f[0]);
+    r.run.labels.assign(f.begin() + 1, f.begin() + 1 + static_cast<long>(axes));
+    if (!f[1 + axes].empty()) r.run.seed = std::stoll(f[1 + axes]);
+    for (std::size_t m = 0; m < metrics; ++m) {
+      const std::string& v = f[2 + axes + m];
+      r.metrics.push_back(v.empty() ? NAN : std::stod(v));
+    }
+    r.status = f[2 + axes + metrics], r.error = f[3 + axes + metrics];
+    r.wall_s = f[4 + axes + metrics].empty() ? 0 : std::stod(f[4 + axes + metrics]);
+    out[r.run.key()] = r;
+  }
+  return out;
+}
+
+struct VariantStats {
+  std::vector<std::string> labels;
+  int runs = 0, ok = 0;
+  std::vector<std::vector<double>> values;  // per metric, over the ok runs
+};
+
+std::vector<VariantStats> summarize(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  std::vector<VariantStats> out;
+  std::map<std::vector<std::string>, std::size_t> at;
+  for (const BatchResult& r : results) {
+    auto [it, added] = at.try_emplace(r.run.labels, out.size());
+    if (added) out.push_back({r.run.labels, 0, 0, std::vector<std::vector<double>>(spec.metrics.size())});
+    VariantStats& v = out[it->second];
+    ++v.runs;
+    if (r.status != "ok") continue;
+    ++v.ok;
+    for (std::size_t m = 0; m < spec.metrics.size(); ++m)
+      if (!std::isnan(r.metrics[m])) v.values[m].push_back(r.metrics[m]);
+  }
+  return out;
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / static_cast<double>(v.size());
+}
+double stddev(const std::vector<double>& v) {
+  if (v.size() < 2) return NAN;
+  const double m = mean(v);
+  double s = 0;
+  for (double x : v) s += (x - m) * (x - m);
+  return std::sqrt(s / static_cast<double>(v.size() - 1));
+}
+
+}  // namespace
+
+namespace {
+
+/// The combinations of this shard that results.csv does not have yet.
+std::vector<BatchRun> runsToDo(const BatchSpec& spec, const BatchOptions& options, const std::map<std::string, BatchResult>& done) {
+  std::vector<BatchRun> todo;
+  for (const BatchRun& r : expandBatch(spec))
+    if (static_cast<int>(r.index % static_cast<std::size_t>(options.shard_count)) == options.shard_index && !done.count(r.key()))
+      todo.push_back(r);
+  return todo;
+}
+
+bool stopRequested(const BatchOptions& options) { return options.stop_request && options.stop_request->load(); }
+
+/// run(0) ... run(n - 1), options.jobs at a time, on a oneTBB arena of their own.
+void inParallel(std::size_t n, const BatchOptions& options, const std::function<void(std::size_t)>& run) {
+  const std::size_t jobs = static_cast<std::size_t>(std::max(1, options.jobs));
+  // One thread more than runs: the engine's realtime source waits inside its graph's input node
+  // for room in the graph, and with each run's own thread isolated in its run, a thread that is
+  // in no run must be there to take the rest of that run's frame. More jobs than cores is fine
+  // (runs that wait on a realtime clock): the pool grows past a thread per core while the batch runs.
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism,
+                                    std::max(jobs + 1, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+  tbb::task_arena arena(static_cast<int>(jobs + 1));
+  std::size_t next = 0;
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        jobs,  // runs at a time
+        tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
+                                            [&](tbb::flow_control& fc) -> std::size_t {
+                                              if (next == n || stopRequested(options)) fc.stop();
+                                              return next++;  // ignored after stop()
+                                            }) &
+            tbb::make_filter<std::size_t, void>(tbb::filter_mode::parallel, [&](std::size_t i) {
+              // Isolated: a thread that waits in this run's flow graph takes only this run's
+              // tasks, never a whole other run, which would hold this one up until that one ended.
+              tbb::this_task_arena::isolate([&] { run(i); });
+            }));
+  });
+}
+
+}  // namespace
+
+std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
+  fs::create_directories(spec.output);
+  const std::string results_path = (fs::path(spec.output) / "results.csv").string();
+  std::map<std::string, BatchResult> done;
+  if (options.resume) done = readResults(spec, results_path);
+  const std::vector<BatchRun> todo = runsToDo(spec, options, done);
+  const bool append = options.resume && !done.empty();
+  std::ofstream csv(results_path, append ? std::ios::app : std::ios::trunc);
+  if (!csv) throw std::runtime_error("cannot write " + results_path);
+  if (!append) csv << resultsHeader(spec) << "\n" << std::flush;
+
+  std::vector<BatchResult> results;
+  for (const auto& [k, r] : done) results.push_back(r);
+  std::mutex mutex;
+  std::size_t finished = 0;
+  auto runOne = [&](const BatchRun& run) {
+    if (stopRequested(options)) return;
+    BatchResult r;
+    try {
+      r = runBatchOne(spec, run, registry, options);
+    } catch (const std::exception& e) {
+      r.run = run, r.status = "failed", r.error = e.what(), r.metrics.assign(spec.metrics.size(), NAN);
+    }
+    if (r.status == "interrupted") return;  // not recorded: --resume runs it again
+    std::lock_guard lock(mutex);
+    csv << resultsRow(r) << "\n" << std::flush;  // a crash loses at most the runs in progress
+    results.push_back(std::move(r));
+    if (options.progress) options.progress(results.back(), ++finished, todo.size());
+  };
+  inParallel(todo.size(), options, [&](std::size_t i) { runOne(todo[i]); });
+  std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  writeBatchSummary(spec, results);
+  return results;
+}
+
+void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  std::ofstream summary((fs::path(spec.output) / "summary.csv").string());
+  summary << "variant";
+  for (const BatchAxis& a : spec.axes) summary << "," << csvField(a.name);
+  summary << ",runs,ok";
+  for (const std::string& m : spec.metrics)
+    for (const char* s : {"median", "p90", "mean", "std"}) summary << "," << csvField(m + "." + s);
+  summary << "\n";
+  const std::vector<VariantStats> variants = summarize(spec, results);
+  for (std::size_t v = 0; v < variants.size(); ++v) {
+    summary << v;
+    for (const std::string& l : variants[v].labels) summary << "," << csvField(l);
+    summary << "," << variants[v].runs << "," << variants[v].ok;
+    for (const auto& values : variants[v].values)
+      summary << "," << number(percentile(values, 0.5)) << "," << number(percentile(values, 0.9)) << "," << number(mean(values)) << ","
+              << number(stddev(values));
+    summary << "\n";
+  }
+}
+
+std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv) {
+  std::vector<BatchResult> out;
+  for (auto& [key, r] : readResults(spec, results_csv)) out.push_back(r);
+  std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  return out;
+}
+
+std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vector<std::string>& results_csvs) {
+  std::map<std::string, BatchResult> all;
+  for (const std::string& path : results_csvs) {
+    if (!fs::exists(path)) throw std::runtime_error("no such file: " + path);
+    for (auto& [key, r] : readResults(spec, path)) all[key] = r;
+  }
+  std::vector<BatchResult> out;
+  for (auto& [key, r] : all) out.push_back(r);
+  std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  fs::create_directories(spec.output);
+  std::ofstream csv((fs::path(spec.output) / "results.csv").string());
+  csv << resultsHeader(spec) << "\n";
+  for (const BatchResult& r : out) csv << resultsRow(r) << "\n";
+  if (!csv) throw std::runtime_error("cannot write " + (fs::path(spec.output) / "results.csv").string());
+  writeBatchSummary(spec, out);
+  return out;
+}
+
+std::string batchSummaryTable(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  const std::vector<VariantStats> variants = summarize(spec, results);
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::string> head;
+  for (const BatchAxis& a : spec.axes) head.push_back(a.name);
+  head.push_back("ok");
+  for (const std::string& m : spec.metrics) head.push_back(m + ": median, p90 (mean ± std)");
+  rows.push_back(head);
+  for (const VariantStats& v : variants) {
+    std::vector<std::string> row = v.labels;
+    row.push_back(std::to_string(v.ok) + "/" + std::to_string(v.runs));
+    for (const auto& values : v.values) {
+      char b[96];
+      if (values.empty()) std::snprintf(b, sizeof b, "-");
+      else if (values.size() == 1) std::snprintf(b, sizeof b, "%.4g", values[0]);
+      else
+        std::snprintf(b, sizeof b, "%.4g, %.4g (%.4g ± %.2g)", percentile(values, 0.5), percentile(values, 0.9), mean(values),
+                      stddev(values));
+      row.push_back(b);
+    }
+    rows.push_back(row);
+  }
+  std::vector<std::size_t> width(head.size(), 0);
+  for (const auto& r : rows)
+    for (std::size_t c = 0; c < r.size(); ++c) width[c] = std::max(width[c], r[c].size());
+  std::string out;
+  for (const auto& r : rows) {
+    for (std::size_t c = 0; c < r.size(); ++c) out += r[c] + std::string(width[c] - r[c].size() + 2, ' ');
+    out += "\n";
+  }
+  return out;
+}
+
+}  // namespace rhecs
