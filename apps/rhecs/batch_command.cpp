@@ -126,7 +126,8 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   const std::vector<BatchResult> results = runBatch(*spec, registry, options);
   printTableAndPlots(*spec, results);
   const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
-  std::cout << results.size() << " runs, " << failed << " failed; " << spec->output
+  const auto tasks = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status == "task failed"; });
+  std::cout << results.size() << " runs, " << failed << " failed (" << tasks << " of them their task); " << spec->output
             << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
   if (!guard.interrupted()) return kOk;
   std::cerr << "rhecs: interrupted; the runs not in results.csv run with --resume\n";

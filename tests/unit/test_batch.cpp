@@ -305,7 +305,7 @@ TEST(Batch, EachBaseAndEachChoiceIsCheckedAgainstTheBasesItRuns) {
   EXPECT_NE(bad.errors[1].message.find("missing 'base'"), std::string::npos) << bad.errors[1].message;
 }
 
-TEST(Batch, ATaskThatFailsIsRecordedAsFailedWithItsReason) {
+TEST(Batch, ATaskThatFailsIsRecordedAsFailedWithItsReasonAndCountsInTheSummary) {
   const std::string path = writeBatch("batch_task", R"(base: base.yaml
 vary:
   - { name: fail_at, path: stages.task.params.fail_at, values: [-1, 4] }
@@ -319,14 +319,18 @@ output: out
   ASSERT_EQ(results.size(), 2u);
   EXPECT_EQ(results[0].status, "ok");
   EXPECT_EQ(results[0].metrics[0], 20);
-  EXPECT_EQ(results[1].status, "failed");
-  EXPECT_EQ(results[1].error, "the task failed: stage 'task' (test.task), frame 4: the target was lost at frame 4");
+  EXPECT_EQ(results[1].status, "task failed");
+  EXPECT_EQ(results[1].error, "stage 'task' (test.task), frame 4: the target was lost at frame 4");
   EXPECT_EQ(results[1].metrics[0], 5);  // frames 0..4 entered the graph, no new one after the failure
   const auto rows = linesOf(fs::path(spec.output) / "results.csv");
   ASSERT_EQ(rows.size(), 3u);
   // run, fail_at, seed (none), stats.frames, status, error (quoted: it has a comma), wall_s
   EXPECT_EQ(rows[2].substr(0, rows[2].rfind(',')),
-            "1,4,,5,failed,\"the task failed: stage 'task' (test.task), frame 4: the target was lost at frame 4\"");
+            "1,4,,5,task failed,\"stage 'task' (test.task), frame 4: the target was lost at frame 4\"");
+  // The failed task's run is a measurement: its frames are in its variant's summary (n = 1, ok = 0).
+  const auto summary = linesOf(fs::path(spec.output) / "summary.csv");
+  ASSERT_EQ(summary.size(), 3u);
+  EXPECT_EQ(summary[2], "1,4,1,0,5,5,5,");  // variant, fail_at, runs, ok, median, p90, mean, std (one value: none)
 }
 
 TEST(Batch, EachRunLogsIntoItsOwnFileAtTheLevelAsked) {

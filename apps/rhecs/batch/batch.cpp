@@ -393,7 +393,7 @@ BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Regist
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   switch (r.status) {
     case RunStatus::Completed: out.status = "ok"; break;
-    case RunStatus::TaskFailed: out.status = "failed", out.error = "the task failed: " + r.error; break;
+    case RunStatus::TaskFailed: out.status = "task failed", out.error = r.error; break;
     case RunStatus::Failed: out.status = "failed", out.error = r.error; break;
     case RunStatus::Interrupted: out.status = "interrupted"; break;
   }
@@ -449,7 +449,7 @@ std::map<std::string, BatchResult> readResults(const BatchSpec& spec, const std:
 struct VariantStats {
   std::vector<std::string> labels;
   int runs = 0, ok = 0;
-  std::vector<std::vector<double>> values;  // per metric, over the ok runs
+  std::vector<std::vector<double>> values;  // per metric, over the measured runs (ok or task failed)
 };
 
 std::vector<VariantStats> summarize(const BatchSpec& spec, const std::vector<BatchResult>& results) {
@@ -460,8 +460,8 @@ std::vector<VariantStats> summarize(const BatchSpec& spec, const std::vector<Bat
     if (added) out.push_back({r.run.labels, 0, 0, std::vector<std::vector<double>>(spec.metrics.size())});
     VariantStats& v = out[it->second];
     ++v.runs;
-    if (r.status != "ok") continue;
-    ++v.ok;
+    v.ok += r.status == "ok";
+    if (!r.measured()) continue;
     for (std::size_t m = 0; m < spec.metrics.size(); ++m)
       if (!std::isnan(r.metrics[m])) v.values[m].push_back(r.metrics[m]);
   }

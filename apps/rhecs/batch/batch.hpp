@@ -96,12 +96,16 @@ std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& regist
 
 struct BatchResult {
   BatchRun run;
-  /// "ok", "failed" (the run or its task failed; error says why), "invalid" (did not load) or
-  /// "interrupted" (stopped by a stop request: not written to results.csv, so --resume runs it)
+  /// "ok", "task failed" (the run did what a run does, and its task failed: a result, error says
+  /// why), "failed" (a stage or the engine failed), "invalid" (did not load) or "interrupted"
+  /// (stopped by a stop request: not written to results.csv, so --resume runs it)
   std::string status;
   std::string error;
   std::vector<double> metrics;  ///< per spec.metrics; NaN where the run did not report it
   double wall_s = 0;
+  /// Its metrics are a measurement (it ran to its end, its task done or not): summaries and
+  /// plots count them, so that a success rate over the seeds counts the failures.
+  bool measured() const { return status == "ok" || status == "task failed"; }
 };
 
 /// A metric from a finished run: "STAGE.KEY" (the stage's summary), "stats.KEY" (frames,

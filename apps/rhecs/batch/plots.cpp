@@ -39,7 +39,7 @@ Variants byVariant(const std::vector<BatchResult>& results, std::size_t m) {
   for (const BatchResult& r : results) {
     auto [it, added] = index.try_emplace(r.run.labels, out.size());
     if (added) out.push_back({r.run.labels, {}});
-    if (r.status == "ok" && !std::isnan(r.metrics[m])) out[it->second].second.push_back(r.metrics[m]);
+    if (r.measured() && !std::isnan(r.metrics[m])) out[it->second].second.push_back(r.metrics[m]);
   }
   return out;
 }
