@@ -32,7 +32,8 @@ class Reach : public Sequencer {
   }
 
   Metrics summary() const override {
-    return {{"success", arrived_frame_ >= 0 ? 1.0 : 0.0}, {"frames_to_arrive", arrived_frame_}};
+    if (arrived_frame_ < 0) return {{"success", 0.0}};  // no frames_to_arrive: a batch's median is over arrivals
+    return {{"success", 1.0}, {"frames_to_arrive", arrived_frame_}};
   }
 
  private:
