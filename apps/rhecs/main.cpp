@@ -49,17 +49,18 @@ int writeStatsFile(const std::string& path, const rhecs::RunResult& result) {
 }
 
 int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p, const LogOptions& log) {
-  // From here on Ctrl-C stops cleanly, even while plugins load: the run then ends at once.
+  // From here on Ctrl-C and SIGTERM stop cleanly, even while plugins load: the run then ends at once.
   rhecs::InterruptGuard guard;
   rhecs::Registry registry;
   auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
-  std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly" << std::endl;
+  std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly, a second Ctrl-C at once"
+            << std::endl;
   // The engine, its stages and their loggers are gone before the outcome is printed: nothing they
   // say can come after it.
   const rhecs::RunResult result = [&] {
     rhecs::Engine engine(*pipeline, rhecs::EngineOptions{nullptr, log.level()});  // its lines: stderr
-    return engine.run(&guard.flag());
+    return engine.run(&guard.flag(), &guard.urgentFlag());
   }();
   std::cout << result.stats.table() << std::flush;
   const int stats_written = writeStatsFile(p.stats_file, result);
@@ -67,8 +68,10 @@ int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p
   switch (result.status) {
     case rhecs::RunStatus::Completed: return stats_written;
     case rhecs::RunStatus::Interrupted:
-      std::cerr << "rhecs: interrupted after " << result.stats.frames << " frames; devices stopped safely\n";
-      return kInterrupted;
+      std::cerr << "rhecs: interrupted by " << rhecs::InterruptGuard::signalName(guard.signal()) << " after "
+                << result.stats.frames << " frames" << (guard.urgentFlag() ? " (a second signal: the frames in flight cut short)" : "")
+                << "; devices stopped safely\n";
+      return guard.signal() ? guard.exitCode() : kInterrupted;
     case rhecs::RunStatus::TaskFailed:
       std::cerr << "rhecs: the task failed: " << result.error << "\n";
       return kRunFailed;

@@ -157,6 +157,7 @@ struct Engine::Impl {
   bool task_failed = false;  // under fail_mutex; `error` holds the reason
   flow::graph* graph = nullptr;
   const std::atomic<bool>* stop_request = nullptr;
+  const std::atomic<bool>* abort_request = nullptr;
   std::atomic<bool> interrupted{false};
   std::atomic<int> in_flight{0};
   std::atomic<bool> source_ended{false};
@@ -189,8 +190,16 @@ struct Engine::Impl {
     source_ended = true;
   }
 
+  /// A stop at once: frames in flight go on empty, no stage starts on them.
+  bool abortRequested() {
+    if (!abort_request || !abort_request->load(std::memory_order_relaxed)) return false;
+    interrupted = true;
+    return true;
+  }
+
   bool stopRequested() {
     if (failed.load(std::memory_order_relaxed)) return true;
+    if (abortRequested()) return true;
     if (stop_request && stop_request->load(std::memory_order_relaxed)) {
       interrupted = true;
       return true;
@@ -216,7 +225,7 @@ struct Engine::Impl {
   /// Runs a stage on one frame; never throws.
   Msg runStage(StageRuntime& rt, const Msg& head, const Msg* const* ups, bool* end_of_stream = nullptr) {
     Msg out{head.seq, head.index, head.time_s, head.started, nullptr};
-    if (failed.load(std::memory_order_relaxed)) return out;
+    if (failed.load(std::memory_order_relaxed) || abortRequested()) return out;
     const Packet* inputs[kMaxInputs];
     std::shared_ptr<const std::vector<Packet>> fed_back[kMaxInputs];  // held while the stage runs
     const auto& ins = rt.contract->inputs();
@@ -332,8 +341,8 @@ struct Engine::Impl {
     }
   }
 
-  RunResult run(const std::atomic<bool>* stop) {
-    stop_request = stop;
+  RunResult run(const std::atomic<bool>* stop, const std::atomic<bool>* abort) {
+    stop_request = stop, abort_request = abort;
     const auto wall0 = Clock::now();
     if (createAll()) {
       try {
@@ -530,9 +539,9 @@ std::string_view toString(RunStatus status) {
 Engine::Engine(const Pipeline& pipeline, EngineOptions options) : pipeline_(pipeline), options_(std::move(options)) {}
 Engine::~Engine() = default;
 
-RunResult Engine::run(const std::atomic<bool>* stop_request) {
+RunResult Engine::run(const std::atomic<bool>* stop_request, const std::atomic<bool>* abort_request) {
   impl_ = std::make_unique<Impl>(pipeline_, options_);  // each run starts from fresh stages
-  return impl_->run(stop_request);
+  return impl_->run(stop_request, abort_request);
 }
 
 }  // namespace rhecs

@@ -136,7 +136,12 @@ Spec parse(const std::string& yaml_text, const std::string& file, std::vector<Di
   spec.root_loc = {file, 1, 1};
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
+    const std::vector<YAML::Node> documents = YAML::LoadAll(yaml_text);
+    if (documents.size() > 1) {
+      errors.push_back({locOf(documents[1], file), "a pipeline file holds one YAML document; a second one begins here (after '---')"});
+      return spec;
+    }
+    if (!documents.empty()) root = documents[0];
   } catch (const YAML::Exception& e) {
     SourceLoc l{file, e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0};
     errors.push_back({l, "malformed YAML: " + e.msg});

@@ -214,8 +214,10 @@ RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
                                  text::didYouMean(got, {"simulated", "realtime"}));
       }
     } else if (e.key == "rate_hz") {
-      if (n.IsScalar() && Checker::parseDouble(n.Scalar(), d) && d > 0 && d <= 100000) r.rate_hz = d;
-      else c.error(e.value.loc, "run.rate_hz expects a number in (0, 100000] Hz, got " + Checker::describe(n));
+      // A frame at least every 1000 s: the clock's arithmetic (frame × period in nanoseconds) then
+      // stays far from overflow for any run a machine can do.
+      if (n.IsScalar() && Checker::parseDouble(n.Scalar(), d) && d >= 0.001 && d <= 100000) r.rate_hz = d;
+      else c.error(e.value.loc, "run.rate_hz expects a number in [0.001, 100000] Hz, got " + Checker::describe(n));
     } else {
       c.error(e.key_loc, "unknown run option '" + e.key + "'; valid: " + text::join(keys) + text::didYouMean(e.key, keys));
     }

@@ -46,8 +46,10 @@ class Engine {
 
   /// Creates the resources and stages, runs the graph to the end, then calls safeStop() (on a
   /// failure or interruption) and close() on every stage and resource. `stop_request`, when
-  /// given, is polled before each frame (the SIGINT flag): the run then drains and stops.
-  RunResult run(const std::atomic<bool>* stop_request = nullptr);
+  /// given, is polled before each frame (the first signal): the run then drains and stops.
+  /// `abort_request` (the second signal) cuts the frames in flight short: no stage starts on
+  /// them once it is set. Either ends the run Interrupted.
+  RunResult run(const std::atomic<bool>* stop_request = nullptr, const std::atomic<bool>* abort_request = nullptr);
 
  private:
   struct Impl;

@@ -3,16 +3,28 @@
 
 namespace rhecs {
 
-/// While alive, SIGINT (Ctrl-C) sets a flag instead of killing the process, so a run can stop
-/// cleanly. A second Ctrl-C kills as usual.
+/// While alive, SIGINT (Ctrl-C) and SIGTERM (Slurm, systemd, docker stop) set flags instead of
+/// killing the process, so that a run stops cleanly. The first asks for a stop: no new frame (or
+/// batch run) starts, those in flight finish, every device is stopped safely. The second asks
+/// for a stop at once: frames in flight are cut short (each stage finishes the call it is in),
+/// devices are still stopped safely. A third kills as usual.
 class InterruptGuard {
  public:
   InterruptGuard();
   ~InterruptGuard();
   InterruptGuard(const InterruptGuard&) = delete;
   InterruptGuard& operator=(const InterruptGuard&) = delete;
+  /// A stop was asked (the first signal).
   const std::atomic<bool>& flag() const;
+  /// A stop at once was asked (the second signal).
+  const std::atomic<bool>& urgentFlag() const;
   bool interrupted() const { return flag().load(); }
+  /// The first signal received (SIGINT or SIGTERM); 0 when none.
+  int signal() const;
+  /// The exit status a process stopped by it reports: 128 + the signal (130, 143).
+  int exitCode() const { return 128 + signal(); }
+  /// "SIGINT", "SIGTERM".
+  static const char* signalName(int signal);
 };
 
 }  // namespace rhecs
