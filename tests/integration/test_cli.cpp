@@ -48,9 +48,11 @@ fs::path writeFile(const std::string& name, const std::string& text) {
   return p;
 }
 
-/// Runs the rhecs tool with args; `interrupt_after_ms` > 0 sends SIGINT that long after `started`
-/// is on its stderr. Fails the test (and kills the child) if it has not ended within 30 s.
-Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0, const std::string& started = "rhecs: running ") {
+/// Runs the rhecs tool with args; `interrupt_after_ms` > 0 sends `signals` (SIGINT), 20 ms apart,
+/// that long after `started` is on its stderr. Fails the test (and kills the child) if it has not
+/// ended within 30 s.
+Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0, const std::string& started = "rhecs: running ",
+               const std::vector<int>& signals = {SIGINT}) {
   static int counter = 0;
   fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
   posix_spawn_file_actions_t actions;
@@ -78,7 +80,10 @@ Result runTool(std::vector<std::string> args, int interrupt_after_ms = 0, const 
     if (interrupt_after_ms > 0 && !interrupted && !seen_start && slurp(err).find(started) != std::string::npos)
       seen_start = std::chrono::steady_clock::now();
     if (seen_start && !interrupted && std::chrono::steady_clock::now() - *seen_start > std::chrono::milliseconds(interrupt_after_ms)) {
-      kill(pid, SIGINT);
+      for (std::size_t i = 0; i < signals.size(); ++i) {
+        if (i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        kill(pid, signals[i]);
+      }
       interrupted = true;
     }
     if (elapsed > std::chrono::seconds(30)) {
@@ -169,8 +174,20 @@ run: { frames: 0, clock: realtime, rate_hz: 100 }
 )");
   Result r = runTool({"run", p.string(), kTestPlugins}, 200);
   EXPECT_EQ(r.exit_code, 130) << r.err;
-  EXPECT_NE(r.err.find("interrupted after"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rhecs: interrupted by SIGINT after"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("devices stopped safely"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("frames in"), std::string::npos) << "the statistics are still printed";
+  // SIGTERM (Slurm, systemd, docker stop) is a clean stop too, exit 128 + 15.
+  Result term = runTool({"run", p.string(), kTestPlugins}, 200, "rhecs: running ", {SIGTERM});
+  EXPECT_EQ(term.exit_code, 143) << term.err;
+  EXPECT_NE(term.err.find("rhecs: interrupted by SIGTERM after"), std::string::npos) << term.err;
+  // A second signal stops at once, still stopping the devices; the exit status is the first's.
+  // Both arrive while the first frame's source is busy (2 s), so the run is still there for them.
+  Result twice = runTool({"run", p.string(), kTestPlugins, "--set", "stages.src.params.spin_us=2000000"}, 200,
+                         "rhecs: running ", {SIGTERM, SIGINT});
+  EXPECT_EQ(twice.exit_code, 143) << twice.err;
+  EXPECT_NE(twice.err.find("(a second signal: the frames in flight cut short); devices stopped safely"), std::string::npos)
+      << twice.err;
 }
 
 TEST(Cli, DescribeShowsPortsAndParameters) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <future>
 #include <mutex>
+#include <thread>
 #include <nlohmann/json.hpp>
 
 #include "helpers.hpp"
@@ -476,4 +477,36 @@ TEST(Percentile, LinearBetweenOrderStatistics) {
   EXPECT_DOUBLE_EQ(percentile({5, 5, 5, 1}, 0.5), 5);  // ties: h = 1.5 between 5 and 5
   EXPECT_TRUE(std::isnan(percentile({}, 0.5)));
   EXPECT_TRUE(std::isnan(percentile(v, NAN)));
+}
+
+TEST(Engine, AStopLetsTheFrameInFlightFinishAndAnAbortCutsItShort) {
+  // src → slow (sleeps up to 20 ms) → sink, one frame at a time; the flags are set while frames run.
+  const char* yaml = R"(stages:
+  src:  { type: test.source }
+  slow: { type: test.delay, in: { in: src.value }, params: { max_delay_us: 20000 } }
+  sink: { type: test.sink, in: { in: slow.out } }
+run: { frames: 0 }
+)";
+  auto l = loadText(yaml);
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  for (const bool abort : {false, true}) {
+    std::atomic<bool> stop{false}, cut{false};
+    Probe::get().reset();
+    rhecs::Engine engine(*l.pipeline);
+    std::thread signaller([&] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(150));
+      stop = true;
+      if (abort) cut = true;
+    });
+    const RunResult r = engine.run(&stop, &cut);
+    signaller.join();
+    EXPECT_EQ(r.status, RunStatus::Interrupted) << abort;
+    const auto src = Probe::get().order("src").size(), sink = Probe::get().order("sink").size();
+    ASSERT_GT(src, 2u);
+    // A stop drains: every frame that left the source reaches the sink. An abort skips the
+    // stages after the one that was running: the last frame never reaches the sink.
+    if (abort) EXPECT_EQ(sink + 1, src);
+    else EXPECT_EQ(sink, src);
+    EXPECT_TRUE(contains(Probe::get().events(), "safeStop:sink")) << abort;
+  }
 }

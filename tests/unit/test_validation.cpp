@@ -560,3 +560,18 @@ TEST(Validation, AMergeWithABadCountReportsOnlyTheCount) {
   ASSERT_EQ(l.errors.size(), 1u) << allErrors(l);
   EXPECT_TRUE(hasError(l, 4, 73, "parameter 'inputs' of stage 'all' (vision.merge): 0 is out of range [1, 16]"));
 }
+
+TEST(Validation, TheFrameRateHasARangeTheClockCanKeep) {
+  // 1e-300 Hz once overflowed the realtime clock's frame × period arithmetic (UBSan).
+  auto tiny = loadText(kValid, {"run.rate_hz=1e-300"});
+  ASSERT_EQ(tiny.errors.size(), 1u) << allErrors(tiny);
+  EXPECT_NE(tiny.errors[0].message.find("run.rate_hz expects a number in [0.001, 100000] Hz, got '1e-300'"), std::string::npos);
+  EXPECT_TRUE(loadText(kValid, {"run.rate_hz=0.001", "run.clock=realtime"}).ok());
+  EXPECT_FALSE(loadText(kValid, {"run.rate_hz=100001"}).ok());
+}
+
+TEST(Validation, ASecondYamlDocumentIsAnErrorAtItsStart) {
+  auto l = loadText(std::string(kValid) + "---\nstages: {}\n");
+  ASSERT_EQ(l.errors.size(), 1u) << allErrors(l);
+  EXPECT_TRUE(hasError(l, 8, 1, "a pipeline file holds one YAML document; a second one begins here"));
+}
