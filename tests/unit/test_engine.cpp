@@ -4,6 +4,7 @@
 #include <cmath>
 #include <future>
 #include <mutex>
+#include <random>
 #include <thread>
 #include <nlohmann/json.hpp>
 
@@ -370,14 +371,31 @@ TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
 }
 
 TEST(Latency, SummaryInterpolatesBetweenOrderStatistics) {
-  std::vector<float> s;
-  for (int i = 100; i >= 1; --i) s.push_back(static_cast<float>(i));
-  auto l = rhecs::summarizeLatencies(s);
-  EXPECT_DOUBLE_EQ(l.mean, 50.5);
-  // 1..100: h = q·99, so p50 is halfway between 50 and 51, p99 is 99 + 0.01·(100 − 99).
-  EXPECT_DOUBLE_EQ(l.p50, 50.5);
-  EXPECT_DOUBLE_EQ(l.p99, 99.01);
-  EXPECT_DOUBLE_EQ(l.max, 100);
+  rhecs::LatencyHistogram h;
+  for (int i = 100; i >= 1; --i) h.add(i);
+  auto l = h.summary();
+  EXPECT_DOUBLE_EQ(l.mean, 50.5);  // exact
+  EXPECT_DOUBLE_EQ(l.max, 100);    // exact
+  // 1..100: h = q·99, so p50 is halfway between 50 and 51, p99 is 99 + 0.01·(100 − 99); each
+  // order statistic is its 1 % bucket's centre, so within 0.5 %.
+  EXPECT_NEAR(l.p50, 50.5, 0.005 * 50.5);
+  EXPECT_NEAR(l.p99, 99.01, 0.005 * 99.01);
+}
+
+TEST(Latency, AMillionSamplesInFixedMemoryAgreeWithTheExactPercentiles) {
+  // Log-normal latencies (median 40 µs, a long tail), against percentile() of the samples.
+  std::mt19937_64 rng(7);
+  std::lognormal_distribution<double> dist(std::log(40.0), 0.8);
+  rhecs::LatencyHistogram h;
+  std::vector<double> all;
+  for (int i = 0; i < 1000000; ++i) all.push_back(dist(rng)), h.add(all.back());
+  EXPECT_EQ(h.count(), 1000000u);
+  for (double q : {0.01, 0.5, 0.9, 0.99, 0.999}) {
+    const double exact = rhecs::percentile(all, q);
+    EXPECT_NEAR(h.quantile(q), exact, 0.005 * exact) << q;
+  }
+  EXPECT_DOUBLE_EQ(h.quantile(1), *std::max_element(all.begin(), all.end()));
+  EXPECT_DOUBLE_EQ(h.quantile(0), *std::min_element(all.begin(), all.end()));
 }
 
 // ---- feedback edges ---------------------------------------------------------------------------

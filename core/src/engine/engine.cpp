@@ -138,7 +138,7 @@ struct StageRuntime {
   std::unique_ptr<GraphNode> node;
 
   std::mutex stats_mutex;
-  std::vector<float> latency_us;
+  LatencyHistogram latency_us;
   std::uint64_t frames = 0, skipped = 0;
   double busy_s = 0;
 };
@@ -163,7 +163,7 @@ struct Engine::Impl {
   std::atomic<bool> source_ended{false};
   std::atomic<std::uint64_t> entered{0};
   std::uint64_t dropped = 0;
-  std::vector<float> frame_latency_us;
+  LatencyHistogram frame_latency_us;
 
   Impl(const Pipeline& p, const EngineOptions& o)
       : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine") {}
@@ -263,7 +263,7 @@ struct Engine::Impl {
       std::lock_guard lock(rt.stats_mutex);
       ++rt.frames;
       rt.busy_s += dt;
-      rt.latency_us.push_back(static_cast<float>(dt * 1e6));
+      rt.latency_us.add(dt * 1e6);
     }
     if (!frame.taskFailure().empty()) failTask(rt, head.index, frame.taskFailure());
     if (end_of_stream) *end_of_stream = frame.isEndOfStream();
@@ -389,7 +389,7 @@ struct Engine::Impl {
     st.dropped_frames = dropped;
     st.wall_s = wall_s;
     st.frames_per_s = st.wall_s > 0 ? static_cast<double>(st.frames) / st.wall_s : 0;
-    LatencySummary fl = summarizeLatencies(std::move(frame_latency_us));
+    const LatencySummary fl = frame_latency_us.summary();
     st.frame_latency_p50_us = fl.p50;
     st.frame_latency_p99_us = fl.p99;
     for (auto& rt : stages) {
@@ -399,7 +399,7 @@ struct Engine::Impl {
       ss.frames = rt->frames;
       ss.skipped = rt->skipped;
       ss.busy_s = rt->busy_s;
-      LatencySummary l = summarizeLatencies(std::move(rt->latency_us));
+      const LatencySummary l = rt->latency_us.summary();
       ss.mean_us = l.mean, ss.p50_us = l.p50, ss.p99_us = l.p99, ss.max_us = l.max;
       try {
         ss.summary = rt->stage->summary();
@@ -514,7 +514,7 @@ struct Engine::Impl {
     flow::function_node<Msg, flow::continue_msg> done(g, flow::serial, [&](const Msg& m) {
       if (terminals > 1 && ++arrivals[m.seq] < terminals) return flow::continue_msg();
       if (terminals > 1) arrivals.erase(m.seq);
-      frame_latency_us.push_back(static_cast<float>(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count()));
+      frame_latency_us.add(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count());
       in_flight.fetch_sub(1);
       limiter.decrementer().try_put(1);
       return flow::continue_msg();

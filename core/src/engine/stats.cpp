@@ -24,15 +24,44 @@ double percentile(std::vector<double> v, double q) {
   return below + (h - static_cast<double>(lo)) * (above - below);
 }
 
-LatencySummary summarizeLatencies(std::vector<float> s) {
-  LatencySummary out;
-  if (s.empty()) return out;
-  const std::vector<double> v(s.begin(), s.end());
-  out.mean = std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-  out.p50 = percentile(v, 0.50);
-  out.p99 = percentile(v, 0.99);
-  out.max = *std::max_element(v.begin(), v.end());
-  return out;
+namespace {
+constexpr double kLowest_us = 0.01, kHighest_us = 1e8, kRatio = 1.01;
+const double kLogRatio = std::log(kRatio);
+const std::size_t kBuckets = static_cast<std::size_t>(std::ceil(std::log(kHighest_us / kLowest_us) / kLogRatio)) + 2;
+}  // namespace
+
+LatencyHistogram::LatencyHistogram() : counts_(kBuckets, 0) {}
+
+void LatencyHistogram::add(double us) {
+  if (!(us >= 0)) us = 0;  // NaN or a clock that went back: the first bucket
+  const double at = us <= kLowest_us ? 0 : std::log(us / kLowest_us) / kLogRatio + 1;
+  counts_[std::min(kBuckets - 1, static_cast<std::size_t>(at))] += 1;
+  min_ = n_ ? std::min(min_, us) : us;
+  max_ = n_ ? std::max(max_, us) : us;
+  sum_ += us, ++n_;
+}
+
+double LatencyHistogram::orderStatistic(std::uint64_t k) const {
+  if (k == 0) return min_;
+  if (k + 1 >= n_) return max_;
+  std::uint64_t seen = 0;
+  std::size_t b = 0;
+  while (seen + counts_[b] <= k) seen += counts_[b++];
+  const double centre = b == 0 ? kLowest_us : kLowest_us * std::pow(kRatio, static_cast<double>(b) - 0.5);
+  return std::clamp(centre, min_, max_);
+}
+
+double LatencyHistogram::quantile(double q) const {
+  if (n_ == 0 || std::isnan(q)) return NAN;
+  const double h = std::clamp(q, 0.0, 1.0) * static_cast<double>(n_ - 1);
+  const auto lo = static_cast<std::uint64_t>(h);
+  const double below = orderStatistic(lo);
+  return lo + 1 >= n_ ? below : below + (h - static_cast<double>(lo)) * (orderStatistic(lo + 1) - below);
+}
+
+LatencySummary LatencyHistogram::summary() const {
+  if (n_ == 0) return {};
+  return {sum_ / static_cast<double>(n_), quantile(0.50), quantile(0.99), max_};
 }
 
 

@@ -44,10 +44,28 @@ std::string json(const RunResult& result);
 /// project: run statistics, batch summaries and plots all use it.
 double percentile(std::vector<double> values, double q);
 
-/// Latency samples → summary figures (mean, p50, p99 by percentile(), max), microseconds.
+/// Latency summary figures, microseconds.
 struct LatencySummary {
   double mean = 0, p50 = 0, p99 = 0, max = 0;
 };
-LatencySummary summarizeLatencies(std::vector<float> samples_us);
+
+/// Latencies in fixed memory however long the run (a rig runs for days): counts in log-spaced
+/// buckets 1 % wide from 0.01 µs to 10⁸ µs (100 s), outside that in the first or last; the
+/// mean, minimum and maximum exact. A quantile is percentile()'s definition over the order
+/// statistics, each taken as its bucket's geometric centre (within 0.5 %, inside [min, max]).
+class LatencyHistogram {
+ public:
+  LatencyHistogram();
+  void add(double us);
+  std::uint64_t count() const { return n_; }
+  double quantile(double q) const;
+  LatencySummary summary() const;
+
+ private:
+  double orderStatistic(std::uint64_t k) const;  // the k-th smallest sample (0-based), as its bucket's centre
+  std::vector<std::uint64_t> counts_;
+  std::uint64_t n_ = 0;
+  double sum_ = 0, min_ = 0, max_ = 0;
+};
 
 }  // namespace rhecs
