@@ -47,6 +47,7 @@ void HandModel::step() {
 }
 
 void HandModel::advanceTo(double t_s) {
+  if (!(t_s < 1e12)) throw std::invalid_argument("the joint loop cannot run to t = " + std::to_string(t_s) + " s");
   // Steps whose end time is not after t: floor(t · rate), with a guard against rounding.
   const auto target = static_cast<std::uint64_t>(std::floor(t_s * p_.loop_rate_hz + 1e-9));
   while (steps_ < target) step();

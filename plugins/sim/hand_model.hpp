@@ -25,7 +25,8 @@ class HandModel {
   void command(const JointCommand& cmd);
   /// Stop: hold the current motor position.
   void hold();
-  /// Runs the loop up to time t (no-op if t is not later than now).
+  /// Runs the loop up to time t (no-op if t is not later than now). Throws std::invalid_argument
+  /// for a t that is not finite or beyond 10¹² s (the step count would overflow).
   void advanceTo(double t_s);
 
   double time_s() const { return static_cast<double>(steps_) / p_.loop_rate_hz; }

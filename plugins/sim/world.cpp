@@ -145,6 +145,10 @@ void SimWorld::followHand() {
 }
 
 JointState SimWorld::drive(const JointCommand& command, double until_s, double period_s) {
+  // A time or period no clock gives would run the loop for ever or backwards: refused.
+  if (!std::isfinite(until_s) || !std::isfinite(period_s) || period_s < 0 || until_s > 1e9)
+    throw std::invalid_argument("the hand was driven to t = " + std::to_string(until_s) + " s over a period of " +
+                                std::to_string(period_s) + " s: both must be finite, the period ≥ 0, t ≤ 1e9 s");
   std::lock_guard lock(mutex_);
   hand_.command(command);  // checks it is finite
   joints_before_ = hand_.link();

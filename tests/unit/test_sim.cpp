@@ -310,3 +310,54 @@ TEST(SimWorld, ExplicitErrorBoundsOverrideTheLevel) {
   EXPECT_LE(std::abs(dc), 3.0);
   EXPECT_EQ(only_centre->nominal().rig.camera[0].intrinsics().focal_m, truth.rig.camera[0].intrinsics().focal_m);
 }
+
+TEST(SimHand, AMillionHostileCommandsNeverTakeAJointPastItsLimits) {
+  // What sim.hand does each frame (SimWorld::drive), with a million commands drawn from what a
+  // broken controller could send: ordinary and wild values, huge, infinite, NaN, denormal, either
+  // mode; and periods that no clock gives. Non-finite ones are refused (sim.hand's exception
+  // becomes "stage 'hand' (sim.hand) failed on frame N: ..."), the rest move the joints within
+  // their position limits at every 140 Hz step and within their speed limits, and the state
+  // stays finite.
+  auto world = makeWorld({{"backlash_rad", 0.01}});
+  const JointLimits limits;
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> ordinary(-3, 3), wild(-1e6, 1e6);
+  const double specials[] = {NAN, INFINITY, -INFINITY, 1e300, -1e300, 5e-324, -0.0};
+  const double frame_s = 1.0 / 60, step_s = 1.0 / 140;
+  double t = 0;
+  Eigen::Vector3d previous = world->trueJoints().position_rad;
+  std::uint64_t previous_steps = world->loopCounts().steps;
+  int refused = 0;
+  for (int k = 0; k < 1000000; ++k) {
+    JointCommand cmd;
+    cmd.mode = rng() % 2 ? JointCommandMode::Velocity : JointCommandMode::Position;
+    for (int j = 0; j < 3; ++j) {
+      const auto kind = rng() % 10;
+      cmd.value[j] = kind < 6 ? ordinary(rng) : kind < 9 ? wild(rng) : specials[rng() % 7];
+    }
+    double period = frame_s;
+    if (k % 1000 == 999) period = specials[rng() % 3] == specials[0] ? -frame_s : NAN;  // now and then, no clock's
+    try {
+      world->drive(cmd, t + frame_s, period);
+    } catch (const std::invalid_argument&) {
+      ++refused;
+      ASSERT_TRUE(!cmd.value.allFinite() || !(period >= 0)) << "refused a finite command: " << cmd.value.transpose();
+    }
+    t += frame_s;
+    const Eigen::Vector3d q = world->trueJoints().position_rad;
+    ASSERT_TRUE(q.allFinite());
+    ASSERT_TRUE(limits.contains(q, 0.0)) << k << ": " << q.transpose();
+    // Each loop step since the last frame within the speed limit (a refused command leaves the
+    // loop behind, and the next frame's runs its steps too; the link follows the motor through the
+    // backlash's dead band, never faster).
+    const std::uint64_t steps = world->loopCounts().steps;
+    const double most = static_cast<double>(steps - previous_steps) * step_s;
+    ASSERT_TRUE(((q - previous).cwiseAbs().array() <= limits.max_speed_rad_s.array() * most * (1 + 1e-9) + 1e-15).all())
+        << k << ": " << (q - previous).transpose() << " in " << steps - previous_steps << " steps";
+    previous = q, previous_steps = steps;
+  }
+  EXPECT_GT(refused, 100000);  // about one command in eight has a non-finite value
+  EXPECT_LT(refused, 200000);
+  // sim.hand's own counters: the loop held commands back from the limits (they were hostile).
+  EXPECT_GT(world->loopCounts().position_limited + world->loopCounts().speed_limited, 0u);
+}
