@@ -10,6 +10,7 @@ add_library(rhecs_core SHARED
   src/engine/interrupt.cpp
   src/engine/text.cpp
   src/engine/log.cpp
+  src/engine/output_file.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp

@@ -1,7 +1,8 @@
 // eval.tracking_error: how far detected features (px) and triangulated points (mm) are from
 // the simulator's truth, per frame (CSV) and over the run (summary).
 #include <cmath>
-#include <fstream>
+#include <memory>
+#include <sstream>
 #include <map>
 
 #include "rhecs/domain/types.hpp"
@@ -24,9 +25,8 @@ class TrackingError : public Stage {
   }
   explicit TrackingError(const Config& c) : skip_(c.param<std::uint64_t>("skip_frames")) {
     if (auto path = c.param<std::string>("csv"); !path.empty()) {
-      csv_.open(path);
-      if (!csv_) throw std::runtime_error("cannot write '" + path + "'");
-      csv_ << "frame,feature,err1_px,err2_px,err3d_mm\n";
+      csv_ = std::make_unique<OutputFile>(path);
+      csv_->writeLine("frame,feature,err1_px,err2_px,err3d_mm");
     }
   }
 
@@ -61,11 +61,15 @@ class TrackingError : public Stage {
         a.add(e);
         row.try_emplace(w.name, std::array<double, 3>{NAN, NAN, NAN}).first->second[2] = e;
       }
-    if (csv_.is_open())
-      for (auto& [name, r] : row) csv_ << f.index() << ',' << name << ',' << r[0] << ',' << r[1] << ',' << r[2] << '\n';
+    if (csv_)
+      for (auto& [name, r] : row) {
+        std::ostringstream line;
+        line << f.index() << ',' << name << ',' << r[0] << ',' << r[1] << ',' << r[2];
+        csv_->writeLine(line.str());
+      }
   }
   void close() override {
-    if (csv_.is_open()) csv_.close();
+    if (csv_) csv_->commit();
   }
   Metrics summary() const override {
     Metrics m;
@@ -98,7 +102,7 @@ class TrackingError : public Stage {
     Acc pixel[2], world;
   };
   std::uint64_t skip_;
-  std::ofstream csv_;
+  std::unique_ptr<OutputFile> csv_;
   std::map<std::string, PerFeature> acc_;
 };
 

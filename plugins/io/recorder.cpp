@@ -3,7 +3,7 @@
 // features and the state drawn on them.
 #include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <sstream>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -33,18 +33,11 @@ class Recorder : public Stage {
         .evaluation();
   }
   explicit Recorder(const Config& c)
-      : csv_path_(c.param<std::string>("csv")), video_path_(c.param<std::string>("video")),
+      : csv_(c.param<std::string>("csv")), video_path_(c.param<std::string>("video")),
         every_n_(c.param<std::uint64_t>("video_every_n")), tip_(c.param<std::string>("tip_feature")),
         fps_(c.run().rate_hz / static_cast<double>(every_n_)) {
-    for (const std::string& path : {csv_path_, video_path_}) {
-      std::error_code ec;
-      if (const auto dir = std::filesystem::path(path).parent_path(); !dir.empty()) std::filesystem::create_directories(dir, ec);
-      if (ec) throw std::runtime_error("cannot create the folder of '" + path + "': " + ec.message());
-    }
-    csv_.open(csv_path_);
-    if (!csv_) throw std::runtime_error("cannot write '" + csv_path_ + "'");
-    csv_ << "frame,time_s,phase,error_px,q1_rad,q2_rad,q3_rad,grasping,command_mode,command1,command2,command3,grip,"
-            "true_q1_rad,true_q2_rad,true_q3_rad,true_tip_to_target_mm\n";
+    csv_.writeLine("frame,time_s,phase,error_px,q1_rad,q2_rad,q3_rad,grasping,command_mode,command1,command2,command3,grip,"
+                   "true_q1_rad,true_q2_rad,true_q3_rad,true_tip_to_target_mm");
   }
 
   void process(Frame& f) override {
@@ -53,26 +46,30 @@ class Recorder : public Stage {
     const ControlStatus* status = f.tryIn<ControlStatus>("status");
     const JointCommand* cmd = f.tryIn<JointCommand>("command");
     const GroundTruth* truth = f.tryIn<GroundTruth>("truth");
-    csv_ << f.index() << ',' << f.time_s() << ',' << (target ? toString(target->phase) : "") << ','
+    std::ostringstream row;
+    row << f.index() << ',' << f.time_s() << ',' << (target ? toString(target->phase) : "") << ','
          << (status ? status->error_px : NAN);
-    for (int j = 0; j < 3; ++j) csv_ << ',' << q.position_rad[j];
-    csv_ << ',' << q.grasping << ',' << (cmd ? (cmd->mode == JointCommandMode::Position ? "position" : "velocity") : "");
-    for (int j = 0; j < 3; ++j) csv_ << ',' << (cmd ? cmd->value[j] : NAN);
-    csv_ << ',' << (!cmd ? "" : cmd->grip == GripAction::Grasp ? "grasp" : cmd->grip == GripAction::Release ? "release" : "none");
-    for (int j = 0; j < 3; ++j) csv_ << ',' << (truth ? truth->joints_rad[j] : NAN);
+    for (int j = 0; j < 3; ++j) row << ',' << q.position_rad[j];
+    row << ',' << q.grasping << ',' << (cmd ? (cmd->mode == JointCommandMode::Position ? "position" : "velocity") : "");
+    for (int j = 0; j < 3; ++j) row << ',' << (cmd ? cmd->value[j] : NAN);
+    row << ',' << (!cmd ? "" : cmd->grip == GripAction::Grasp ? "grasp" : cmd->grip == GripAction::Release ? "release" : "none");
+    for (int j = 0; j < 3; ++j) row << ',' << (truth ? truth->joints_rad[j] : NAN);
     double error_mm = NAN;
     if (truth && target)
       if (const auto goal = trueTarget(*truth, *target); goal)
         if (const FeatureTruth* tip = truth->find(tip_)) error_mm = (tip->world_m - *goal).norm() * 1e3;
-    csv_ << ',' << error_mm << '\n';
+    row << ',' << error_mm;
+    csv_.writeLine(row.str());
     if (!video_path_.empty() && f.index() % every_n_ == 0)
       if (const StereoImages* images = f.tryIn<StereoImages>("images")) writeVideo(f, *images, f.tryIn<PixelFeatures>("features"), target, status);
   }
 
   void close() override {
-    csv_.flush();
-    if (!csv_) throw std::runtime_error("writing '" + csv_path_ + "' failed");
-    video_.release();
+    csv_.commit();
+    if (video_.isOpened()) {
+      video_.release();
+      std::filesystem::rename(partialVideo(), video_path_);  // the whole video, or the one before it
+    }
   }
 
  private:
@@ -96,16 +93,22 @@ class Recorder : public Stage {
     const std::string text = formatted("frame %llu  %s  image error %.3f px", static_cast<unsigned long long>(f.index()),
                                        target ? std::string(toString(target->phase)).c_str() : "", status ? status->error_px : NAN);
     cv::putText(both, text, {10, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 1, cv::LINE_AA);
-    if (!video_.isOpened() && !video_.open(video_path_, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps_, both.size()))
+    if (!video_.isOpened() && !video_.open(partialVideo(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps_, both.size()))
       throw std::runtime_error("cannot write the video '" + video_path_ + "' (MJPG .avi)");
     video_.write(both);
   }
 
-  std::string csv_path_, video_path_;
+  /// Where the video is written until close(): x.avi → x.partial.avi (OpenCV reads the container from the extension).
+  std::string partialVideo() const {
+    const std::filesystem::path p(video_path_);
+    return (p.parent_path() / (p.stem().string() + ".partial" + p.extension().string())).string();
+  }
+
+  OutputFile csv_;
+  std::string video_path_;
   std::uint64_t every_n_;
   std::string tip_;
   double fps_;
-  std::ofstream csv_;
   cv::VideoWriter video_;
 };
 

@@ -1,7 +1,8 @@
 // signal.compare: the error of a measured signal against a reference, for the run summary,
 // and optionally a CSV of both.
 #include <cmath>
-#include <fstream>
+#include <memory>
+#include <sstream>
 
 #include "rhecs/rhecs.hpp"
 
@@ -18,15 +19,18 @@ class Compare : public Stage {
   }
   explicit Compare(const Config& c) : skip_(c.param<std::uint64_t>("skip_frames")) {
     if (auto path = c.param<std::string>("csv"); !path.empty()) {
-      csv_.open(path);
-      if (!csv_) throw std::runtime_error("cannot write '" + path + "'");
-      csv_ << "frame,time_s,reference,measured\n";
+      csv_ = std::make_unique<OutputFile>(path);
+      csv_->writeLine("frame,time_s,reference,measured");
     }
   }
 
   void process(Frame& f) override {
     const double measured = f.in<double>("measured"), reference = f.in<double>("reference");
-    if (csv_.is_open()) csv_ << f.index() << ',' << f.time_s() << ',' << reference << ',' << measured << '\n';
+    if (csv_) {
+      std::ostringstream row;
+      row << f.index() << ',' << f.time_s() << ',' << reference << ',' << measured;
+      csv_->writeLine(row.str());
+    }
     if (f.index() < skip_) return;
     const double e = measured - reference;
     sum_sq_ += e * e;
@@ -34,7 +38,7 @@ class Compare : public Stage {
     ++n_;
   }
   void close() override {
-    if (csv_.is_open()) csv_.close();
+    if (csv_) csv_->commit();
   }
   Metrics summary() const override {
     return {{"rms_error", n_ ? std::sqrt(sum_sq_ / static_cast<double>(n_)) : 0.0},
@@ -44,7 +48,7 @@ class Compare : public Stage {
 
  private:
   std::uint64_t skip_;
-  std::ofstream csv_;
+  std::unique_ptr<OutputFile> csv_;
   double sum_sq_ = 0, max_abs_ = 0;
   std::uint64_t n_ = 0;
 };

@@ -2,6 +2,8 @@
 // bounds, failures and safe stops, interruption, the clocks.
 #include <chrono>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <future>
 #include <mutex>
 #include <random>
@@ -12,6 +14,7 @@
 #include "probe.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
+#include "rhecs/engine/output_file.hpp"
 
 using rhecs::RunResult;
 using rhecs::RunStatus;
@@ -527,4 +530,41 @@ run: { frames: 0 }
     else EXPECT_EQ(sink, src);
     EXPECT_TRUE(contains(Probe::get().events(), "safeStop:sink")) << abort;
   }
+}
+
+// ---- output files ------------------------------------------------------------------------------
+
+TEST(OutputFile, ASecondWriterOfTheSamePathIsRefusedAndAStopLeavesTheOldFileWhole) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / "rhecs_output_file";
+  std::filesystem::remove_all(dir);
+  const std::string path = (dir / "run.csv").string();
+  {
+    rhecs::OutputFile first(path);
+    first.writeLine("a,b");
+    first.writeLine("1,2");
+    first.commit();
+  }
+  auto slurp = [](const std::string& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_EQ(slurp(path), "a,b\n1,2\n");
+  {
+    rhecs::OutputFile second(path);  // a new run of the same recording
+    second.writeLine("a,b");
+    try {
+      rhecs::OutputFile third(path);  // another run, at the same time
+      ADD_FAILURE() << "a second writer of the same path was let in";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("another run is writing '" + path + "'"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(slurp(path), "a,b\n1,2\n") << "the refused writer touched nothing";
+    // The run stops here (no commit): the committed file is whole, the new rows are in .partial.
+  }
+  EXPECT_EQ(slurp(path), "a,b\n1,2\n");
+  EXPECT_EQ(slurp(path + ".partial"), "a,b\n");
+  rhecs::OutputFile again(path);  // the lock went with the stopped writer
+  again.writeLine("x");
+  again.commit();
+  EXPECT_EQ(slurp(path), "x\n");
 }

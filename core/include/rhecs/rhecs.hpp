@@ -2,6 +2,7 @@
 // Everything a plugin author needs.
 #include "rhecs/engine/config.hpp"
 #include "rhecs/engine/contract.hpp"
+#include "rhecs/engine/output_file.hpp"
 #include "rhecs/engine/packet.hpp"
 #include "rhecs/engine/plugin.hpp"
 #include "rhecs/engine/registry.hpp"

@@ -1,0 +1,60 @@
+#include "rhecs/engine/output_file.hpp"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+namespace rhecs {
+
+namespace {
+std::runtime_error ioError(const std::string& what, const std::string& path) {
+  return std::runtime_error(what + " '" + path + "': " + std::strerror(errno));
+}
+}  // namespace
+
+OutputFile::OutputFile(std::string path) : path_(std::move(path)), partial_(path_ + ".partial") {
+  std::error_code ec;
+  if (const auto dir = std::filesystem::path(path_).parent_path(); !dir.empty()) std::filesystem::create_directories(dir, ec);
+  if (ec) throw std::runtime_error("cannot create the folder of '" + path_ + "': " + ec.message());
+  // Opened without truncating, so that a run refused by the lock leaves the holder's file alone.
+  fd_ = ::open(partial_.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw ioError("cannot write", partial_);
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(fd_);
+    fd_ = -1;
+    throw std::runtime_error("another run is writing '" + path_ + "' (it holds '" + partial_ +
+                             "'): give this run another file, or wait for that one to end");
+  }
+  if (::ftruncate(fd_, 0) != 0) throw ioError("cannot truncate", partial_);
+}
+
+OutputFile::~OutputFile() {
+  if (fd_ >= 0) ::close(fd_);  // closing releases the lock
+}
+
+void OutputFile::writeLine(std::string_view line) {
+  std::string whole(line);
+  whole += '\n';
+  // One write for the line: a stop between two calls leaves whole lines only.
+  for (std::size_t done = 0; done < whole.size();) {
+    const ssize_t n = ::write(fd_, whole.data() + done, whole.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw ioError("cannot write", partial_);
+    done += static_cast<std::size_t>(n);
+  }
+}
+
+void OutputFile::commit() {
+  if (fd_ < 0) return;
+  if (::fsync(fd_) != 0) throw ioError("cannot sync", partial_);
+  if (::rename(partial_.c_str(), path_.c_str()) != 0) throw ioError("cannot rename to '" + path_ + "' from", partial_);
+  ::close(fd_);
+  fd_ = -1;
+}
+
+}  // namespace rhecs
