@@ -44,7 +44,7 @@ and plots into the batch FILE's output, as one run of the whole batch would have
 BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& log) {
   BatchCommands out;
   out.run = addCommand(app, "batch", "run every combination of a batch file, tabulate the results");
-  help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--log-level LEVEL] [--quiet]\n"
+  help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--max-runs N] [--log-level LEVEL] [--quiet]\n"
                       "       rhecs batch merge FILE RESULTS.csv...");
   out.run->footer(R"(Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
 repeat with, the metrics to collect; see apps/rhecs/batch/batch.hpp), each in its own engine,
@@ -52,8 +52,10 @@ N at a time. Every combination is checked before anything runs. Writes into OUTP
 results.csv (a row per run, as runs finish), summary.csv (per variant: median, p90, mean, std
 of each metric over the seeds), the plots, and logs/run-NNNN.log (each run's own messages; NNNN
 is its row in results.csv); then prints the summary. A run that fails is recorded with its
-reason and the batch goes on. Ctrl-C stops the runs in progress (they are not recorded, so
---resume runs them again) and exits 130.
+reason and the batch goes on. Ctrl-C (SIGINT) or SIGTERM stops the runs in progress (they are
+not recorded, so --resume runs them again; their devices are stopped safely) and exits 130 or
+143; a second signal also cuts their frames in flight short. --jobs is capped at the runs to do
+and at 4 × the hardware threads. A batch of more than 100000 runs is refused (--max-runs N).
 )");
   args.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   out.run->add_option("FILE", args.file, "the batch file")->option_text("FILE");
@@ -61,20 +63,27 @@ reason and the batch goes on. Ctrl-C stops the runs in progress (they are not re
       ->option_text("N")
       ->check(check([](const std::string& s) { return s.find_first_not_of("0123456789") == std::string::npos && std::atoi(s.c_str()) >= 1; },
                     "needs a whole number >= 1"));
-  out.run->add_flag("--resume", args.resume, "skip the runs already in results.csv");
+  out.run->add_flag("--resume", args.resume, "skip the runs already in results.csv\n(a last row cut short is dropped and run again)");
+  args.max_runs = kDefaultMaxRuns;
+  out.run->add_option("--max-runs", args.max_runs, "refuse a batch of more runs than N\n(default: " + std::to_string(kDefaultMaxRuns) + ")")
+      ->option_text("N")
+      ->check(check([](const std::string& s) { return !s.empty() && s.size() < 19 && s.find_first_not_of("0123456789") == std::string::npos &&
+                                                      std::atoll(s.c_str()) >= 1; },
+                    "needs a whole number >= 1"));
   out.run->add_option("--shard", args.shard, "run only every N-th combination, from the I-th (0-based),\ne.g. one per machine")
       ->option_text("I/N")
       ->check(check([](const std::string& s) { return parseShard(s).has_value(); }, "needs I/N with 0 <= I < N"));
   out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
   log.addTo(out.run);
   addMerge(out.run, help, args, out);
+  checkPluginPathFolders(app);  // for every command: the option is app's
   return out;
 }
 
 namespace {
 
-std::optional<BatchSpec> loadBatch(const std::string& file) {
-  BatchLoad batch = loadBatchFile(file);
+std::optional<BatchSpec> loadBatch(const std::string& file, std::size_t max_runs) {
+  BatchLoad batch = loadBatchFile(file, max_runs);
   printDiagnostics(batch.errors);
   return std::move(batch.spec);
 }
@@ -110,10 +119,10 @@ void printTableAndPlots(const BatchSpec& spec, const std::vector<BatchResult>& r
 }  // namespace
 
 int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args, const LogOptions& log) {
-  std::optional<BatchSpec> spec = loadBatch(args.file);
+  std::optional<BatchSpec> spec = loadBatch(args.file, args.max_runs);
   if (!spec) return kBadInput;
   if (!args.output.empty()) spec->output = args.output;
-  InterruptGuard guard;  // Ctrl-C: the runs in progress stop, no new one starts
+  InterruptGuard guard;  // Ctrl-C or SIGTERM: the runs in progress stop, no new one starts; a second: at once
   Registry registry;
   loadPlugins(registry, plugin_dirs);
   const std::vector<Diagnostic> problems = checkBatch(*spec, registry);
@@ -121,17 +130,24 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   BatchOptions options;
   options.jobs = args.jobs, options.resume = args.resume, options.log_level = log.level();
   if (const auto shard = parseShard(args.shard)) options.shard_index = shard->first, options.shard_count = shard->second;
-  options.stop_request = &guard.flag();
+  options.stop_request = &guard.flag(), options.abort_request = &guard.urgentFlag();
   options.progress = progressPrinter();
-  const std::vector<BatchResult> results = runBatch(*spec, registry, options);
+  options.notice = [](const std::string& what) { std::cerr << "rhecs: " << what << "\n"; };
+  std::vector<BatchResult> results;
+  try {
+    results = runBatch(*spec, registry, options);
+  } catch (const BatchInputError& e) {  // --resume with a results.csv that is not one of this batch's
+    return std::cerr << "rhecs: " << e.what() << "\n", kBadInput;
+  }
   printTableAndPlots(*spec, results);
   const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
   const auto tasks = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status == "task failed"; });
   std::cout << results.size() << " runs, " << failed << " failed (" << tasks << " of them their task); " << spec->output
             << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
   if (!guard.interrupted()) return kOk;
-  std::cerr << "rhecs: interrupted; the runs not in results.csv run with --resume\n";
-  return kInterrupted;
+  std::cerr << "rhecs: interrupted by " << InterruptGuard::signalName(guard.signal()) << ": " << results.size()
+            << " runs in results.csv, the others run with --resume\n";
+  return guard.exitCode();
 }
 
 int cmdBatchMerge(const BatchArgs& args) {
@@ -139,7 +155,7 @@ int cmdBatchMerge(const BatchArgs& args) {
     std::cerr << "rhecs: batch merge needs the batch FILE and at least one results.csv ('rhecs batch merge --help')\n";
     return kBadInput;
   }
-  const std::optional<BatchSpec> spec = loadBatch(args.merge_file);
+  const std::optional<BatchSpec> spec = loadBatch(args.merge_file, args.max_runs);
   if (!spec) return kBadInput;
   try {
     const auto results = mergeBatchResults(*spec, args.merge_results);

@@ -10,6 +10,7 @@ namespace rhecs::app {
 struct BatchArgs {
   std::string file, output, shard;
   int jobs = 1;  ///< addBatch sets the machine's cores
+  std::size_t max_runs = 0;  ///< addBatch sets kDefaultMaxRuns
   bool resume = false;
   std::string merge_file;
   std::vector<std::string> merge_results;

@@ -1,5 +1,6 @@
 #include "cli.hpp"
 
+#include <filesystem>
 #include <iostream>
 
 #include "describe.hpp"
@@ -40,6 +41,18 @@ LogLevel LogOptions::level() const { return quiet ? LogLevel::Warn : parseLogLev
 
 void printDiagnostics(const std::vector<Diagnostic>& problems) {
   for (const Diagnostic& d : problems) std::cerr << d.loc.str() << ": error: " << d.message << "\n";
+}
+
+void checkPluginPathFolders(CLI::App& app) {
+  CLI::Option* option = app.get_option_no_throw("--plugin-path");
+  if (!option) return;
+  option->check(CLI::Validator(
+      [](std::string& dir) {
+        std::error_code ec;
+        return std::filesystem::is_directory(dir, ec) ? std::string()
+                                                      : "no such folder '" + dir + "' (--plugin-path takes a folder holding plugins)";
+      },
+      ""));
 }
 
 void loadPlugins(Registry& registry, const std::vector<std::string>& plugin_dirs) {

@@ -43,6 +43,10 @@ struct LogOptions {
 /// Every problem, one per line: file:line:col: error: message.
 void printDiagnostics(const std::vector<Diagnostic>& problems);
 
+/// Makes `--plugin-path DIR` an error (exit 2, naming DIR) when DIR is not a folder, for every
+/// command: adds the check to app's --plugin-path option, if it has one.
+void checkPluginPathFolders(CLI::App& app);
+
 /// Loads the plugins from --plugin-path DIR..., RHECS_PLUGIN_PATH and the default places; a
 /// warning line per problem.
 void loadPlugins(Registry& registry, const std::vector<std::string>& plugin_dirs);

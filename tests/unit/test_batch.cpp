@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "helpers.hpp"
 #include "batch/batch.hpp"
@@ -37,7 +38,7 @@ vary:
     path: run.frames
     values: [10, 20]
 repeat: { path: stages.sink.params.sleep_us, seeds: [0, 1] }
-metrics: [sink.frames_seen, stats.frames, stats.sink.frames, nosuch.metric]
+metrics: [sink.frames_seen, stats.frames, stats.sink.frames, sink.nosuch_key]
 output: out
 )";
 
@@ -123,7 +124,7 @@ TEST(Batch, RunsEveryCombinationRecordsFailuresAndResumes) {
     EXPECT_EQ(r.metrics[0], frames);  // sink.frames_seen
     EXPECT_EQ(r.metrics[1], frames);  // stats.frames
     EXPECT_EQ(r.metrics[2], frames);  // stats.sink.frames
-    EXPECT_TRUE(std::isnan(r.metrics[3]));  // a metric no stage reports
+    EXPECT_TRUE(std::isnan(r.metrics[3]));  // a key the stage does not report
   }
   // results.csv: the header and a row per run; summary.csv: a row per variant.
   auto lines = [](const fs::path& p) {
@@ -135,7 +136,7 @@ TEST(Batch, RunsEveryCombinationRecordsFailuresAndResumes) {
   const fs::path out = spec.output;
   auto rows = lines(out / "results.csv");
   ASSERT_EQ(rows.size(), 9u);
-  EXPECT_EQ(rows[0], "run,sink,frames,seed,sink.frames_seen,stats.frames,stats.sink.frames,nosuch.metric,status,error,wall_s");
+  EXPECT_EQ(rows[0], "run,sink,frames,seed,sink.frames_seen,stats.frames,stats.sink.frames,sink.nosuch_key,status,error,wall_s");
   EXPECT_EQ(lines(out / "summary.csv").size(), 5u);  // header + 4 variants
   const std::string table = rhecs::batchSummaryTable(spec, results);
   // A row per variant: its labels, ok/runs, then the metrics.
@@ -406,4 +407,213 @@ output: out
   ASSERT_EQ(results.size(), 2u);
   EXPECT_EQ(results[0].metrics[0], 5);
   EXPECT_EQ(results[1].metrics[0], 6);
+}
+
+namespace {
+
+/// The errors of loading the batch file `text` (base.yaml beside it), as "LINE:COL: message".
+std::vector<std::string> batchErrors(const std::string& folder, const std::string& text, std::size_t max_runs = rhecs::kDefaultMaxRuns) {
+  const std::string path = writeBatch(folder, text);
+  const rhecs::BatchLoad b = rhecs::loadBatchFile(path, max_runs);
+  std::vector<std::string> out;
+  for (const auto& d : b.errors) {
+    EXPECT_EQ(d.loc.file, path);
+    out.push_back(std::to_string(d.loc.line) + ":" + std::to_string(d.loc.col) + ": " + d.message);
+  }
+  return out;
+}
+
+bool hasError(const std::vector<std::string>& errors, const std::string& place, const std::string& fragment) {
+  for (const std::string& e : errors)
+    if (e.rfind(place + ":", 0) == 0 && e.find(fragment) != std::string::npos) return true;
+  return false;
+}
+
+std::string joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += x + "\n";
+  return s;
+}
+
+std::string fileText(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+}  // namespace
+
+TEST(Batch, ABatchOfTooManyRunsIsRefusedAtThePlaceThatMakesItLarge) {
+  // 200000 seeds: more than the 100000 allowed, at the count (line 2, column 36).
+  auto e = batchErrors("batch_big_repeat", "base: base.yaml\nrepeat: { path: run.frames, count: 200000 }\nmetrics: [stats.frames]\noutput: out\n");
+  EXPECT_TRUE(hasError(e, "2:36", "more than 100000 runs")) << joined(e);
+  EXPECT_TRUE(hasError(e, "2:36", "--max-runs")) << joined(e);
+  EXPECT_TRUE(batchErrors("batch_big_repeat2", "base: base.yaml\nrepeat: { path: run.frames, count: 200000 }\nmetrics: [stats.frames]\noutput: out\n",
+                          300000).empty());
+  for (const std::string count : {"0", "-3", "1.5", "many"}) {
+    e = batchErrors("batch_bad_count", "base: base.yaml\nrepeat: { path: run.frames, count: " + count + " }\nmetrics: [stats.frames]\noutput: out\n");
+    EXPECT_TRUE(hasError(e, "2", "")) << count;
+    EXPECT_NE(joined(e).find(">= 1"), std::string::npos) << count << ": " << joined(e);
+  }
+  // 40 axes of 4 values: 4^8 = 65536 runs fit, the 9th axis (line 11) makes 262144.
+  std::string axes = "base: base.yaml\nvary:\n";
+  for (int i = 0; i < 40; ++i) axes += "  - { name: a" + std::to_string(i) + ", path: run.frames, values: [1, 2, 3, 4] }\n";
+  axes += "metrics: [stats.frames]\noutput: out\n";
+  e = batchErrors("batch_big_axes", axes);
+  ASSERT_EQ(e.size(), 1u) << joined(e);
+  EXPECT_TRUE(hasError(e, "11:5", "axis 'a8'")) << joined(e);
+  EXPECT_NE(e[0].find("65536 × 4"), std::string::npos) << e[0];
+  // --max-runs 1000000: 4^9 fits, the 10th axis (line 12) makes 4^10 = 1048576.
+  e = batchErrors("batch_big_axes2", axes, 1000000);
+  EXPECT_TRUE(hasError(e, "12:5", "axis 'a9'")) << joined(e);
+}
+
+TEST(Batch, AxesMetricsAndDocumentsThatCannotBeMeantAreErrorsAtTheirPlace) {
+  const auto e = batchErrors("batch_bad_axes", R"(base: base.yaml
+vary:
+  - { name: both, path: run.frames, values: [1, 2], range: [1, 4, 1] }
+  - { name: nan, path: run.frames, range: [.nan, 4, 1] }
+  - { name: inf, path: run.frames, range: [1, .inf, 1] }
+  - { name: dup, path: run.frames, values: [1, 2, 1] }
+  - name: alt
+    alternatives:
+      a: { run.frames: 1 }
+      a: { run.frames: 2 }
+metrics: [stats.frames, stats.bogus, stats.sink.bogus_us]
+output: out
+)");
+  EXPECT_TRUE(hasError(e, "3:5", "both 'values' and 'range'")) << joined(e);
+  EXPECT_TRUE(hasError(e, "4:43", "finite")) << joined(e);
+  EXPECT_TRUE(hasError(e, "5:43", "finite")) << joined(e);
+  EXPECT_TRUE(hasError(e, "6:51", "'1' twice")) << joined(e);
+  EXPECT_TRUE(hasError(e, "10:7", "'a' twice")) << joined(e);
+  EXPECT_TRUE(hasError(e, "11:25", "unknown metric 'stats.bogus'")) << joined(e);
+  EXPECT_TRUE(hasError(e, "11:38", "unknown metric 'stats.sink.bogus_us'")) << joined(e);
+  const auto docs = batchErrors("batch_two_docs", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n---\noutput: other\n");
+  EXPECT_TRUE(hasError(docs, "5:1", "second one begins here")) << joined(docs);
+  // A metric of a stage no base has: at the metric, before anything runs.
+  const rhecs::BatchSpec spec = load(writeBatch("batch_bad_stage", "base: base.yaml\nmetrics: [sink.frames_seen, snk.frames_seen, stats.sinc.p99_us]\n"
+                                                                 "output: out\n"));
+  const auto problems = rhecs::checkBatch(spec, rhecs::test::testRegistry());
+  ASSERT_EQ(problems.size(), 2u);
+  EXPECT_EQ(problems[0].loc.line, 2);
+  EXPECT_EQ(problems[0].loc.col, 29);
+  EXPECT_NE(problems[0].message.find("no stage 'snk'"), std::string::npos) << problems[0].message;
+  EXPECT_EQ(problems[1].loc.col, 46);
+  EXPECT_NE(problems[1].message.find("no stage 'sinc'"), std::string::npos) << problems[1].message;
+}
+
+TEST(Batch, JobsAreCappedAtTheRunsToDoAndASaneThreadCount) {
+  const int threads = std::max(2, 4 * static_cast<int>(std::thread::hardware_concurrency()));
+  EXPECT_EQ(rhecs::batchJobs(100000, 4), 4);
+  EXPECT_EQ(rhecs::batchJobs(100000, 1000000), threads);
+  EXPECT_EQ(rhecs::batchJobs(3, 1000000), std::min(3, threads));
+  EXPECT_EQ(rhecs::batchJobs(5, 0), 1);
+  const rhecs::BatchSpec spec = load(writeBatch("batch_many_jobs", "base: base.yaml\nvary:\n  - { name: f, path: run.frames, values: [3, 4, 5] }\n"
+                                                                  "metrics: [stats.frames]\noutput: out\n"));
+  rhecs::BatchOptions options;
+  options.jobs = 100000;
+  std::vector<std::string> notices;
+  options.notice = [&](const std::string& n) { notices.push_back(n); };
+  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  ASSERT_EQ(results.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(results[i].metrics[0], 3.0 + static_cast<double>(i));
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_NE(notices[0].find("--jobs 100000 capped to 3"), std::string::npos) << notices[0];
+}
+
+TEST(Batch, ResumeDropsALastRowCutShortAndRunsItAgain) {
+  const rhecs::BatchSpec spec = load(writeBatch("batch_cut", "base: base.yaml\nvary:\n  - { name: f, path: run.frames, values: [3, 4, 5] }\n"
+                                                            "metrics: [stats.frames]\noutput: out\n"));
+  rhecs::BatchOptions options;
+  rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  const fs::path csv = fs::path(spec.output) / "results.csv";
+  const std::string whole = fileText(csv);
+  const auto rows = linesOf(csv);
+  ASSERT_EQ(rows.size(), 4u);
+  for (const std::size_t cut : {std::size_t{1}, rows[3].size() - 8, rows[3].size()}) {  // mid-row, mid-field, no newline
+    std::ofstream(csv, std::ios::trunc | std::ios::binary) << rows[0] + "\n" + rows[1] + "\n" + rows[2] + "\n" + rows[3].substr(0, cut);
+    options.resume = true;
+    std::vector<std::string> notices;
+    options.notice = [&](const std::string& n) { notices.push_back(n); };
+    std::size_t ran = 0;
+    options.progress = [&](const rhecs::BatchResult&, std::size_t, std::size_t) { ++ran; };
+    const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+    EXPECT_EQ(ran, 1u) << cut;
+    ASSERT_EQ(results.size(), 3u);
+    EXPECT_EQ(results[2].metrics[0], 5.0);
+    ASSERT_EQ(notices.size(), 1u) << cut;
+    EXPECT_NE(notices[0].find(csv.string() + ":4: its last row was cut short"), std::string::npos) << notices[0];
+    const auto now = linesOf(csv);
+    ASSERT_EQ(now.size(), 4u) << fileText(csv);
+    for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(now[i], rows[i]);
+    EXPECT_EQ(now[3].substr(0, now[3].rfind(',')), rows[3].substr(0, rows[3].rfind(',')));  // the same run, its own wall_s
+    EXPECT_EQ(fileText(csv).back(), '\n');
+  }
+  // A field that is not a number: the file, the line and the column, for --resume and merge alike.
+  std::ofstream(csv, std::ios::trunc) << rows[0] + "\n" + rows[1] + "\n0,4,,abc,ok,,0.1\n";
+  options.notice = nullptr;
+  try {
+    rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+    ADD_FAILURE() << "no error";
+  } catch (const rhecs::BatchInputError& e) {
+    EXPECT_NE(std::string(e.what()).find(csv.string() + ":3: column 'stats.frames': 'abc' is not a number"), std::string::npos) << e.what();
+  }
+  std::ofstream(csv, std::ios::trunc) << rows[0] + "\n" + rows[1] + "\n0,4,,4,ok,,1.5s\n";
+  rhecs::BatchSpec merged = spec;
+  merged.output += "_merged";
+  try {
+    rhecs::mergeBatchResults(merged, {csv.string()});
+    ADD_FAILURE() << "no error";
+  } catch (const rhecs::BatchInputError& e) {
+    EXPECT_NE(std::string(e.what()).find(csv.string() + ":3: column 'wall_s': '1.5s' is not a number"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(fs::path(merged.output) / "results.csv"));
+}
+
+TEST(Batch, MergeRefusesWhatIsNotAResultsCsvOfThisBatchAndNeverLosesRuns) {
+  const rhecs::BatchSpec spec = load(writeBatch("batch_merge_refuse", kBatch));
+  rhecs::BatchOptions options;
+  const auto full = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  ASSERT_EQ(full.size(), 8u);
+  const fs::path out = spec.output, csv = out / "results.csv", summary = out / "summary.csv";
+  const std::string results_before = fileText(csv), summary_before = fileText(summary);
+  const fs::path dir = out.parent_path(), empty = dir / "empty.csv";
+  std::ofstream(empty).flush();
+  rhecs::BatchSpec other = load(writeBatch("batch_merge_other", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n"));
+  rhecs::runBatch(other, rhecs::test::testRegistry(), options);
+  const std::string other_csv = other.output + "/results.csv";
+  auto refused = [&](const std::vector<std::string>& inputs, const std::string& fragment) {
+    try {
+      rhecs::mergeBatchResults(spec, inputs);
+      ADD_FAILURE() << "merged " << inputs[0];
+    } catch (const rhecs::BatchInputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(fileText(csv), results_before);
+    EXPECT_EQ(fileText(summary), summary_before);
+  };
+  refused({dir.string()}, dir.string() + ": not a regular file");
+  refused({empty.string()}, empty.string() + ": empty");
+  refused({other_csv}, other_csv + ":1: not a results.csv of this batch");
+  refused({(dir / "none.csv").string()}, "none.csv: no such file");
+  // A shard of 4 runs into the output that holds all 8: refused, the 8 kept.
+  rhecs::BatchSpec shard = spec;
+  shard.output += "_shard";
+  options.shard_index = 0, options.shard_count = 2;
+  rhecs::runBatch(shard, rhecs::test::testRegistry(), options);
+  refused({shard.output + "/results.csv"}, "holds 8 runs, the merge only 4");
+  // A merge of all 8 replaces the files by renaming new ones over them: a hard link to the old
+  // ones keeps them whole (written in place, it would see the new text, or half of it).
+  const fs::path old_csv = dir / "old_results.csv", old_summary = dir / "old_summary.csv";
+  fs::remove(old_csv), fs::remove(old_summary);
+  fs::create_hard_link(csv, old_csv), fs::create_hard_link(summary, old_summary);
+  std::ofstream(csv, std::ios::app) << "";  // unchanged
+  const auto merged = rhecs::mergeBatchResults(spec, {csv.string()});
+  EXPECT_EQ(merged.size(), 8u);
+  EXPECT_EQ(fs::hard_link_count(csv), 1u);
+  EXPECT_EQ(fs::hard_link_count(summary), 1u);
+  EXPECT_EQ(fileText(old_csv), results_before);
+  EXPECT_EQ(fileText(old_summary), summary_before);
+  for (const auto& entry : fs::directory_iterator(out))
+    EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos) << entry.path();
 }

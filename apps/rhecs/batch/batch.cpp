@@ -6,15 +6,22 @@
 #include <oneapi/tbb/parallel_pipeline.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/stats.hpp"
@@ -69,6 +76,10 @@ std::string number(double v) {
   return o.str();
 }
 
+/// The keys of stats.KEY and stats.STAGE.KEY (metricOf).
+const std::set<std::string> kRunStats = {"frames", "wall_s", "frames_per_s", "dropped_frames"};
+const std::set<std::string> kStageStats = {"frames", "mean_us", "p50_us", "p99_us", "max_us", "busy_s"};
+
 }  // namespace
 
 namespace {
@@ -76,8 +87,8 @@ namespace {
 /// Reads a batch file's YAML into a BatchSpec, every problem with its place in the file.
 class BatchFileParser {
  public:
-  BatchFileParser(const std::string& path, std::vector<Diagnostic>& errors)
-      : path_(path), dir_(fs::path(path).parent_path()), errors_(errors) {}
+  BatchFileParser(const std::string& path, std::size_t max_runs, std::vector<Diagnostic>& errors)
+      : path_(path), dir_(fs::path(path).parent_path()), max_runs_(max_runs), errors_(errors) {}
 
   BatchSpec parse(const YAML::Node& root) {
     BatchSpec spec;
@@ -93,6 +104,7 @@ class BatchFileParser {
       for (const YAML::Node& a : vary) axis(a, spec);
     checkBases(root, spec);
     if (const YAML::Node r = root["repeat"]) repeat(r, spec);
+    if (errors_.empty()) runCount(spec);
     metrics(root["metrics"], spec);
     return spec;
   }
@@ -121,13 +133,32 @@ class BatchFileParser {
         error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' in axis '" + axis.name +
                             "' (valid: name, alternatives, path, values, range)");
     bool ok = false;
-    if (const YAML::Node alts = a["alternatives"]) ok = alternatives(alts, axis);
+    if (a["values"] && a["range"]) error(axis.loc, "axis '" + axis.name + "' has both 'values' and 'range': give one of them");
+    else if (const YAML::Node alts = a["alternatives"]) ok = alternatives(alts, axis);
     else if (const YAML::Node p = a["path"]; p && p.IsScalar()) ok = sweep(a, p.Scalar(), axis);
     else error(axis.loc, "axis '" + axis.name + "' needs 'alternatives', or 'path' with 'values' or 'range'");
-    if (!ok) return;
+    if (!ok || !distinctLabels(a, axis)) return;
     for (const BatchAxis& other : spec.axes)
       if (other.name == axis.name) error(axis.loc, "two axes are named '" + axis.name + "'");
     spec.axes.push_back(std::move(axis));
+  }
+
+  /// Two choices of an axis with one label would be one variant in results.csv: an error at the second.
+  bool distinctLabels(const YAML::Node& a, const BatchAxis& axis) {
+    const YAML::Node choices = a["alternatives"] ? a["alternatives"] : a["values"] ? a["values"] : a["range"];
+    std::vector<YAML::Node> nodes;
+    if (choices.IsMap())
+      for (const auto& kv : choices) nodes.push_back(kv.first);
+    else if (a["values"])
+      for (const YAML::Node& v : choices) nodes.push_back(v);
+    std::set<std::string> seen;
+    for (std::size_t c = 0; c < axis.labels.size(); ++c)
+      if (!seen.insert(axis.labels[c]).second) {
+        error(c < nodes.size() ? at(nodes[c]) : at(choices), "axis '" + axis.name + "' has '" + axis.labels[c] +
+                                                                 "' twice: each choice of an axis needs a label of its own");
+        return false;
+      }
+    return true;
   }
 
   /// label: { base: FILE (optional), path: value, ... } for each alternative.
@@ -160,6 +191,8 @@ class BatchFileParser {
       } catch (const YAML::Exception&) {
         return error(range, "'range' is [from, to, step], three numbers"), false;
       }
+      if (!std::isfinite(from) || !std::isfinite(to) || !std::isfinite(step))
+        return error(range, "'range' is [from, to, step], three finite numbers (not .nan or .inf)"), false;
       if (!(step > 0) || to < from || (to - from) / step > 10000)
         return error(range, "'range' needs step > 0, to ≥ from and at most 10000 values"), false;
       for (int i = 0; from + i * step <= to + 1e-9 * step; ++i) axis.labels.push_back(number(from + i * step));
@@ -191,12 +224,32 @@ class BatchFileParser {
     spec.seed_path = r["path"].Scalar();
     try {
       if (r["seeds"]) spec.seeds = r["seeds"].as<std::vector<std::int64_t>>();
+      else if (const std::int64_t n = r["count"].as<std::int64_t>(); n < 1)
+        return error(r["count"], "'count' must be a whole number >= 1, not " + r["count"].Scalar());
+      else if (static_cast<std::uint64_t>(n) > max_runs_)
+        return error(r["count"], "'count: " + r["count"].Scalar() + "' makes more than " + std::to_string(max_runs_) +
+                                     " runs (at most " + std::to_string(max_runs_) + "; --max-runs N allows more)");
       else
-        for (std::int64_t s = 1; s <= r["count"].as<std::int64_t>(); ++s) spec.seeds.push_back(s);
+        for (std::int64_t s = 1; s <= n; ++s) spec.seeds.push_back(s);
     } catch (const YAML::Exception&) {
-      error(spec.repeat_loc, "'seeds' must be a list of whole numbers, 'count' a whole number");
+      return error(spec.repeat_loc, "'seeds' must be a list of whole numbers, 'count' a whole number >= 1");
     }
     if (spec.seeds.empty()) error(spec.repeat_loc, "'repeat' gives no seeds");
+  }
+
+  /// The number of runs, counted before anything is expanded: more than max_runs_ is an error at
+  /// the axis (or the repeat) that takes the count past it.
+  void runCount(const BatchSpec& spec) {
+    std::size_t runs = 1;
+    auto grow = [&](std::size_t choices, const SourceLoc& where, const std::string& what) {
+      if (choices == 0 || runs <= max_runs_ / choices) return runs *= choices, true;
+      error(where, what + " takes the batch past " + std::to_string(max_runs_) + " runs (" + std::to_string(runs) + " × " +
+                       std::to_string(choices) + "; at most " + std::to_string(max_runs_) + ", --max-runs N allows more)");
+      return false;
+    };
+    for (const BatchAxis& axis : spec.axes)
+      if (!grow(axis.labels.size(), axis.loc, "axis '" + axis.name + "' (" + std::to_string(axis.labels.size()) + " choices)")) return;
+    if (!spec.seeds.empty()) grow(spec.seeds.size(), spec.repeat_loc, "'repeat' (" + std::to_string(spec.seeds.size()) + " seeds)");
   }
 
   void metrics(const YAML::Node& m, BatchSpec& spec) {
@@ -207,23 +260,42 @@ class BatchFileParser {
         error(x, "a metric is STAGE.KEY, stats.KEY or stats.STAGE.KEY");
         continue;
       }
+      if (const std::string bad = unknownStatsMetric(x.Scalar()); !bad.empty()) error(x, bad);
       spec.metrics.push_back(x.Scalar()), spec.metric_locs.push_back(at(x));
     }
   }
 
+  /// What is wrong with a stats.KEY or stats.STAGE.KEY metric that metricOf does not know; empty if fine.
+  static std::string unknownStatsMetric(const std::string& m) {
+    if (m.rfind("stats.", 0) != 0) return "";
+    const std::string rest = m.substr(6);
+    const auto dot = rest.find('.');
+    if (dot == std::string::npos)
+      return kRunStats.count(rest) ? "" : "unknown metric '" + m + "' (valid: stats.frames, stats.wall_s, stats.frames_per_s, "
+                                                                 "stats.dropped_frames, stats.STAGE.KEY, STAGE.KEY)";
+    return kStageStats.count(rest.substr(dot + 1)) ? "" : "unknown metric '" + m + "' (valid for stats.STAGE.KEY: frames, mean_us, "
+                                                                                  "p50_us, p99_us, max_us, busy_s)";
+  }
+
   std::string path_;
   fs::path dir_;
+  std::size_t max_runs_;
   std::vector<Diagnostic>& errors_;
 };
 
 }  // namespace
 
-BatchLoad loadBatchFile(const std::string& path) {
+BatchLoad loadBatchFile(const std::string& path, std::size_t max_runs) {
   BatchLoad out;
   auto error = [&](const SourceLoc& l, std::string m) { out.errors.push_back({l, std::move(m)}); };
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    const std::vector<YAML::Node> documents = YAML::LoadAllFromFile(path);
+    if (documents.size() > 1) {
+      error(locOf(documents[1], path), "a batch file holds one YAML document; a second one begins here (after '---')");
+      return out;
+    }
+    if (!documents.empty()) root = documents[0];
   } catch (const YAML::BadFile&) {
     error({path, 0, 0}, "cannot read the batch file");
     return out;
@@ -235,7 +307,7 @@ BatchLoad loadBatchFile(const std::string& path) {
     error(locOf(root, path), "a batch file is a map with base, vary, repeat, metrics, output");
     return out;
   }
-  BatchSpec spec = BatchFileParser(path, out.errors).parse(root);
+  BatchSpec spec = BatchFileParser(path, max_runs, out.errors).parse(root);
   if (out.errors.empty()) out.spec = std::move(spec);
   return out;
 }
@@ -267,6 +339,30 @@ std::vector<std::string> basesInUse(const BatchSpec& spec) {
       return out;
     }
   return {spec.base};
+}
+
+/// The stage a metric reads: STAGE of STAGE.KEY and of stats.STAGE.KEY; empty for stats.KEY.
+std::string stageOfMetric(const std::string& metric) {
+  const auto dot = metric.find('.');
+  if (metric.substr(0, dot) != "stats") return metric.substr(0, dot);
+  const std::string rest = metric.substr(dot + 1);
+  return rest.find('.') == std::string::npos ? "" : rest.substr(0, rest.find('.'));
+}
+
+/// Each metric whose stage is a stage of no base the runs load, at the metric.
+std::vector<Diagnostic> metricProblems(const BatchSpec& spec, const Registry& registry, const std::vector<std::string>& bases) {
+  std::set<std::string> stages;
+  for (const std::string& b : bases)
+    if (const PipelineLoad l = loadPipelineFile(b, registry); l.ok())
+      for (const PipelineStage& st : l.pipeline->stages) stages.insert(st.name);
+  std::string names;
+  for (const std::string& n : stages) names += (names.empty() ? "" : ", ") + n;
+  std::vector<Diagnostic> out;
+  for (std::size_t m = 0; m < spec.metrics.size(); ++m)
+    if (const std::string stage = stageOfMetric(spec.metrics[m]); !stage.empty() && !stages.count(stage))
+      out.push_back({spec.metric_locs[m], "metric '" + spec.metrics[m] + "': no stage '" + stage + "' in the base pipeline" +
+                                              (bases.size() > 1 ? "s" : "") + " (stages: " + names + ")"});
+  return out;
 }
 
 }  // namespace
@@ -333,6 +429,7 @@ std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& regist
         for (const std::string& b : bases) report(axis.loc, choice(axis, c, bases.size() > 1 ? b : ""), loadPipelineFile(b, registry, o));
     }
   if (spec.axes.empty() && !seed.empty()) report(spec.repeat_loc, "repeat: ", loadPipelineFile(spec.base, registry, seed));
+  if (out.empty()) out = metricProblems(spec, registry, bases);
   return out;
 }
 
@@ -389,7 +486,7 @@ BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Regist
     return out;
   }
   Engine engine(*l.pipeline, EngineOptions{log, options.log_level});
-  const RunResult r = engine.run(options.stop_request);
+  const RunResult r = engine.run(options.stop_request, options.abort_request);
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   switch (r.status) {
     case RunStatus::Completed: out.status = "ok"; break;
@@ -416,32 +513,146 @@ std::string resultsRow(const BatchResult& r) {
   for (const std::string& l : r.run.labels) row += "," + csvField(l);
   row += "," + (r.run.seed ? std::to_string(*r.run.seed) : std::string());
   for (double m : r.metrics) row += "," + number(m);
-  return row + "," + r.status + "," + csvField(r.error) + "," + number(r.wall_s);
+  std::string error = r.error;  // a row is one line: results.csv is read a line at a time
+  std::replace(error.begin(), error.end(), '\n', ' ');
+  return row + "," + r.status + "," + csvField(error) + "," + number(r.wall_s);
 }
 
-/// The results already in results.csv (for --resume), by run key; the header must match.
-std::map<std::string, BatchResult> readResults(const BatchSpec& spec, const std::string& path) {
-  std::map<std::string, BatchResult> out;
-  std::ifstream in(path);
-  std::string line;
-  if (!std::getline(in, line)) return out;
-  if (line != resultsHeader(spec))
-    throw std::runtime_error(path + " was written by a different batch (its header differs): move it away or run without --resume");
+bool writeAll(int fd, const std::string& text) {
+  for (std::size_t done = 0; done < text.size();) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n < 0 && errno == EINTR) continue;  // a signal (the batch's stop request) is not a failure
+    if (n <= 0) return false;
+    done += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+/// Writes text to path whole or not at all: a temporary file in its folder, fsync'ed, renamed over it.
+void writeFileAtomically(const fs::path& path, const std::string& text) {
+  const std::string tmp = path.string() + ".tmp-" + std::to_string(::getpid());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write " + tmp + ": " + std::strerror(errno));
+  const bool written = writeAll(fd, text) && ::fsync(fd) == 0;
+  const int error = errno;
+  ::close(fd);
+  if (!written || ::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(written ? errno : error);
+    fs::remove(tmp);
+    throw std::runtime_error("cannot write " + path.string() + ": " + why);
+  }
+}
+
+/// results.csv as a run appends to it: each row whole, in one write, fsync'ed before it counts.
+class RowAppender {
+ public:
+  explicit RowAppender(const std::string& path) : path_(path), fd_(::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC)) {
+    if (fd_ < 0) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  }
+  ~RowAppender() { ::close(fd_); }
+  RowAppender(const RowAppender&) = delete;
+  RowAppender& operator=(const RowAppender&) = delete;
+  void append(const std::string& row) {
+    if (!writeAll(fd_, row + "\n") || ::fsync(fd_) != 0) throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
+  }
+
+ private:
+  std::string path_;
+  int fd_;
+};
+
+/// A results.csv as read: its runs by key, and the last line when it was cut short.
+struct ResultsFile {
+  std::string header;
+  std::vector<std::string> rows;  ///< the complete rows, as they are
+  std::map<std::string, BatchResult> results;
+  std::size_t cut_line = 0;  ///< the line number of a last row cut short (no newline, or too few fields); 0: none
+  bool ends_whole = true;    ///< its last line ends with a newline
+};
+
+BatchInputError inputError(const std::string& path, std::size_t line, const std::string& what) {
+  return BatchInputError(path + (line ? ":" + std::to_string(line) : "") + ": " + what);
+}
+
+/// A field as a number: the whole of it, or an error naming the file, the line and the column.
+double numberField(const std::string& text, const std::string& path, std::size_t line, const std::string& column) {
+  if (text.empty()) return NAN;
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end != text.c_str() + text.size() || errno == ERANGE || std::isspace(static_cast<unsigned char>(text[0])))
+    throw inputError(path, line, "column '" + column + "': '" + text + "' is not a number");
+  return v;
+}
+
+std::int64_t wholeField(const std::string& text, const std::string& path, std::size_t line, const std::string& column) {
+  std::int64_t v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || ec != std::errc() || end != text.data() + text.size() || (column == "run" && v < 0))
+    throw inputError(path, line, "column '" + column + "': '" + text + "' is not a whole number");
+  return v;
+}
+
+/// One row of results.csv (its fields already split, as many as the header's).
+BatchResult parseRow(const std::vector<std::string>& f, const std::vector<std::string>& columns, const std::string& path, std::size_t line,
+                     std::size_t axes, std::size_t metrics) {
+  BatchResult r;
+  r.run.index = static_cast<std::size_t>(wholeField(f[0], path, line, columns[0]));
+  r.run.labels.assign(f.begin() + 1, f.begin() + 1 + static_cast<long>(axes));
+  if (!f[1 + axes].empty()) r.run.seed = wholeField(f[1 + axes], path, line, columns[1 + axes]);
+  for (std::size_t m = 0; m < metrics; ++m) r.metrics.push_back(numberField(f[2 + axes + m], path, line, columns[2 + axes + m]));
+  r.status = f[2 + axes + metrics], r.error = f[3 + axes + metrics];
+  if (!std::set<std::string>{"ok", "task failed", "failed", "invalid"}.count(r.status))
+    throw inputError(path, line, "column 'status': '" + r.status + "' is not a status (valid: ok, task failed, failed, invalid)");
+  const double wall = numberField(f[4 + axes + metrics], path, line, columns[4 + axes + metrics]);
+  r.wall_s = std::isnan(wall) ? 0 : wall;
+  return r;
+}
+
+/// The text of a results.csv of this batch; throws naming the file when it is not one.
+std::string resultsText(const BatchSpec& spec, const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw inputError(path, 0, "no such file");
+  if (!fs::is_regular_file(path, ec)) throw inputError(path, 0, "not a regular file (a folder?): a results.csv is needed");
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  if (!in) throw inputError(path, 0, "cannot read it");
+  const std::string s = text.str();
+  if (s.empty()) throw inputError(path, 0, "empty (not even the header line): not a results.csv");
+  if (s.substr(0, s.find('\n')) != resultsHeader(spec))
+    throw inputError(path, 1, "not a results.csv of this batch (its header differs; expected '" + resultsHeader(spec) +
+                                  "'): move it away, or give this batch's file");
+  return s;
+}
+
+/// Reads a results.csv of this batch. A last row cut short (a stop mid-write) is left out and
+/// noted in cut_line; any other row that is not one is an error naming its line.
+ResultsFile readResults(const BatchSpec& spec, const std::string& path) {
+  const std::string text = resultsText(spec, path);
+  ResultsFile out;
+  std::vector<std::string> lines;
+  for (std::size_t at = 0; at < text.size();) {
+    const std::size_t nl = text.find('\n', at);
+    lines.push_back(text.substr(at, nl == std::string::npos ? std::string::npos : nl - at));
+    at = nl == std::string::npos ? text.size() : nl + 1;
+  }
+  const bool ends_whole = out.ends_whole = text.back() == '\n';
+  out.header = lines[0];
+  const std::vector<std::string> columns = csvSplit(out.header);
   const std::size_t axes = spec.axes.size(), metrics = spec.metrics.size();
-  while (std::getline(in, line)) {
-    const auto f = csvSplit(line);
-    if (f.size() != 1 + axes + 1 + metrics + 3) continue;  // a row cut short by a crash: run it again
-    BatchResult r;
-    r.run.index = std::stoul(f[0]);
-    r.run.labels.assign(f.begin() + 1, f.begin() + 1 + static_cast<long>(axes));
-    if (!f[1 + axes].empty()) r.run.seed = std::stoll(f[1 + axes]);
-    for (std::size_t m = 0; m < metrics; ++m) {
-      const std::string& v = f[2 + axes + m];
-      r.metrics.push_back(v.empty() ? NAN : std::stod(v));
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    const std::vector<std::string> f = csvSplit(lines[i]);
+    const bool last = i + 1 == lines.size();
+    if (last && (!ends_whole || f.size() < columns.size())) {
+      out.cut_line = i + 1;
+      break;
     }
-    r.status = f[2 + axes + metrics], r.error = f[3 + axes + metrics];
-    r.wall_s = f[4 + axes + metrics].empty() ? 0 : std::stod(f[4 + axes + metrics]);
-    out[r.run.key()] = r;
+    if (f.size() != columns.size())
+      throw inputError(path, i + 1, "a row of " + std::to_string(f.size()) + " fields, the header has " + std::to_string(columns.size()));
+    BatchResult r = parseRow(f, columns, path, i + 1, axes, metrics);
+    out.rows.push_back(lines[i]);
+    out.results[r.run.key()] = std::move(r);
   }
   return out;
 }
@@ -496,9 +707,9 @@ std::vector<BatchRun> runsToDo(const BatchSpec& spec, const BatchOptions& option
 
 bool stopRequested(const BatchOptions& options) { return options.stop_request && options.stop_request->load(); }
 
-/// run(0) ... run(n - 1), options.jobs at a time, on a oneTBB arena of their own.
-void inParallel(std::size_t n, const BatchOptions& options, const std::function<void(std::size_t)>& run) {
-  const std::size_t jobs = static_cast<std::size_t>(std::max(1, options.jobs));
+/// run(0) ... run(n - 1), jobs at a time, on a oneTBB arena of their own.
+void inParallel(std::size_t n, int jobs_at_a_time, const BatchOptions& options, const std::function<void(std::size_t)>& run) {
+  const std::size_t jobs = static_cast<std::size_t>(std::max(1, jobs_at_a_time));
   // One thread more than runs: the engine's realtime source waits inside its graph's input node
   // for room in the graph, and with each run's own thread isolated in its run, a thread that is
   // in no run must be there to take the rest of that run's frame. More jobs than cores is fine
@@ -523,18 +734,47 @@ void inParallel(std::size_t n, const BatchOptions& options, const std::function<
   });
 }
 
+void notify(const BatchOptions& options, const std::string& what) {
+  if (options.notice) options.notice(what);
+}
+
+/// results.csv ready to append to: with --resume its rows read back (a last row cut short
+/// dropped: the file rewritten without it), else a fresh file with the header only.
+std::map<std::string, BatchResult> startResults(const BatchSpec& spec, const BatchOptions& options, const std::string& path) {
+  std::error_code ec;
+  if (!options.resume || !fs::exists(path, ec) || (fs::is_regular_file(path, ec) && fs::file_size(path, ec) == 0)) {
+    writeFileAtomically(path, resultsHeader(spec) + "\n");
+    return {};
+  }
+  ResultsFile file = readResults(spec, path);
+  if (file.cut_line || !file.ends_whole) {
+    std::string text = file.header + "\n";
+    for (const std::string& row : file.rows) text += row + "\n";
+    writeFileAtomically(path, text);
+    if (file.cut_line)
+      notify(options, path + ":" + std::to_string(file.cut_line) + ": its last row was cut short (a stop while it was written): " +
+                        "dropped, its run runs again");
+  }
+  return std::move(file.results);
+}
+
 }  // namespace
+
+int batchJobs(int jobs, std::size_t runs) {
+  const std::size_t threads = std::max<std::size_t>(2, 4 * std::size_t{std::thread::hardware_concurrency()});
+  return static_cast<int>(std::max<std::size_t>(1, std::min({static_cast<std::size_t>(std::max(jobs, 1)), runs, threads})));
+}
 
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
   fs::create_directories(spec.output);
   const std::string results_path = (fs::path(spec.output) / "results.csv").string();
-  std::map<std::string, BatchResult> done;
-  if (options.resume) done = readResults(spec, results_path);
+  const std::map<std::string, BatchResult> done = startResults(spec, options, results_path);
   const std::vector<BatchRun> todo = runsToDo(spec, options, done);
-  const bool append = options.resume && !done.empty();
-  std::ofstream csv(results_path, append ? std::ios::app : std::ios::trunc);
-  if (!csv) throw std::runtime_error("cannot write " + results_path);
-  if (!append) csv << resultsHeader(spec) << "\n" << std::flush;
+  const int jobs = batchJobs(options.jobs, todo.size());
+  if (jobs < options.jobs)
+    notify(options, "--jobs " + std::to_string(options.jobs) + " capped to " + std::to_string(jobs) + " (at most the " +
+                        std::to_string(todo.size()) + " runs to do and 4 × the hardware threads, at least 2)");
+  RowAppender csv(results_path);
 
   std::vector<BatchResult> results;
   for (const auto& [k, r] : done) results.push_back(r);
@@ -550,18 +790,18 @@ std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registr
     }
     if (r.status == "interrupted") return;  // not recorded: --resume runs it again
     std::lock_guard lock(mutex);
-    csv << resultsRow(r) << "\n" << std::flush;  // a crash loses at most the runs in progress
+    csv.append(resultsRow(r));  // whole and on disk: a stop or a crash loses at most the runs in progress
     results.push_back(std::move(r));
     if (options.progress) options.progress(results.back(), ++finished, todo.size());
   };
-  inParallel(todo.size(), options, [&](std::size_t i) { runOne(todo[i]); });
+  inParallel(todo.size(), jobs, options, [&](std::size_t i) { runOne(todo[i]); });
   std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
   writeBatchSummary(spec, results);
   return results;
 }
 
 void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results) {
-  std::ofstream summary((fs::path(spec.output) / "summary.csv").string());
+  std::ostringstream summary;
   summary << "variant";
   for (const BatchAxis& a : spec.axes) summary << "," << csvField(a.name);
   summary << ",runs,ok";
@@ -578,29 +818,42 @@ void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& re
               << number(stddev(values));
     summary << "\n";
   }
+  writeFileAtomically(fs::path(spec.output) / "summary.csv", summary.str());
 }
 
-std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv) {
+namespace {
+
+std::vector<BatchResult> byIndex(const std::map<std::string, BatchResult>& results) {
   std::vector<BatchResult> out;
-  for (auto& [key, r] : readResults(spec, results_csv)) out.push_back(r);
+  for (const auto& [key, r] : results) out.push_back(r);
   std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
   return out;
 }
 
+}  // namespace
+
+std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv) {
+  const ResultsFile file = readResults(spec, results_csv);
+  if (file.cut_line) throw inputError(results_csv, file.cut_line, "the last row is cut short (no newline at its end, or too few fields)");
+  return byIndex(file.results);
+}
+
 std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vector<std::string>& results_csvs) {
   std::map<std::string, BatchResult> all;
-  for (const std::string& path : results_csvs) {
-    if (!fs::exists(path)) throw std::runtime_error("no such file: " + path);
-    for (auto& [key, r] : readResults(spec, path)) all[key] = r;
-  }
-  std::vector<BatchResult> out;
-  for (auto& [key, r] : all) out.push_back(r);
-  std::sort(out.begin(), out.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
+  for (const std::string& path : results_csvs)
+    for (auto& r : readBatchResults(spec, path)) all[r.run.key()] = r;
+  const std::vector<BatchResult> out = byIndex(all);
   fs::create_directories(spec.output);
-  std::ofstream csv((fs::path(spec.output) / "results.csv").string());
-  csv << resultsHeader(spec) << "\n";
-  for (const BatchResult& r : out) csv << resultsRow(r) << "\n";
-  if (!csv) throw std::runtime_error("cannot write " + (fs::path(spec.output) / "results.csv").string());
+  const fs::path target = fs::path(spec.output) / "results.csv";
+  if (std::error_code ec; fs::exists(target, ec)) {
+    const std::size_t had = readResults(spec, target.string()).results.size();
+    if (had > out.size())
+      throw BatchInputError("refused: " + target.string() + " holds " + std::to_string(had) + " runs, the merge only " +
+                            std::to_string(out.size()) + "; it is left as it is (move it away to replace it)");
+  }
+  std::string text = resultsHeader(spec) + "\n";
+  for (const BatchResult& r : out) text += resultsRow(r) + "\n";
+  writeFileAtomically(target, text);
   writeBatchSummary(spec, out);
   return out;
 }

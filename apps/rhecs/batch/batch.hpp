@@ -38,6 +38,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -74,8 +75,13 @@ struct BatchLoad {
   bool ok() const { return spec.has_value(); }
 };
 
-/// Parses and checks a batch file's own structure (file:line:col for every problem).
-BatchLoad loadBatchFile(const std::string& path);
+/// A batch of more runs than this is refused unless `--max-runs` allows more.
+constexpr std::size_t kDefaultMaxRuns = 100000;
+
+/// Parses and checks a batch file's own structure (file:line:col for every problem), counting
+/// its runs before expanding anything: more than max_runs is an error at the place (an axis or
+/// the repeat) that makes the batch that large.
+BatchLoad loadBatchFile(const std::string& path, std::size_t max_runs = kDefaultMaxRuns);
 
 /// One combination: a choice per axis and a seed.
 struct BatchRun {
@@ -91,7 +97,8 @@ std::vector<BatchRun> expandBatch(const BatchSpec& spec);
 /// Loads every combination against the registry before anything runs: each base, and each
 /// override path and value as `rhecs validate --set` would, against every base its runs load.
 /// Returns the problems: those of the top-level base as they are, every other one at the batch
-/// file's place of the axis that caused it, naming the axis and the choice.
+/// file's place of the axis that caused it, naming the axis and the choice. A metric must be one
+/// a run can report: STAGE.KEY or stats.STAGE.KEY of a stage some base has (an error at the metric).
 std::vector<Diagnostic> checkBatch(const BatchSpec& spec, const Registry& registry);
 
 struct BatchResult {
@@ -114,36 +121,53 @@ struct BatchResult {
 double metricOf(const RunResult& result, const std::string& metric);
 
 struct BatchOptions {
-  int jobs = 1;                   ///< runs at a time
+  int jobs = 1;                   ///< runs at a time (capped: see batchJobs)
   bool resume = false;            ///< skip runs already in results.csv
   int shard_index = 0, shard_count = 1;  ///< run every shard_count-th combination from shard_index
   LogLevel log_level = LogLevel::Info;   ///< of each run's log file
   const std::atomic<bool>* stop_request = nullptr;  ///< when set: runs in progress stop, no new one starts
+  const std::atomic<bool>* abort_request = nullptr;  ///< when set: the runs in progress cut their frames in flight short
+  /// Told what the batch decided on its own (jobs capped, a partial row dropped); may be empty.
+  std::function<void(const std::string&)> notice;
   /// Called after each run, one call at a time.
   std::function<void(const BatchResult&, std::size_t done, std::size_t total)> progress;
 };
+
+/// The runs at a time for `jobs` asked and `runs` to do: at most the runs, and at most
+/// 4 × the hardware threads (at least 2); at least 1.
+int batchJobs(int jobs, std::size_t runs);
 
 /// OUTPUT/logs/run-NNNN.log: the run's index, zero-padded to 4 digits.
 std::string batchLogPath(const BatchSpec& spec, const BatchRun& run);
 
 /// Loads and runs one combination in an engine of its own, its lines into batchLogPath(). Uses
-/// options.log_level and options.stop_request only.
+/// options.log_level, options.stop_request and options.abort_request only.
 BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options = {});
 
 /// Runs the batch into spec.output, options.jobs runs at a time on a oneTBB arena of its own:
-/// results.csv (one row per run, appended as runs finish), summary.csv (per variant: n, ok, and
+/// results.csv (one row per run, appended whole and fsync'ed as runs finish; with --resume a
+/// last row cut short is dropped, and its run runs again), summary.csv (per variant: n, ok, and
 /// median, p90, mean, std of each metric over its seeds) and a log per run. Returns every result
 /// recorded, those read back from results.csv with --resume included (not the interrupted ones).
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
 
-/// Writes summary.csv into spec.output for these results.
+/// Writes summary.csv into spec.output for these results (a temporary file, then renamed).
 void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results);
 
-/// The results in a results.csv written by this batch (throws if its header is another batch's).
+/// A batch's input that is not what it must be (a results.csv that is not one): exit status 2.
+struct BatchInputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// The results in a results.csv written by this batch. Throws, naming the file and what is wrong,
+/// when it is not a regular file, is empty, has another batch's header, or a row is not one
+/// (its line, and the column of a field that is not a number).
 std::vector<BatchResult> readBatchResults(const BatchSpec& spec, const std::string& results_csv);
 
 /// Merges the results.csv of shards (`rhecs batch merge`): one row per run, into spec.output's
-/// results.csv and summary.csv. Throws when a file is another batch's.
+/// results.csv and summary.csv (each written to a temporary file, then renamed). Throws when a
+/// file is not a results.csv of this batch (see readBatchResults), and when the output's
+/// results.csv already holds more runs than the merge would (it is then left as it is).
 std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vector<std::string>& results_csvs);
 
 /// The per-variant summary of results, as a table a person can read.
