@@ -410,9 +410,96 @@ TEST(Cli, CtrlCStopsABatchAndLeavesTheUnfinishedRunsForResume) {
   EXPECT_EQ(r.exit_code, 130) << r.err;
   const auto lines = linesOf(r.err);
   ASSERT_FALSE(lines.empty());
-  EXPECT_EQ(lines.back(), "rhecs: interrupted; the runs not in results.csv run with --resume") << r.err;
+  EXPECT_EQ(lines.back(), "rhecs: interrupted by SIGINT: 1 runs in results.csv, the others run with --resume") << r.err;
   const auto rows = linesOf(slurp(dir / "out" / "results.csv"));
   ASSERT_EQ(rows.size(), 2u) << "the header and the finished run only";
   EXPECT_EQ(rows[1].rfind("0,5,,5,ok,", 0), 0u) << rows[1];
   EXPECT_NE(r.out.find("1 runs, 0 failed"), std::string::npos) << r.out;
+}
+
+namespace {
+
+/// A batch of two realtime runs at once, one of 5 frames, one without end, on a test device.
+fs::path endlessBatch(const std::string& name) {
+  const fs::path dir = scratch() / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path base = writeFile(name + "_base.yaml", "resources:\n  dev: { type: test.device }\nstages:\n"
+                                                       "  src: { type: test.source }\n"
+                                                       "  act: { type: test.actuator, in: { in: src.value }, params: { device: dev } }\n"
+                                                       "run: { frames: 0, clock: realtime, rate_hz: 100 }\n");
+  std::ofstream(dir / "b.yaml") << "base: " << base.string() << "\n"
+                                << "vary:\n  - { name: frames, path: run.frames, values: [5, 0] }\n"
+                                   "metrics: [stats.frames]\noutput: out\n";
+  return dir;
+}
+
+}  // namespace
+
+TEST(Cli, SigtermStopsABatchLikeCtrlCAndExits143) {
+  // Once and twice (the second cuts the frames in flight short): the finished run is kept, the
+  // endless one stopped and left for --resume, which then runs it (and only it) again.
+  for (const std::vector<int>& signals : {std::vector<int>{SIGTERM}, std::vector<int>{SIGTERM, SIGTERM}}) {
+    const fs::path dir = endlessBatch("batch_sigterm" + std::to_string(signals.size()));
+    Result r = runTool({kTestPlugins, "batch", (dir / "b.yaml").string(), "--jobs", "2"}, 200, "[1/2]", signals);
+    EXPECT_EQ(r.exit_code, 143) << r.err;
+    const auto lines = linesOf(r.err);
+    ASSERT_FALSE(lines.empty());
+    EXPECT_EQ(lines.back(), "rhecs: interrupted by SIGTERM: 1 runs in results.csv, the others run with --resume") << r.err;
+    const auto rows = linesOf(slurp(dir / "out" / "results.csv"));
+    ASSERT_EQ(rows.size(), 2u) << "the header and the finished run only";
+    EXPECT_EQ(rows[1].rfind("0,5,,5,ok,", 0), 0u) << rows[1];
+    EXPECT_EQ(slurp(dir / "out" / "results.csv").back(), '\n');
+  }
+}
+
+TEST(Cli, BatchCapsJobsAndRefusesWhatItCannotDo) {
+  const fs::path dir = scratch() / "batch_refuse";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "b.yaml") << "base: " << kDefault << "\n"
+                                << "vary:\n  - { name: f, path: run.frames, values: [10, 20, 30, 40] }\n"
+                                   "metrics: [stats.frames]\noutput: out\n";
+  const std::string batch = (dir / "b.yaml").string();
+  Result r = runTool({"batch", batch, "--jobs", "100000"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("rhecs: --jobs 100000 capped to 4"), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("4 runs, 0 failed"), std::string::npos) << r.out;
+  EXPECT_EQ(runTool({"batch", batch, "--jobs", "-1"}).exit_code, 2);
+  const std::string results = slurp(dir / "out" / "results.csv");
+  // A batch too large: at its axis, with the way to allow it.
+  std::ofstream(dir / "big.yaml") << "base: " << kDefault << "\nrepeat: { path: stages.noisy.params.seed, count: 1000000000000 }\n"
+                                     "metrics: [stats.frames]\noutput: out_big\n";
+  r = runTool({"batch", (dir / "big.yaml").string()});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("big.yaml:2:50: error: 'count: 1000000000000' makes more than 100000 runs"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--max-runs N"), std::string::npos) << r.err;
+  EXPECT_EQ(runTool({"batch", (dir / "big.yaml").string(), "--max-runs", "0"}).exit_code, 2);
+  // Merge: a folder, an empty file, a field that is not a number: refused, results.csv kept.
+  std::ofstream(dir / "empty.csv").flush();
+  std::ofstream(dir / "bad.csv") << linesOf(results)[0] << "\n0,10,,ten,ok,,0.1\n";
+  for (const auto& [input, why] : std::vector<std::pair<fs::path, std::string>>{
+           {dir, ": not a regular file"}, {dir / "empty.csv", ": empty"}, {dir / "bad.csv", ":2: column 'stats.frames': 'ten' is not a number"}}) {
+    r = runTool({"batch", "merge", batch, input.string()});
+    EXPECT_EQ(r.exit_code, 2) << input;
+    EXPECT_NE(r.err.find("rhecs: " + input.string() + why), std::string::npos) << r.err;
+    EXPECT_EQ(slurp(dir / "out" / "results.csv"), results);
+  }
+  // --resume with such a results.csv: the same message, exit 2, nothing run.
+  fs::copy_file(dir / "bad.csv", dir / "out" / "results.csv", fs::copy_options::overwrite_existing);
+  r = runTool({"batch", batch, "--resume"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("results.csv:2: column 'stats.frames': 'ten' is not a number"), std::string::npos) << r.err;
+}
+
+TEST(Cli, APluginPathThatIsNoFolderIsAnError) {
+  const std::string missing = (scratch() / "no_such_plugins").string();
+  for (const std::vector<std::string>& args : {std::vector<std::string>{"--plugin-path", missing, "validate", kDefault},
+                                              std::vector<std::string>{"stages", "--plugin-path=" + missing},
+                                              std::vector<std::string>{"--plugin-path", missing, "batch", "b.yaml"}}) {
+    Result r = runTool(args);
+    EXPECT_EQ(r.exit_code, 2) << args[0] << " " << args[1] << " " << args[2];
+    EXPECT_NE(r.err.find("no such folder '" + missing + "'"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(runTool({"--plugin-path", RHECS_TEST_PLUGIN_DIR, "validate", kDefault}).exit_code, 0);
 }
