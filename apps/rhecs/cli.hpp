@@ -13,7 +13,8 @@
 
 namespace rhecs::app {
 
-/// Exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 130 interrupted.
+/// Exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 128 + the signal when
+/// interrupted (kInterrupted: SIGINT; SIGTERM gives 143, InterruptGuard::exitCode()).
 constexpr int kOk = 0, kRunFailed = 1, kBadInput = 2, kInterrupted = 130;
 
 /// Help as this tool shows it: the usage line, the command's text (its footer), then the
