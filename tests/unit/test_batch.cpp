@@ -617,3 +617,17 @@ TEST(Batch, MergeRefusesWhatIsNotAResultsCsvOfThisBatchAndNeverLosesRuns) {
   for (const auto& entry : fs::directory_iterator(out))
     EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos) << entry.path();
 }
+
+TEST(Batch, TheAbortRequestReachesEachRunsEngine) {
+  // The second signal's flag, set: the run stops at once (Interrupted, not recorded), though no
+  // stop was asked; without it the same run does all its 20 frames.
+  const rhecs::BatchSpec spec = load(writeBatch("batch_abort", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n"));
+  const rhecs::BatchRun run = rhecs::expandBatch(spec).at(0);
+  rhecs::BatchOptions options;
+  EXPECT_EQ(rhecs::runBatchOne(spec, run, rhecs::test::testRegistry(), options).status, "ok");
+  const std::atomic<bool> abort{true};
+  options.abort_request = &abort;
+  const rhecs::BatchResult r = rhecs::runBatchOne(spec, run, rhecs::test::testRegistry(), options);
+  EXPECT_EQ(r.status, "interrupted");
+  EXPECT_LT(r.metrics[0], 20);
+}
