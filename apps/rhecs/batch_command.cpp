@@ -33,7 +33,9 @@ void addMerge(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) 
   out.merge = addCommand(*batch, "merge", "merge the results of shards into the batch's output");
   help.usage(out.merge, "rhecs batch merge FILE RESULTS.csv...");
   out.merge->footer(R"(Reads the results.csv of each shard and writes the whole batch's results.csv, summary.csv
-and plots into the batch FILE's output, as one run of the whole batch would have.
+and plots into the batch FILE's output, as one run of the whole batch would have. Refuses
+(exit 2) an input that is not a regular file, is empty or is not a results.csv of this batch,
+and never replaces the output's results.csv with one of fewer runs.
 )");
   out.merge->add_option("FILE", args.merge_file, "the batch file")->option_text("FILE");
   out.merge->add_option("RESULTS.csv", args.merge_results, "a shard's results")->option_text("RESULTS.csv...");
