@@ -13,7 +13,8 @@
 
 namespace rhecs::app {
 
-/// Exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 130 interrupted.
+/// Exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 128 + the signal when
+/// interrupted (kInterrupted: SIGINT; SIGTERM gives 143, InterruptGuard::exitCode()).
 constexpr int kOk = 0, kRunFailed = 1, kBadInput = 2, kInterrupted = 130;
 
 /// Help as this tool shows it: the usage line, the command's text (its footer), then the
@@ -42,6 +43,10 @@ struct LogOptions {
 
 /// Every problem, one per line: file:line:col: error: message.
 void printDiagnostics(const std::vector<Diagnostic>& problems);
+
+/// Makes `--plugin-path DIR` an error (exit 2, naming DIR) when DIR is not a folder, for every
+/// command: adds the check to app's --plugin-path option, if it has one.
+void checkPluginPathFolders(CLI::App& app);
 
 /// Loads the plugins from --plugin-path DIR..., RHECS_PLUGIN_PATH and the default places; a
 /// warning line per problem.
