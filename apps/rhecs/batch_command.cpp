@@ -78,7 +78,6 @@ and at 4 × the hardware threads. A batch of more than 100000 runs is refused (-
   out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
   log.addTo(out.run);
   addMerge(out.run, help, args, out);
-  checkPluginPathFolders(app);  // for every command: the option is app's
   return out;
 }
 

@@ -257,12 +257,14 @@ int main(int argc, char** argv) {
   help->usage(&app, "rhecs [--plugin-path DIR]... <command> [args]");
   app.footer(R"(Runs, checks, inspects and draws pipelines, and runs batches of them.
 
-exit status: 0 ok, 1 the run failed, 2 bad usage or an invalid pipeline, 130 interrupted (Ctrl-C)
+exit status: 0 ok, 1 the run (or its task) failed, 2 bad usage or an invalid pipeline,
+128 + the signal when interrupted: 130 Ctrl-C (SIGINT), 143 SIGTERM
 )");
   Commands c;
   app.add_option("--plugin-path", c.plugin_dirs, "search DIR for plugins first (repeatable;\nalso RHECS_PLUGIN_PATH=DIR:DIR)")
       ->option_text("DIR")
       ->allow_extra_args(false);
+  checkPluginPathFolders(app);
   addRun(app, *help, c);
   addValidate(app, *help, c);
   addStages(app, *help, c);

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <complex>
 #include <fcntl.h>
@@ -502,4 +503,26 @@ TEST(Cli, APluginPathThatIsNoFolderIsAnError) {
     EXPECT_NE(r.err.find("no such folder '" + missing + "'"), std::string::npos) << r.err;
   }
   EXPECT_EQ(runTool({"--plugin-path", RHECS_TEST_PLUGIN_DIR, "validate", kDefault}).exit_code, 0);
+}
+
+TEST(Cli, TwoRunsOnOneRecordingPathAtOnceTheSecondIsRefused) {
+  // Both used to exit 0, one recording silently lost. The first holds the file while it runs;
+  // the second is refused at its start, naming the file, exit 1; the first's recording is whole.
+  const fs::path csv = scratch() / "shared_recording.csv";
+  const std::string pick = std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_pick_place.yaml";
+  const std::string record = "stages.record.params.csv=" + csv.string();
+  std::atomic<int> first_exit{-1};
+  std::thread first([&] { first_exit = runTool({"run", pick, "--quiet", "--set", record, "--set", "run.clock=realtime"}).exit_code; });
+  // Wait until the first run holds the file (its .partial exists), then start the second.
+  for (int i = 0; i < 2000 && !fs::exists(fs::path(csv.string() + ".partial")); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  Result second = runTool({"run", pick, "--quiet", "--set", record});
+  first.join();
+  EXPECT_EQ(second.exit_code, 1) << second.err;
+  EXPECT_NE(second.err.find("another run is writing '" + csv.string() + "'"), std::string::npos) << second.err;
+  EXPECT_EQ(first_exit.load(), 0);
+  std::ifstream in(csv);
+  int rows = 0;
+  for (std::string line; std::getline(in, line);) ++rows;
+  EXPECT_GT(rows, 600) << "the first run's whole recording, a row per frame";
 }

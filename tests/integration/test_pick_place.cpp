@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <unistd.h>
+
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -13,8 +15,16 @@
 
 namespace {
 /// The run's summaries; the run must end as `expected` (a failed task is TaskFailed).
-std::map<std::string, double> run(const std::string& file, const std::vector<std::string>& overrides,
+std::map<std::string, double> run(const std::string& file, std::vector<std::string> overrides,
                                   rhecs::RunStatus expected = rhecs::RunStatus::Completed, std::string* error = nullptr) {
+  // The pick-and-place files record to one path; the tests run at once (ctest -j), each in a
+  // process of its own, and a path is one run's at a time: each run records to a file of its own.
+  static int n = 0;
+  const bool records = file.rfind("sim_pick_place", 0) == 0;
+  const bool chosen = std::any_of(overrides.begin(), overrides.end(), [](const std::string& o) { return o.rfind("stages.record.", 0) == 0; });
+  if (records && !chosen)
+    overrides.push_back("stages.record.params.csv=" + std::string(::testing::TempDir()) + "/pick_place_" +
+                        std::to_string(::getpid()) + "_" + std::to_string(n++) + ".csv");
   rhecs::RunResult r = rhecs::test::runPipelineFile(file, overrides);
   EXPECT_EQ(r.status, expected) << r.error;
   if (error) *error = r.error;
