@@ -35,7 +35,7 @@ endfunction()
 
 rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
 target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/src")
-target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
 rhecs_test(test_batch unit/test_batch.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)

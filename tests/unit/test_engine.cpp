@@ -9,6 +9,7 @@
 #include <random>
 #include <thread>
 #include <nlohmann/json.hpp>
+#include <oneapi/tbb/global_control.h>
 
 #include "helpers.hpp"
 #include "probe.hpp"
@@ -567,4 +568,19 @@ TEST(OutputFile, ASecondWriterOfTheSamePathIsRefusedAndAStopLeavesTheOldFileWhol
   again.writeLine("x");
   again.commit();
   EXPECT_EQ(slurp(path), "x\n");
+}
+
+TEST(Engine, ARealtimeRunNeedsNoSecondThread) {
+  // The realtime clock paces on a thread of its own: with oneTBB allowed one thread (a
+  // one-core machine), the frames still run. Pacing inside the graph's input node held that one
+  // thread for ever, and this run never ended.
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 20, clock: realtime, rate_hz: 200 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(r.stats.frames, 20u);
+  EXPECT_EQ(Probe::get().order("sink").size(), 20u);
 }

@@ -2,6 +2,7 @@
 #include "rhecs/engine/engine.hpp"
 
 #include <oneapi/tbb/flow_graph.h>
+#include <oneapi/tbb/task_arena.h>
 
 #include <array>
 #include <chrono>
@@ -483,7 +484,15 @@ struct Engine::Impl {
     if (!stages.front()->has_consumers) flow::make_edge(source_node, done);
   }
 
+  /// The graph runs in a oneTBB arena of its own: the realtime pacer submits frames from outside
+  /// any arena, and the thread that waits for the graph must be free to take them, even when its
+  /// caller waits inside an isolated region of another arena (a batch run).
   void runGraph() {
+    tbb::task_arena arena;
+    arena.execute([this] { runGraphInArena(); });
+  }
+
+  void runGraphInArena() {
     flow::graph g;
     graph = &g;
     // The stage nodes belong to this graph: they must go before it does, however we leave.
@@ -493,12 +502,13 @@ struct Engine::Impl {
         for (auto& rt : stages) rt->node.reset();
       }
     } nodes_before_graph{stages};
-    // The input node only issues ticks (frame number, time). oneTBB's input_node fetches one
-    // item ahead of what its successor accepts, so the source stage itself runs after the
-    // limiter: a camera grabs a frame only when the graph has room for it, never ahead.
+    // The simulated clock: the input node only issues ticks (frame number, time). oneTBB's
+    // input_node fetches one item ahead of what its successor accepts, so the source stage itself
+    // runs after the limiter: a camera grabs a frame only when the graph has room, never ahead.
+    const bool realtime = pipeline.run.clock == ClockKind::Realtime;
     Ticker ticker{*this, pipeline.run};
     flow::input_node<Msg> ticks(g, [&](tbb::flow_control& fc) -> Msg {
-      std::optional<Msg> m = ticker.next();
+      std::optional<Msg> m = realtime ? std::nullopt : ticker.next();
       if (!m) fc.stop();
       return m.value_or(Msg{});
     });
@@ -516,12 +526,25 @@ struct Engine::Impl {
       if (terminals > 1) arrivals.erase(m.seq);
       frame_latency_us.add(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count());
       in_flight.fetch_sub(1);
-      limiter.decrementer().try_put(1);
+      if (!realtime) limiter.decrementer().try_put(1);
       return flow::continue_msg();
     });
     buildStageNodes(g, source_node, done);
     ticks.activate();
+    // The realtime clock paces on a thread of its own: sleeping inside the input node would hold
+    // one of oneTBB's workers for the whole run (with one hardware thread, the only one, and the
+    // frame it waits for would never run). The ticker admits a frame only while the graph has
+    // room (in_flight), so no limiter is needed.
+    std::optional<std::thread> pacer;
+    if (realtime) {
+      g.reserve_wait();  // wait_for_all waits for the pacer too
+      pacer.emplace([&] {
+        while (std::optional<Msg> m = ticker.next()) source_node.try_put(*m);
+        g.release_wait();
+      });
+    }
     g.wait_for_all();
+    if (pacer) pacer->join();
     graph = nullptr;
   }
 };
