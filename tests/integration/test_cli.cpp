@@ -511,8 +511,8 @@ TEST(Cli, TwoRunsOnOneRecordingPathAtOnceTheSecondIsRefused) {
   const fs::path csv = scratch() / "shared_recording.csv";
   const std::string pick = std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_pick_place.yaml";
   const std::string record = "stages.record.params.csv=" + csv.string();
-  std::atomic<int> first_exit{-1};
-  std::thread first([&] { first_exit = runTool({"run", pick, "--quiet", "--set", record, "--set", "run.clock=realtime"}).exit_code; });
+  Result first_run;
+  std::thread first([&] { first_run = runTool({"run", pick, "--quiet", "--set", record, "--set", "run.clock=realtime"}); });
   // Wait until the first run holds the file (its .partial exists), then start the second.
   for (int i = 0; i < 2000 && !fs::exists(fs::path(csv.string() + ".partial")); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -520,9 +520,15 @@ TEST(Cli, TwoRunsOnOneRecordingPathAtOnceTheSecondIsRefused) {
   first.join();
   EXPECT_EQ(second.exit_code, 1) << second.err;
   EXPECT_NE(second.err.find("another run is writing '" + csv.string() + "'"), std::string::npos) << second.err;
-  EXPECT_EQ(first_exit.load(), 0);
+  ASSERT_EQ(first_run.exit_code, 0) << first_run.err;
+  // The first run's whole recording: a header and a row per frame the engine counted (a realtime
+  // run drops frames when the machine is slow, under a sanitizer say; those have no row).
+  const auto at = first_run.out.find(" frames in ");
+  ASSERT_NE(at, std::string::npos) << first_run.out;
+  const int frames = std::stoi(first_run.out.substr(first_run.out.rfind('\n', at) + 1));
   std::ifstream in(csv);
   int rows = 0;
   for (std::string line; std::getline(in, line);) ++rows;
-  EXPECT_GT(rows, 600) << "the first run's whole recording, a row per frame";
+  EXPECT_GT(frames, 100);
+  EXPECT_EQ(rows, frames + 1);
 }
