@@ -26,7 +26,7 @@ set(RHECS_TEST_DEFINITIONS
   RHECS_BINARY="$<TARGET_FILE:rhecs>")
 
 function(rhecs_test name)
-  add_executable(${name} ${ARGN})
+  add_executable(${name} ${ARGN} ${PROJECT_SOURCE_DIR}/tests/unit/leak_check_at_exit.cpp)
   target_link_libraries(${name} PRIVATE rhecs_core rhecs_test_probe GTest::gtest_main Threads::Threads)
   target_compile_definitions(${name} PRIVATE ${RHECS_TEST_DEFINITIONS})
   add_dependencies(${name} rhecs_test rhecs_signal not_a_plugin wrong_abi duplicate rhecs)
