@@ -118,6 +118,17 @@ class FramePeriod {
   std::optional<double> last_s_;
 };
 
+/// The ports every controller stage has, in this order: the task's target, what the controller
+/// measures the goal by (`Measured` on port `name`), the joints; the command and the status.
+template <class Measured>
+StageContract& declareControllerPorts(StageContract& c, const char* name, const char* doc, const char* command_doc) {
+  c.input<Target>("target", "the task's target: goal, grip, phase");
+  c.template input<Measured>(name, doc);
+  return c.input<JointState>("joints", "measured joint readings at the frame")
+      .output<JointCommand>("command", command_doc)
+      .output<ControlStatus>("status", "arrived, or failed and why, for this frame's target");
+}
+
 /// The parameters of each controller stage, declared in one place each, and read back.
 StageContract& declareServoParams(StageContract& c);
 StageContract& declareArrivalParams(StageContract& c);

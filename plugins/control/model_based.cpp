@@ -17,12 +17,9 @@ class ModelBasedStage : public Stage {
                          "Controller, the open loop: the goal point (the target's feature triangulated on its reference "
                          "frame, plus its offset) through the believed finger's IK (the solution within limits nearest the "
                          "joints), commanded as joint targets; arrived when the joints have settled. Unreachable: fails, "
-                         "never commanded.")
-        .input<Target>("target", "the task's target: goal, grip, phase")
-        .input<WorldPoints>("points", "triangulated features (geometry.triangulate_*)")
-        .input<JointState>("joints", "measured joint readings at the frame")
-        .output<JointCommand>("command", "joint position targets (the current joints when holding), and the target's grip")
-        .output<ControlStatus>("status", "arrived, or failed and why, for this frame's target")
+                         "never commanded.");
+    declareControllerPorts<WorldPoints>(c, "points", "triangulated features (geometry.triangulate_*)",
+                                        "joint position targets (the current joints when holding), and the target's grip")
         .resource("finger", "finger", "the believed finger (IK, limits)");
     return declareArrivalParams(c);
   }

@@ -14,12 +14,9 @@ class VisualServoStage : public Stage {
                          "Controller, the closed loop: u = −(k_p Ĵ⁺e + k_i ∫Ĵ⁺e) on the measured image error between the "
                          "fingertip and the target's goal (its feature as seen on the target's reference frame, offset "
                          "through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
-                         "is unseen; fails after lost_timeout_s.")
-        .input<Target>("target", "the task's target: goal, grip, phase")
-        .input<PixelFeatures>("features", "the fingertip and the goal's features, distorted pixels")
-        .input<JointState>("joints", "measured joint readings at the frame")
-        .output<JointCommand>("command", "joint velocities, and the target's grip")
-        .output<ControlStatus>("status", "arrived, or failed and why, for this frame's target")
+                         "is unseen; fails after lost_timeout_s.");
+    declareControllerPorts<PixelFeatures>(c, "features", "the fingertip and the goal's features, distorted pixels",
+                                          "joint velocities, and the target's grip")
         .resource("rig", "stereo_rig", "the believed rig (image Jacobian, offsets)")
         .resource("finger", "finger", "the believed finger (Jacobian, limits)")
         .param("tip_feature", std::string("fingertip"), "the fingertip's feature").featureOn("features");
