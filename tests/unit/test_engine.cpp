@@ -2,6 +2,7 @@
 // bounds, failures and safe stops, interruption, the clocks.
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -253,6 +254,34 @@ run: { frames: 0, max_in_flight: 2 }
   EXPECT_TRUE(contains(events, "safeStop:act"));
   // frames already in flight were finished, not abandoned
   EXPECT_EQ(Probe::get().order("sink").size(), r.stats.frames);
+}
+
+TEST(InterruptGuard, ASignalAfterTheStopFinishedDoesNotKillTheExitingProcess) {
+  // A batch stops within 20 ms of a SIGTERM; a second one 20 ms later found the default handler
+  // back and killed the process while it printed its results (exit -15, not 143).
+  EXPECT_EXIT(
+      {
+        {
+          rhecs::InterruptGuard guard;
+          std::raise(SIGTERM);
+          if (!guard.interrupted()) std::_Exit(3);
+        }
+        std::raise(SIGTERM);
+        std::_Exit(143);
+      },
+      testing::ExitedWithCode(143), "");
+  // The user who insists still wins: a third signal kills as usual.
+  EXPECT_EXIT(
+      {
+        {
+          rhecs::InterruptGuard guard;
+          std::raise(SIGTERM);
+          std::raise(SIGTERM);
+        }
+        std::raise(SIGTERM);
+        std::_Exit(0);
+      },
+      testing::KilledBySignal(SIGTERM), "");
 }
 
 TEST(Engine, SimulatedClockIsDeterministic) {

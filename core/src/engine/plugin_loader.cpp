@@ -73,6 +73,9 @@ PluginLoadReport Registry::loadPlugins(const std::vector<std::string>& dirs) {
       if (!handle) {
         const char* err = dlerror();
         entry.problems.push_back(std::string("dlopen failed: ") + (err ? err : "unknown error"));
+        // glibc keeps the message in a per-thread buffer until dlerror() is called again, which
+        // frees it; without this LeakSanitizer reported it (24 bytes, _dlerror_run) at times.
+        dlerror();
         report.files.push_back(std::move(entry));
         continue;
       }

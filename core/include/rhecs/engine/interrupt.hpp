@@ -8,6 +8,10 @@ namespace rhecs {
 /// batch run) starts, those in flight finish, every device is stopped safely. The second asks
 /// for a stop at once: frames in flight are cut short (each stage finishes the call it is in),
 /// devices are still stopped safely. A third kills as usual.
+///
+/// Once a signal has come the process is on its way out, so the destructor leaves the handler in
+/// place: a second signal that arrives after the stop finished, while the results are printed and
+/// the process exits, does not kill it halfway with a status that hides what it did.
 class InterruptGuard {
  public:
   InterruptGuard();
