@@ -11,6 +11,7 @@ add_library(rhecs_core SHARED
   src/engine/text.cpp
   src/engine/log.cpp
   src/engine/output_file.cpp
+  src/common/text_file.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp

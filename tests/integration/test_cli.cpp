@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -491,6 +492,25 @@ TEST(Cli, BatchCapsJobsAndRefusesWhatItCannotDo) {
   r = runTool({"batch", batch, "--resume"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("results.csv:2: column 'stats.frames': 'ten' is not a number"), std::string::npos) << r.err;
+}
+
+TEST(Cli, AFileThatIsNoRegularFileIsRefusedNotRead) {
+  // A FIFO blocked the loader for ever (and /dev/zero would fill the memory): each is refused
+  // before it is opened, naming the file and what it is.
+  const fs::path dir = scratch() / "not_regular";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "folder.yaml");
+  ASSERT_EQ(mkfifo((dir / "fifo.yaml").c_str(), 0644), 0);
+  for (const auto& [file, what] : {std::pair{dir / "fifo.yaml", "not a regular file (a device or a pipe)"},
+                                   std::pair{dir / "folder.yaml", "not a regular file (a folder)"}}) {
+    Result r = runTool({"validate", file.string()});
+    EXPECT_EQ(r.exit_code, 2) << r.err;
+    EXPECT_NE(r.err.find(file.string() + ": error: cannot load the pipeline file: " + what), std::string::npos) << r.err;
+    std::ofstream(dir / "b.yaml") << "base: " << file.string() << "\nvary: []\nmetrics: [stats.frames]\noutput: out\n";
+    r = runTool({"batch", (dir / "b.yaml").string()});
+    EXPECT_EQ(r.exit_code, 2) << r.err;
+    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
+  }
 }
 
 TEST(Cli, APluginPathThatIsNoFolderIsAnError) {

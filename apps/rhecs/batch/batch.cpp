@@ -25,6 +25,7 @@
 
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/stats.hpp"
+#include "rhecs/text_file.hpp"
 
 namespace rhecs {
 
@@ -286,21 +287,29 @@ class BatchFileParser {
 }  // namespace
 
 BatchLoad loadBatchFile(const std::string& path, std::size_t max_runs) {
+  const TextFile file = readTextFile(path);
+  if (file.ok()) return loadBatchText(file.text, path, max_runs);
+  BatchLoad out;
+  Diagnostic d;  // built field by field: GCC 12 misreads the nested braces (-Wmaybe-uninitialized)
+  d.loc.file = path;
+  d.message = "cannot load the batch file: " + file.error;
+  out.errors.push_back(std::move(d));
+  return out;
+}
+
+BatchLoad loadBatchText(const std::string& yaml_text, const std::string& path, std::size_t max_runs) {
   BatchLoad out;
   auto error = [&](const SourceLoc& l, std::string m) { out.errors.push_back({l, std::move(m)}); };
   YAML::Node root;
   try {
-    const std::vector<YAML::Node> documents = YAML::LoadAllFromFile(path);
+    const std::vector<YAML::Node> documents = YAML::LoadAll(yaml_text);
     if (documents.size() > 1) {
       error(locOf(documents[1], path), "a batch file holds one YAML document; a second one begins here (after '---')");
       return out;
     }
     if (!documents.empty()) root = documents[0];
-  } catch (const YAML::BadFile&) {
-    error({path, 0, 0}, "cannot read the batch file");
-    return out;
   } catch (const YAML::Exception& e) {
-    error({path, e.mark.line + 1, e.mark.column + 1}, "not valid YAML: " + e.msg);
+    error({path, e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0}, "not valid YAML: " + e.msg);
     return out;
   }
   if (!root.IsMap()) {
@@ -611,14 +620,10 @@ BatchResult parseRow(const std::vector<std::string>& f, const std::vector<std::s
 
 /// The text of a results.csv of this batch; throws naming the file when it is not one.
 std::string resultsText(const BatchSpec& spec, const std::string& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw inputError(path, 0, "no such file");
-  if (!fs::is_regular_file(path, ec)) throw inputError(path, 0, "not a regular file (a folder?): a results.csv is needed");
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  if (!in) throw inputError(path, 0, "cannot read it");
-  const std::string s = text.str();
+  // A results.csv grows with the batch: no size limit but the machine's.
+  const TextFile file = readTextFile(path, std::numeric_limits<std::size_t>::max());
+  if (!file.ok()) throw inputError(path, 0, file.error + ": a results.csv is needed");
+  const std::string& s = file.text;
   if (s.empty()) throw inputError(path, 0, "empty (not even the header line): not a results.csv");
   if (s.substr(0, s.find('\n')) != resultsHeader(spec))
     throw inputError(path, 1, "not a results.csv of this batch (its header differs; expected '" + resultsHeader(spec) +

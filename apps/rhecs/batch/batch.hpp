@@ -82,6 +82,8 @@ constexpr std::size_t kDefaultMaxRuns = 100000;
 /// its runs before expanding anything: more than max_runs is an error at the place (an axis or
 /// the repeat) that makes the batch that large.
 BatchLoad loadBatchFile(const std::string& path, std::size_t max_runs = kDefaultMaxRuns);
+/// The same for a batch file's text; path names it in messages and resolves its relative paths.
+BatchLoad loadBatchText(const std::string& yaml_text, const std::string& path, std::size_t max_runs = kDefaultMaxRuns);
 
 /// One combination: a choice per axis and a seed.
 struct BatchRun {

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "rhecs/domain/finger_kinematics.hpp"
+#include "rhecs/text_file.hpp"
 #include "yaml_errors.hpp"
 
 namespace rhecs {
@@ -48,11 +49,9 @@ FingerKinematics fingerKinematicsFromYaml(const std::string& text, const std::st
 }
 
 FingerKinematics loadFingerKinematics(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open the finger file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return fingerKinematicsFromYaml(ss.str(), path);
+  const TextFile file = readTextFile(path);
+  if (!file.ok()) throw std::runtime_error(path + ": cannot load the finger file: " + file.error);
+  return fingerKinematicsFromYaml(file.text, path);
 }
 
 std::string fingerKinematicsToYaml(const FingerKinematics& f) {

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "rhecs/text_file.hpp"
 #include "yaml_errors.hpp"
 
 namespace rhecs {
@@ -82,11 +83,9 @@ StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_
 }
 
 StereoRig loadStereoRig(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open the calibration file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return stereoRigFromYaml(ss.str(), path);
+  const TextFile file = readTextFile(path);
+  if (!file.ok()) throw std::runtime_error(path + ": cannot load the calibration file: " + file.error);
+  return stereoRigFromYaml(file.text, path);
 }
 
 std::string stereoRigToYaml(const StereoRig& rig) {

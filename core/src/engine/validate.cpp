@@ -13,6 +13,7 @@
 
 #include "pipeline_spec.hpp"
 #include "rhecs/engine/pipeline.hpp"
+#include "rhecs/text_file.hpp"
 #include "text.hpp"
 
 namespace rhecs {
@@ -643,18 +644,16 @@ PipelineLoad loadPipelineText(const std::string& yaml_text, const std::string& d
 }
 
 PipelineLoad loadPipelineFile(const std::string& path, const Registry& registry, const std::vector<std::string>& overrides) {
-  std::ifstream in(path);
-  if (!in) {
+  const TextFile file = readTextFile(path);
+  if (!file.ok()) {
     PipelineLoad failed;
-    Diagnostic d;
+    Diagnostic d;  // built field by field: GCC 12 misreads the nested braces (-Wmaybe-uninitialized)
     d.loc.file = path;
-    d.message = "cannot open the pipeline file";
+    d.message = "cannot load the pipeline file: " + file.error;
     failed.errors.push_back(std::move(d));
     return failed;
   }
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return loadPipelineText(ss.str(), path, registry, overrides);
+  return loadPipelineText(file.text, path, registry, overrides);
 }
 
 std::string toDot(const Pipeline& p) {
