@@ -91,3 +91,9 @@ target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)
 # and every domain/README.md section they cite exists.
 add_test(NAME docs_cite_what_the_repository_holds
          COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs_check.cmake)
+
+# Issue 12: an hour of realtime pick-and-place in one process (not in CI: see the README).
+add_executable(soak bench/soak.cpp)
+target_link_libraries(soak PRIVATE rhecs_core CLI11::CLI11)
+target_compile_definitions(soak PRIVATE ${RHECS_TEST_DEFINITIONS})
+add_dependencies(soak rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control)

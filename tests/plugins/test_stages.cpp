@@ -133,12 +133,13 @@ class Sink : public Recorded {
         .param("sigint_at", -1, "raise SIGINT on this frame (-1: never)")
         .param("end_at", -1, "end the run after this frame (-1: never)")
         .param("sleep_us", 0.0, "sleep per frame").min(0).unit("us")
+        .param("first_sleep_us", 0.0, "sleep on frame 0 instead (a slow first frame)").min(0).unit("us")
         .param("hold_first_until_in_flight", 0, "on frame 0, wait (up to 5 s) until this many frames are in flight").min(0);
   }
   explicit Sink(const Config& c)
       : Recorded(c), throw_at_(c.param<std::int64_t>("throw_at")), sigint_at_(c.param<std::int64_t>("sigint_at")),
         end_at_(c.param<std::int64_t>("end_at")),
-        sleep_us_(c.param<double>("sleep_us")), hold_(c.param<int>("hold_first_until_in_flight")) {}
+        sleep_us_(c.param<double>("sleep_us")), first_sleep_us_(c.param<double>("first_sleep_us")), hold_(c.param<int>("hold_first_until_in_flight")) {}
   void process(Frame& f) override {
     Probe::get().seen(name_, f.index(), f.time_s());
     if (f.index() == 0 && hold_ > 0) {
@@ -147,7 +148,8 @@ class Sink : public Recorded {
         std::this_thread::sleep_for(std::chrono::microseconds(50));
     }
     if (f.tryIn<std::int64_t>("extra")) Probe::get().event("extra:" + std::to_string(f.index()));
-    if (sleep_us_ > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::micro>(sleep_us_));
+    const double sleep_us = f.index() == 0 && first_sleep_us_ > 0 ? first_sleep_us_ : sleep_us_;
+    if (sleep_us > 0) std::this_thread::sleep_for(std::chrono::duration<double, std::micro>(sleep_us));
     Probe::get().leave();
     if (static_cast<std::int64_t>(f.index()) == sigint_at_) std::raise(SIGINT);
     if (static_cast<std::int64_t>(f.index()) == throw_at_)
@@ -159,7 +161,7 @@ class Sink : public Recorded {
 
  private:
   std::int64_t throw_at_, sigint_at_, end_at_;
-  double sleep_us_;
+  double sleep_us_, first_sleep_us_;
   int hold_;
   std::uint64_t count_ = 0;
 };

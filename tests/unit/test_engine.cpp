@@ -349,6 +349,24 @@ run: { frames: 20, clock: realtime, rate_hz: 250, max_in_flight: 1 }
   EXPECT_EQ(seen.back() + 1, r.stats.frames + r.stats.dropped_frames);  // frame numbers count the lost ones
 }
 
+TEST(Engine, ASlowFirstFrameIsAWarmUpNotFramesDropped) {
+  // The first frame of sim_pick_place takes ~85 ms (first render, first allocations): at 60 Hz
+  // every realtime run counted its 5 overrun ticks as dropped. The clock now starts after it.
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value }, params: { first_sleep_us: 80000 } }
+run: { frames: 10, clock: realtime, rate_hz: 50, max_in_flight: 1 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.frames, 10u);
+  EXPECT_EQ(r.stats.dropped_frames, 0u);
+  const auto times = Probe::get().times("sink");
+  ASSERT_EQ(times.size(), 10u);
+  // The clock's time starts with frame 0 at 0 and frame 1 one period later, due at once after
+  // frame 0 ended: the warm-up is outside the run's time line.
+  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_NEAR(times[i], static_cast<double>(i) / 50.0, 0.015) << i;
+}
+
 TEST(Engine, StatsCountFramesAndLatency) {
   RunResult r = runWithDeadline(kScrambleThenSerial, {"run.frames=50"});
   ASSERT_EQ(r.status, RunStatus::Completed);

@@ -414,7 +414,9 @@ struct Engine::Impl {
 
   /// The frame clock: the number and time of the next frame to start, or none (the run is over).
   /// On the realtime clock it waits for the frame's time, and drops frames it is late for or
-  /// that find the graph full.
+  /// that find the graph full. Its ticks count from the end of frame 0, the warm-up: a first
+  /// frame takes tens of milliseconds (first allocations, a camera's first grab), and the five
+  /// frames it overran at 60 Hz were counted as dropped in every run.
   struct Ticker {
     Impl& e;
     const RunOptions& opt;
@@ -428,6 +430,7 @@ struct Engine::Impl {
         const std::uint64_t index = next_index++;
         double time_s = static_cast<double>(index) / opt.rate_hz;
         if (opt.clock == ClockKind::Realtime) {
+          if (index == 1 && !awaitWarmUp()) continue;
           const auto tick = start + period * static_cast<long>(index);
           if (Clock::now() >= tick + period) {  // we are late: a newer frame exists, this one is gone
             ++e.dropped;
@@ -445,6 +448,15 @@ struct Engine::Impl {
         e.in_flight.fetch_add(1);
         return Msg{next_seq++, index, time_s, {}, nullptr};
       }
+    }
+
+    /// Waits for frame 0 to finish, then starts the clock so that frame 1 is due now; false
+    /// when the run stopped meanwhile.
+    bool awaitWarmUp() {
+      while (e.in_flight.load() > 0 && !e.stopRequested() && !e.source_ended.load())
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+      start = Clock::now() - period;
+      return !e.stopRequested();
     }
   };
 
