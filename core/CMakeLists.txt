@@ -27,7 +27,6 @@ target_include_directories(rhecs_core PUBLIC
 target_compile_features(rhecs_core PUBLIC cxx_std_20)
 target_link_libraries(rhecs_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json TBB::tbb Threads::Threads ${CMAKE_DL_LIBS})
 target_compile_definitions(rhecs_core PRIVATE
-  RHECS_BUILD_PLUGIN_DIR="${RHECS_BUILD_PLUGIN_DIR}"
   RHECS_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${RHECS_PLUGIN_INSTALL_DIR}")
 
 install(TARGETS rhecs_core EXPORT rhecsTargets

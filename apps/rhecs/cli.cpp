@@ -1,5 +1,6 @@
 #include "cli.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 
@@ -58,6 +59,10 @@ void checkPluginPathFolders(CLI::App& app) {
 void loadPlugins(Registry& registry, const std::vector<std::string>& plugin_dirs) {
   const auto report = registry.loadPlugins(pluginSearchPath(plugin_dirs));
   if (report.problemCount()) std::cerr << describeLoadReport(report, false) << "(details: rhecs stages -v)\n";
+  // Not an error (the variable may be set for every shell), but never silent.
+  for (const std::string& dir : environmentPluginDirs())
+    if (std::find(report.missing_dirs.begin(), report.missing_dirs.end(), dir) != report.missing_dirs.end())
+      std::cerr << "rhecs: warning: RHECS_PLUGIN_PATH names '" << dir << "', which is not a folder; ignored\n";
 }
 
 }  // namespace rhecs::app

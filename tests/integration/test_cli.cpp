@@ -513,6 +513,35 @@ TEST(Cli, AFileThatIsNoRegularFileIsRefusedNotRead) {
   }
 }
 
+TEST(Cli, ARhecsPluginPathFolderThatIsMissingIsAWarning) {
+  ::setenv("RHECS_PLUGIN_PATH", "/nonexistent/rhecs-plugins", 1);
+  Result r = runTool({"validate", kDefault});
+  ::unsetenv("RHECS_PLUGIN_PATH");
+  EXPECT_EQ(r.exit_code, 0) << r.err;  // the variable may be set for every shell: not an error
+  EXPECT_NE(r.err.find("rhecs: warning: RHECS_PLUGIN_PATH names '/nonexistent/rhecs-plugins', which is not a folder; ignored"),
+            std::string::npos) << r.err;
+}
+
+TEST(Cli, ABatchOutputThatCannotHoldItsResultsIsBadInput) {
+  // A results.csv that is a folder was an "internal error", exit 1, after the runs were set up.
+  const fs::path dir = scratch() / "batch_output_taken";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "out" / "results.csv");
+  std::ofstream(dir / "b.yaml") << "base: " << kDefault << "\nvary:\n  - { name: frames, path: run.frames, values: [5] }\n"
+                                << "metrics: [stats.frames]\noutput: out\n";
+  std::ofstream(dir / "file") << "x";
+  for (const bool resume : {false, true}) {
+    std::vector<std::string> args = {"batch", (dir / "b.yaml").string()};
+    if (resume) args.push_back("--resume");
+    Result r = runTool(args);
+    EXPECT_EQ(r.exit_code, 2) << r.err;
+    EXPECT_NE(r.err.find((dir / "out" / "results.csv").string() + ": not a regular file"), std::string::npos) << r.err;
+  }
+  Result r = runTool({"batch", (dir / "b.yaml").string(), "--output", (dir / "file").string()});
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find((dir / "file").string() + ": not a folder"), std::string::npos) << r.err;
+}
+
 TEST(Cli, APluginPathThatIsNoFolderIsAnError) {
   const std::string missing = (scratch() / "no_such_plugins").string();
   for (const std::vector<std::string>& args : {std::vector<std::string>{"--plugin-path", missing, "validate", kDefault},

@@ -92,15 +92,16 @@ TEST(Plugins, ALaterCopyOfAPluginIsShadowedAndAMissingFolderNoted) {
   fs::remove_all(tmp);
 }
 
-TEST(Plugins, SearchPathOrderIsExplicitThenEnvironmentThenBuildThenInstall) {
+TEST(Plugins, SearchPathOrderIsExplicitThenEnvironmentThenNextToTheCoreLibrary) {
   ::setenv("RHECS_PLUGIN_PATH", "/env/one:/env/two", 1);
   auto dirs = rhecs::pluginSearchPath({"/explicit"});
   ::unsetenv("RHECS_PLUGIN_PATH");
-  ASSERT_GE(dirs.size(), 5u);
+  // Nothing else: a build-tree folder compiled in made an installed tool load the build's plugins.
+  ASSERT_EQ(dirs.size(), 4u);
   EXPECT_EQ(dirs[0], "/explicit");
   EXPECT_EQ(dirs[1], "/env/one");
   EXPECT_EQ(dirs[2], "/env/two");
-  EXPECT_EQ(dirs[3], RHECS_PLUGIN_DIR);
+  EXPECT_TRUE(fs::equivalent(dirs[3], RHECS_PLUGIN_DIR)) << dirs[3];
 }
 
 TEST(Plugins, RegisteringOutsideAPluginLoadWithABadContractThrows) {

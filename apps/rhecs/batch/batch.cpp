@@ -24,6 +24,7 @@
 #include <thread>
 
 #include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/happens_before.hpp"
 #include "rhecs/engine/stats.hpp"
 #include "rhecs/text_file.hpp"
 
@@ -723,20 +724,27 @@ void inParallel(std::size_t n, int jobs_at_a_time, const BatchOptions& options, 
                                     std::max(jobs + 1, tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
   tbb::task_arena arena(static_cast<int>(jobs + 1));
   std::size_t next = 0;
+  const char before = 0, after = 0;  // for ThreadSanitizer (happens_before.hpp): this thread → runs → this thread
+  happensBefore(&before);
   arena.execute([&] {
     tbb::parallel_pipeline(
         jobs,  // runs at a time
         tbb::make_filter<void, std::size_t>(tbb::filter_mode::serial_in_order,
                                             [&](tbb::flow_control& fc) -> std::size_t {
+                                              happensAfter(&before), happensAfter(&next);
                                               if (next == n || stopRequested(options)) fc.stop();
-                                              return next++;  // ignored after stop()
+                                              const std::size_t i = next++;  // ignored after stop()
+                                              return happensBefore(&next), i;
                                             }) &
             tbb::make_filter<std::size_t, void>(tbb::filter_mode::parallel, [&](std::size_t i) {
+              happensAfter(&before);
               // Isolated: a thread that waits in this run's flow graph takes only this run's
               // tasks, never a whole other run, which would hold this one up until that one ended.
               tbb::this_task_arena::isolate([&] { run(i); });
+              happensBefore(&after);
             }));
   });
+  happensAfter(&after);
 }
 
 void notify(const BatchOptions& options, const std::string& what) {
@@ -745,6 +753,17 @@ void notify(const BatchOptions& options, const std::string& what) {
 
 /// results.csv ready to append to: with --resume its rows read back (a last row cut short
 /// dropped: the file rewritten without it), else a fresh file with the header only.
+/// The output folder, ready for the batch's files; bad input (exit 2) when it, or its
+/// results.csv, is something else already there.
+void prepareOutput(const BatchSpec& spec, const std::string& results_path) {
+  std::error_code ec;
+  if (fs::exists(spec.output, ec) && !fs::is_directory(spec.output, ec))
+    throw BatchInputError(spec.output + ": not a folder: the batch writes results.csv, summary.csv and logs/ there");
+  fs::create_directories(spec.output);
+  if (fs::exists(results_path, ec) && !fs::is_regular_file(results_path, ec))
+    throw BatchInputError(results_path + ": not a regular file (a folder?): the batch writes its results here; move it away");
+}
+
 std::map<std::string, BatchResult> startResults(const BatchSpec& spec, const BatchOptions& options, const std::string& path) {
   std::error_code ec;
   if (!options.resume || !fs::exists(path, ec) || (fs::is_regular_file(path, ec) && fs::file_size(path, ec) == 0)) {
@@ -771,8 +790,8 @@ int batchJobs(int jobs, std::size_t runs) {
 }
 
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
-  fs::create_directories(spec.output);
   const std::string results_path = (fs::path(spec.output) / "results.csv").string();
+  prepareOutput(spec, results_path);
   const std::map<std::string, BatchResult> done = startResults(spec, options, results_path);
   const std::vector<BatchRun> todo = runsToDo(spec, options, done);
   const int jobs = batchJobs(options.jobs, todo.size());

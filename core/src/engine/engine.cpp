@@ -12,6 +12,8 @@
 #include <thread>
 #include <unordered_map>
 
+#include "frame_order.hpp"
+
 namespace rhecs {
 
 namespace flow = tbb::flow;
@@ -25,13 +27,30 @@ constexpr std::size_t kMaxInputs = 32;
 /// What travels on a graph edge: one stage's outputs for one frame. `outputs` is null when the
 /// stage did not run on this frame (a required input was absent, or the run is failing);
 /// the message still travels so that joins downstream complete and the frame is accounted for.
-struct Msg {
+struct Msg : Handover {
+  using Outputs = std::shared_ptr<const std::vector<Packet>>;
   std::uint64_t seq = 0;    // consecutive, per frame that entered the graph (join key, sequencer order)
   std::uint64_t index = 0;  // the source's frame number (gaps where a realtime clock dropped frames)
   double time_s = 0;
   Clock::time_point started{};
-  std::shared_ptr<const std::vector<Packet>> outputs;
-  std::uint64_t key() const { return seq; }
+  Outputs outputs;
+
+  Msg() { publish(); }
+  Msg(std::uint64_t seq_, std::uint64_t index_, double time_s_, Clock::time_point started_, Outputs outputs_)
+      : seq(seq_), index(index_), time_s(time_s_), started(started_), outputs(std::move(outputs_)) {
+    publish();
+  }
+  // Written out for the Handover (frame_order.hpp): the fields are copied between take and publish.
+  Msg(const Msg& o) : Handover(o), seq(o.seq), index(o.index), time_s(o.time_s), started(o.started), outputs(o.outputs) {
+    publish();
+  }
+  Msg& operator=(const Msg& o) {
+    Handover::operator=(o);
+    seq = o.seq, index = o.index, time_s = o.time_s, started = o.started, outputs = o.outputs;
+    return publish(), *this;
+  }
+  ~Msg() { take(); }
+  std::uint64_t key() const { return take(), seq; }
 };
 
 template <std::size_t>
@@ -55,11 +74,12 @@ struct SingleInputNode final : GraphNode {
   flow::function_node<Msg, Msg> fn;
   SingleInputNode(flow::graph& g, bool serial, Body body)
       : fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Msg& m) {
+          m.take();  // before the body is touched: see frame_order.hpp
           const Msg* ups[1] = {&m};
           return body(ups);
         }) {
     if (serial) {
-      order.emplace(g, [](const Msg& m) { return m.seq; });
+      order.emplace(g, [](const Msg& m) { return m.key(); });
       flow::make_edge(*order, fn);
     }
   }
@@ -78,7 +98,7 @@ struct JoinInputNode final : GraphNode {
   std::array<flow::receiver<Msg>*, N> ports{};
 
   struct KeyOf {
-    std::uint64_t operator()(const Msg& m) const { return m.seq; }
+    std::uint64_t operator()(const Msg& m) const { return m.key(); }
   };
   JoinInputNode(flow::graph& g, bool serial, Body body)
       : JoinInputNode(g, serial, std::move(body), std::make_index_sequence<N>{}) {}
@@ -86,12 +106,13 @@ struct JoinInputNode final : GraphNode {
   JoinInputNode(flow::graph& g, bool serial, Body body, std::index_sequence<I...>)
       : join(g, ((void)I, KeyOf{})...), fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Tuple& t) {
           return std::apply([&](const auto&... m) {
+            (m.take(), ...);  // before the body is touched: see frame_order.hpp
             const Msg* ups[N] = {&m...};
             return body(ups);
           }, t);
         }) {
     if (serial) {
-      order.emplace(g, [](const Tuple& t) { return std::get<0>(t).seq; });
+      order.emplace(g, [](const Tuple& t) { return std::get<0>(t).key(); });
       flow::make_edge(join, *order);
       flow::make_edge(*order, fn);
     } else {
@@ -116,6 +137,7 @@ std::unique_ptr<GraphNode> makeNode(std::size_t upstreams, flow::graph& g, bool 
 }
 
 struct StageRuntime {
+  std::size_t index = 0;  // in Impl::stages; 0 is the source
   const PipelineStage* spec = nullptr;
   const StageContract* contract = nullptr;
   std::unique_ptr<Stage> stage;
@@ -165,6 +187,9 @@ struct Engine::Impl {
   std::atomic<std::uint64_t> entered{0};
   std::uint64_t dropped = 0;
   LatencyHistogram frame_latency_us;
+  FrameOrder order;  // for ThreadSanitizer: the orders oneTBB gives (frame_order.hpp)
+  std::size_t clockNode() const { return stages.size(); }
+  std::size_t doneNode() const { return stages.size() + 1; }
 
   Impl(const Pipeline& p, const EngineOptions& o)
       : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine") {}
@@ -308,6 +333,7 @@ struct Engine::Impl {
         fail(who(*rt) + " failed to start: " + e.what());
         return false;
       }
+      rt->index = stages.size();
       stages.push_back(std::move(rt));
     }
     return true;
@@ -462,6 +488,13 @@ struct Engine::Impl {
 
   /// The source stage on a tick admitted by the limiter.
   Msg runSource(const Msg& tick) {
+    tick.take();
+    order.enter(0);
+    Msg m = runSourceOn(tick);
+    order.leave(0);
+    return m;
+  }
+  Msg runSourceOn(const Msg& tick) {
     StageRuntime& source = *stages.front();
     Msg head = tick;
     head.started = Clock::now();
@@ -480,8 +513,12 @@ struct Engine::Impl {
   void buildStageNodes(flow::graph& g, flow::sender<Msg>& source_node, flow::receiver<Msg>& done) {
     for (std::size_t i = 1; i < stages.size(); ++i) {
       StageRuntime& rt = *stages[i];
-      rt.node = makeNode(rt.upstreams.size(), g, !rt.contract->isStateless(), [this, &rt](const Msg* const* ups) {
-        return remember(rt, runStage(rt, *ups[0], ups));
+      const bool serial = !rt.contract->isStateless();
+      rt.node = makeNode(rt.upstreams.size(), g, serial, [this, &rt, serial](const Msg* const* ups) {
+        if (serial) order.enter(rt.index);
+        Msg m = remember(rt, runStage(rt, *ups[0], ups));
+        if (serial) order.leave(rt.index);
+        return m;
       });
     }
     for (std::size_t i = 1; i < stages.size(); ++i) {
@@ -519,8 +556,12 @@ struct Engine::Impl {
     // runs after the limiter: a camera grabs a frame only when the graph has room, never ahead.
     const bool realtime = pipeline.run.clock == ClockKind::Realtime;
     Ticker ticker{*this, pipeline.run};
+    order.init(stages.size() + 2);
     flow::input_node<Msg> ticks(g, [&](tbb::flow_control& fc) -> Msg {
+      order.inRun();
+      order.enter(clockNode());
       std::optional<Msg> m = realtime ? std::nullopt : ticker.next();
+      order.leave(clockNode());
       if (!m) fc.stop();
       return m.value_or(Msg{});
     });
@@ -534,6 +575,13 @@ struct Engine::Impl {
     for (auto& rt : stages) terminals += rt->has_consumers ? 0 : 1;
     std::unordered_map<std::uint64_t, std::size_t> arrivals;
     flow::function_node<Msg, flow::continue_msg> done(g, flow::serial, [&](const Msg& m) {
+      m.take();
+      order.enter(doneNode());
+      struct Leave {
+        FrameOrder& order;
+        std::size_t node;
+        ~Leave() { order.leave(node), order.frameDone(); }
+      } leave{order, doneNode()};
       if (terminals > 1 && ++arrivals[m.seq] < terminals) return flow::continue_msg();
       if (terminals > 1) arrivals.erase(m.seq);
       frame_latency_us.add(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count());
@@ -542,6 +590,7 @@ struct Engine::Impl {
       return flow::continue_msg();
     });
     buildStageNodes(g, source_node, done);
+    order.beforeRun();
     ticks.activate();
     // The realtime clock paces on a thread of its own: sleeping inside the input node would hold
     // one of oneTBB's workers for the whole run (with one hardware thread, the only one, and the
@@ -557,6 +606,7 @@ struct Engine::Impl {
     }
     g.wait_for_all();
     if (pacer) pacer->join();
+    order.afterRun();
     graph = nullptr;
   }
 };

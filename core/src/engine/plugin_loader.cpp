@@ -25,17 +25,25 @@ void splitPath(const std::string& list, std::vector<std::string>& out) {
 }
 }  // namespace
 
+std::vector<std::string> environmentPluginDirs() {
+  std::vector<std::string> dirs;
+  if (const char* env = std::getenv("RHECS_PLUGIN_PATH")) splitPath(env, dirs);
+  return dirs;
+}
+
 std::vector<std::string> pluginSearchPath(const std::vector<std::string>& explicit_dirs) {
   std::vector<std::string> dirs;
   for (const auto& d : explicit_dirs) splitPath(d, dirs);
-  if (const char* env = std::getenv("RHECS_PLUGIN_PATH")) splitPath(env, dirs);
+  for (auto& d : environmentPluginDirs()) dirs.push_back(std::move(d));
   // Next to this core library: the build tree's plugins for a build, the prefix's for an
-  // install, wherever the install was moved to.
+  // install, wherever the install was moved to. (The build tree's folder was once searched as
+  // well, compiled in: an installed tool then found the build's plugins and warned that its own
+  // were shadowed.)
   Dl_info info{};
   if (dladdr(reinterpret_cast<void*>(&pluginSearchPath), &info) && info.dli_fname)
     dirs.push_back((fs::path(info.dli_fname).parent_path() / "rhecs" / "plugins").string());
-  dirs.push_back(RHECS_BUILD_PLUGIN_DIR);
-  dirs.push_back(RHECS_INSTALL_PLUGIN_DIR);
+  else
+    dirs.push_back(RHECS_INSTALL_PLUGIN_DIR);  // not found from the library itself: where it was meant to go
   // The same folder named twice is searched once, at its first place.
   std::vector<std::string> unique;
   std::set<std::string> seen;

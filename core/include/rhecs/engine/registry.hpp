@@ -79,7 +79,11 @@ class Registry {
 };
 
 /// The plugin search path, in order: `explicit_dirs` (--plugin-path), RHECS_PLUGIN_PATH
-/// (colon-separated), the build tree's plugin folder, the install prefix's plugin folder.
+/// (colon-separated), and the plugin folder next to this core library: lib/rhecs/plugins of the
+/// build tree for a build, of the prefix for an install (wherever it was moved). An installed
+/// tool never looks into the tree it was built in.
 std::vector<std::string> pluginSearchPath(const std::vector<std::string>& explicit_dirs);
+/// The folders RHECS_PLUGIN_PATH names, in order; none when it is not set.
+std::vector<std::string> environmentPluginDirs();
 
 }  // namespace rhecs
