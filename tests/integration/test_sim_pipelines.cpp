@@ -1,6 +1,7 @@
 // Simulator pipelines run by the engine: determinism, motion blur, the recorder's output.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/core.hpp>
@@ -8,6 +9,7 @@
 #include <sstream>
 
 #include "pipeline_helpers.hpp"
+#include "rhecs/engine/output_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -54,6 +56,27 @@ TEST(SimPipelines, SimViewIsBitIdenticalRunToRun) {
   // A different seed gives different noise.
   ASSERT_EQ(runSimView(kScratch / "c", {"run.frames=1", "resources.world.params.seed=2"}).status, rhecs::RunStatus::Completed);
   EXPECT_NE(slurp(kScratch / "a" / "frame_000000.png"), slurp(kScratch / "c" / "frame_000000.png"));
+}
+
+TEST(SimPipelines, TheStereoRecorderLeavesWholeFilesAndRefusesASecondRunIntoItsFolder) {
+  // It wrote truth.csv and the images in place (a stop left half a file) and took no lock.
+  const fs::path dir = kScratch / "whole";
+  ASSERT_EQ(runSimView(dir, {"run.frames=7", "stages.record.params.every_n=6"}).status, rhecs::RunStatus::Completed);
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"frame_000000.png", "frame_000006.png", "truth.csv"}));  // no .partial, no .tmp
+  const cv::Mat image = cv::imread((dir / "frame_000006.png").string(), cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(image.cols, 2 * 640);
+  EXPECT_EQ(image.rows, 480);
+  // Another run holds the folder's truth.csv: this one is refused at its start, naming it.
+  fs::remove_all(dir);
+  rhecs::OutputFile held((dir / "truth.csv").string());
+  const fs::path again = dir;
+  std::vector<std::string> o = {"run.frames=2", "stages.record.params.directory=" + again.string()};
+  const rhecs::RunResult r = rhecs::test::runPipelineFile("sim_view.yaml", o);
+  ASSERT_EQ(r.status, rhecs::RunStatus::Failed);
+  EXPECT_NE(r.error.find("another run is writing '" + (dir / "truth.csv").string() + "'"), std::string::npos) << r.error;
 }
 
 TEST(SimPipelines, MotionBlurSmearsTheMovingTipMarker) {

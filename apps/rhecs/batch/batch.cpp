@@ -25,6 +25,7 @@
 
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/happens_before.hpp"
+#include "rhecs/engine/output_file.hpp"
 #include "rhecs/engine/stats.hpp"
 #include "rhecs/text_file.hpp"
 
@@ -528,31 +529,6 @@ std::string resultsRow(const BatchResult& r) {
   return row + "," + r.status + "," + csvField(error) + "," + number(r.wall_s);
 }
 
-bool writeAll(int fd, const std::string& text) {
-  for (std::size_t done = 0; done < text.size();) {
-    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-    if (n < 0 && errno == EINTR) continue;  // a signal (the batch's stop request) is not a failure
-    if (n <= 0) return false;
-    done += static_cast<std::size_t>(n);
-  }
-  return true;
-}
-
-/// Writes text to path whole or not at all: a temporary file in its folder, fsync'ed, renamed over it.
-void writeFileAtomically(const fs::path& path, const std::string& text) {
-  const std::string tmp = path.string() + ".tmp-" + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot write " + tmp + ": " + std::strerror(errno));
-  const bool written = writeAll(fd, text) && ::fsync(fd) == 0;
-  const int error = errno;
-  ::close(fd);
-  if (!written || ::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(written ? errno : error);
-    fs::remove(tmp);
-    throw std::runtime_error("cannot write " + path.string() + ": " + why);
-  }
-}
-
 /// results.csv as a run appends to it: each row whole, in one write, fsync'ed before it counts.
 class RowAppender {
  public:
@@ -842,7 +818,7 @@ void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& re
               << number(stddev(values));
     summary << "\n";
   }
-  writeFileAtomically(fs::path(spec.output) / "summary.csv", summary.str());
+  writeFileAtomically((fs::path(spec.output) / "summary.csv").string(), summary.str());
 }
 
 namespace {
@@ -877,7 +853,7 @@ std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vec
   }
   std::string text = resultsHeader(spec) + "\n";
   for (const BatchResult& r : out) text += resultsRow(r) + "\n";
-  writeFileAtomically(target, text);
+  writeFileAtomically(target.string(), text);
   writeBatchSummary(spec, out);
   return out;
 }

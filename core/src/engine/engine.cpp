@@ -44,6 +44,10 @@ struct Msg : Handover {
   Msg(const Msg& o) : Handover(o), seq(o.seq), index(o.index), time_s(o.time_s), started(o.started), outputs(o.outputs) {
     publish();
   }
+  Msg(Msg&& o) noexcept
+      : Handover(o), seq(o.seq), index(o.index), time_s(o.time_s), started(o.started), outputs(std::move(o.outputs)) {
+    publish();
+  }
   Msg& operator=(const Msg& o) {
     Handover::operator=(o);
     seq = o.seq, index = o.index, time_s = o.time_s, started = o.started, outputs = o.outputs;

@@ -41,11 +41,32 @@ void OutputFile::writeLine(std::string_view line) {
   std::string whole(line);
   whole += '\n';
   // One write for the line: a stop between two calls leaves whole lines only.
-  for (std::size_t done = 0; done < whole.size();) {
-    const ssize_t n = ::write(fd_, whole.data() + done, whole.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw ioError("cannot write", partial_);
+  if (!writeAll(fd_, whole)) throw ioError("cannot write", partial_);
+}
+
+bool writeAll(int fd, std::string_view bytes) {
+  for (std::size_t done = 0; done < bytes.size();) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;  // a signal (a stop request) is not a failure
+    if (n <= 0) return false;
     done += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+void writeFileAtomically(const std::string& path, std::string_view bytes) {
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw ioError("cannot write", tmp);
+  const bool written = writeAll(fd, bytes) && ::fsync(fd) == 0;
+  const int error = errno;
+  ::close(fd);
+  if (!written || ::rename(tmp.c_str(), path.c_str()) != 0) {
+    if (!written) errno = error;
+    const std::runtime_error failure = ioError("cannot write", path);
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw failure;
   }
 }
 

@@ -32,4 +32,12 @@ class OutputFile {
   bool failed_ = false;
 };
 
+/// Writes bytes to path whole or not at all: a temporary file in its folder, fsync'ed, renamed
+/// over path (a summary, a merged results.csv, a recorded image). Throws std::runtime_error
+/// naming path when it cannot.
+void writeFileAtomically(const std::string& path, std::string_view bytes);
+
+/// All of bytes to the open file descriptor fd, retrying after a signal; false on an error (errno).
+bool writeAll(int fd, std::string_view bytes);
+
 }  // namespace rhecs
