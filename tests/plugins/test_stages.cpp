@@ -346,7 +346,30 @@ class FeatureSink : public Stage {
   void process(Frame&) override {}
 };
 
+/// A stateless stage that is not: it counts its frames in a plain member. Frames run through it
+/// in parallel, so this is a data race, there for ThreadSanitizer to find (test_engine.cpp).
+class Racy : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.racy", "Declares itself stateless but counts frames in a member: a data race.")
+        .input<std::int64_t>("in", "value")
+        .output<std::int64_t>("out", "the count so far")
+        .stateless();
+  }
+  explicit Racy(const Config&) {}
+  void process(Frame& f) override {
+    const std::int64_t seen = count_;
+    std::this_thread::sleep_for(std::chrono::microseconds(500));  // frames overlap here
+    count_ = seen + 1;
+    f.out("out", count_);
+  }
+
+ private:
+  std::int64_t count_ = 0;
+};
+
 RHECS_PLUGIN(test_stages) {
+  registry.addStage<Racy>();
   registry.addStage<Camera>();
   registry.addStage<Loopback>();
   registry.addStage<Detector>();

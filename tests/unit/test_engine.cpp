@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -11,6 +12,7 @@
 #include <thread>
 #include <nlohmann/json.hpp>
 #include <oneapi/tbb/global_control.h>
+#include <sys/wait.h>
 
 #include "helpers.hpp"
 #include "probe.hpp"
@@ -365,6 +367,38 @@ run: { frames: 10, clock: realtime, rate_hz: 50, max_in_flight: 1 }
   // The clock's time starts with frame 0 at 0 and frame 1 one period later, due at once after
   // frame 0 ended: the warm-up is outside the run's time line.
   for (std::size_t i = 0; i < times.size(); ++i) EXPECT_NEAR(times[i], static_cast<double>(i) / 50.0, 0.015) << i;
+}
+
+TEST(Engine, DISABLED_ARacyStatelessStage) {  // run by TsanSeesARaceInAStage, in a process of its own
+  runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  racy: { type: test.racy, in: { in: src.value } }
+  sink: { type: test.sink, in: { in: racy.out } }
+run: { frames: 40, max_in_flight: 4 }
+)");
+}
+
+TEST(Engine, TsanSeesARaceInAStage) {
+  // The engine tells ThreadSanitizer the orders oneTBB gives (frame_order.hpp). Told too much, it
+  // would hide real races: two frames of a stateless stage that share state must still be one.
+#if !defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "only in a ThreadSanitizer build (-DRHECS_SANITIZE=thread)";
+#else
+  const char* base = std::getenv("TSAN_OPTIONS");
+  const std::string options = std::string(base ? base : "") + ":halt_on_error=1:exitcode=66";
+  const std::string log = (fs::temp_directory_path() / ("rhecs_racy_" + std::to_string(::getpid()) + ".log")).string();
+  const std::string command = "TSAN_OPTIONS='" + options + "' /proc/" + std::to_string(::getpid()) +
+                              "/exe --gtest_also_run_disabled_tests --gtest_filter=Engine.DISABLED_ARacyStatelessStage > " +
+                              log + " 2>&1";
+  const int status = std::system(command.c_str());
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  fs::remove(log);
+  ASSERT_TRUE(WIFEXITED(status)) << text;
+  EXPECT_EQ(WEXITSTATUS(status), 66) << text;
+  EXPECT_NE(text.find("WARNING: ThreadSanitizer: data race"), std::string::npos) << text;
+  EXPECT_NE(text.find("rhecs::test::Racy::process"), std::string::npos) << text;
+#endif
 }
 
 TEST(Engine, StatsCountFramesAndLatency) {
