@@ -386,14 +386,14 @@ TEST(Engine, TsanSeesARaceInAStage) {
 #else
   const char* base = std::getenv("TSAN_OPTIONS");
   const std::string options = std::string(base ? base : "") + ":halt_on_error=1:exitcode=66";
-  const std::string log = (fs::temp_directory_path() / ("rhecs_racy_" + std::to_string(::getpid()) + ".log")).string();
+  const std::string log = (std::filesystem::temp_directory_path() / ("rhecs_racy_" + std::to_string(::getpid()) + ".log")).string();
   const std::string command = "TSAN_OPTIONS='" + options + "' /proc/" + std::to_string(::getpid()) +
                               "/exe --gtest_also_run_disabled_tests --gtest_filter=Engine.DISABLED_ARacyStatelessStage > " +
                               log + " 2>&1";
   const int status = std::system(command.c_str());
   std::ifstream in(log);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  fs::remove(log);
+  std::filesystem::remove(log);
   ASSERT_TRUE(WIFEXITED(status)) << text;
   EXPECT_EQ(WEXITSTATUS(status), 66) << text;
   EXPECT_NE(text.find("WARNING: ThreadSanitizer: data race"), std::string::npos) << text;

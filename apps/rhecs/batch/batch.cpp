@@ -720,7 +720,7 @@ void inParallel(std::size_t n, int jobs_at_a_time, const BatchOptions& options, 
               happensBefore(&after);
             }));
   });
-  happensAfter(&after);
+  happensAfter(&after), happensAfter(&next);  // the serial filter's last call (the one that stops) runs no run
 }
 
 void notify(const BatchOptions& options, const std::string& what) {

@@ -492,7 +492,6 @@ struct Engine::Impl {
 
   /// The source stage on a tick admitted by the limiter.
   Msg runSource(const Msg& tick) {
-    tick.take();
     order.enter(0);
     Msg m = runSourceOn(tick);
     order.leave(0);
@@ -562,7 +561,7 @@ struct Engine::Impl {
     Ticker ticker{*this, pipeline.run};
     order.init(stages.size() + 2);
     flow::input_node<Msg> ticks(g, [&](tbb::flow_control& fc) -> Msg {
-      order.inRun();
+      FrameOrder::inRun();
       order.enter(clockNode());
       std::optional<Msg> m = realtime ? std::nullopt : ticker.next();
       order.leave(clockNode());
@@ -571,7 +570,10 @@ struct Engine::Impl {
     });
     flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(pipeline.run.max_in_flight));
     flow::make_edge(ticks, limiter);
-    flow::function_node<Msg, Msg> source_node(g, flow::serial, [this](const Msg& tick) { return runSource(tick); });
+    flow::function_node<Msg, Msg> source_node(g, flow::serial, [this](const Msg& tick) {
+      tick.take();  // before `this` is read: see frame_order.hpp
+      return runSource(tick);
+    });
     flow::make_edge(limiter, source_node);
 
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
@@ -610,6 +612,14 @@ struct Engine::Impl {
     }
     g.wait_for_all();
     if (pacer) pacer->join();
+#if defined(__SANITIZE_THREAD__)
+    // Each graph task ends with an atomic decrement of the graph's wait count, in oneTBB's headers
+    // (so TSan sees it), after all it did; wait_for_all's own read of it is in libtbb.so. Two
+    // more atomic updates of that count here take that order in: the tasks' last steps (a
+    // node's broadcast after its body) happen before the graph is destroyed.
+    g.reserve_wait();
+    g.release_wait();
+#endif
     order.afterRun();
     graph = nullptr;
   }

@@ -35,9 +35,11 @@ class FrameOrder {
   /// A serial node's calls, one after another: `enter` first and `leave` last in each.
   void enter(std::size_t node) const { happensAfter(&tokens_[node]); }
   void leave(std::size_t node) const { happensBefore(&tokens_[node]); }
-  /// The caller's thread before the graph starts, and a node's first look at the run.
-  void beforeRun() const { happensBefore(&start_); }
-  void inRun() const { happensAfter(&start_); }
+  /// The caller's thread before the graph starts, and the clock node's first step. The token is
+  /// one for the process, not this object's: reading this object's address from the node's
+  /// closure would itself come before the order is taken.
+  static void beforeRun() { happensBefore(&start()); }
+  static void inRun() { happensAfter(&start()); }
   /// A frame has left the graph; the caller's thread after the graph ended.
   void frameDone() const { happensBefore(&end_); }
   void afterRun() const {
@@ -47,7 +49,11 @@ class FrameOrder {
 
  private:
   std::vector<std::uint64_t> tokens_;
-  std::uint64_t start_ = 0, end_ = 0;
+  std::uint64_t end_ = 0;
+  static const char& start() {
+    static const char token = 0;
+    return token;
+  }
 };
 
 }  // namespace rhecs
