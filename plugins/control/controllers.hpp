@@ -6,7 +6,9 @@
 //     finger, move there (open loop with respect to vision).
 // And what both stages share: the goal's reference measurement, the frame period, parameters.
 #include <Eigen/Core>
+#include <algorithm>
 #include <deque>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -24,16 +26,42 @@ namespace rhecs::control {
 struct ControlStep {
   JointCommand command;
   double error_px = std::numeric_limits<double>::quiet_NaN();  ///< VisualServo: the largest coordinate of Ĵ Ĵ⁺ e
+  RecentError recent;    ///< VisualServo: that error over its last frames (up to 2 s)
   bool arrived = false;  ///< at the goal, by the controller's own test
   std::string failure;   ///< non-empty: the controller cannot go on (unreachable, lost too long)
 };
 
 struct ArrivalTest {
-  double error_px = 0.05;       ///< the mean image error over `frames` frames, every coordinate
+  double error_px = 0.05;       ///< converged: the mean image error over `frames` frames, every coordinate
   double rate_px_s = 1.0;       ///< and its rate of change over them (the newer half's mean against the older's)
+  double band_px = 0.5;         ///< or hunting (backlash): every frame's error within this over `band_frames`,
+  int band_frames = 60;         ///< a coordinate on both sides of the goal, the newest within half the largest
   double joint_rad = 0.002;     ///< model-based: every joint within this of its target
   int frames = 10;              ///< frames the test must hold
   double lost_timeout_s = 0.5;  ///< the tip unseen this long: failure
+};
+
+/// The last frames' image errors (u1, v1, u2, v2), newest last, and the figures the arrival test
+/// and a timeout's message are made of.
+class ErrorWindow {
+ public:
+  explicit ErrorWindow(int capacity) : capacity_(std::max(capacity, 1)) {}
+  void push(const Eigen::Vector4d& e_px);
+  void clear() { e_.clear(); }
+  int size() const { return static_cast<int>(e_.size()); }
+  const Eigen::Vector4d& newest() const { return e_.back(); }
+  /// Over the newest n frames (1 ≤ n ≤ size()), every coordinate: the mean; the newer half's
+  /// mean less the older half's (the halves' centres are n/2 frames apart); the least, the greatest.
+  Eigen::Vector4d mean(int n) const;
+  Eigen::Vector4d drift(int n) const;
+  Eigen::Vector4d lowest(int n) const;
+  Eigen::Vector4d highest(int n) const;
+  /// The newest n frames' figures, for a message.
+  RecentError summary(int n) const;
+
+ private:
+  int capacity_;
+  std::deque<Eigen::Vector4d> e_;
 };
 
 /// The image coordinates of the point `offset_m` (world) away from the one seen at `seen_px`:
@@ -45,7 +73,8 @@ std::optional<Eigen::Vector4d> offsetInImages(const StereoRig& rig, const Eigen:
 class VisualServo {
  public:
   VisualServo(const StereoRig& rig, const FingerKinematics& finger, const ServoGains& gains, const ArrivalTest& arrival)
-      : rig_(rig), finger_(finger), law_(gains), arrival_(arrival) {}
+      : rig_(rig), finger_(finger), law_(gains), arrival_(arrival),
+        window_(std::max({arrival.frames, arrival.band_frames, kReportFrames})) {}
   /// A new goal, in distorted pixels (u1, v1, u2, v2): the integral and the arrival test start afresh.
   void setGoal(const Eigen::Vector4d& goal_px);
   /// The same goal, measured anew (a moving target): the loop goes on.
@@ -59,8 +88,13 @@ class VisualServo {
   VisualServoLaw law_;
   ArrivalTest arrival_;
   Eigen::Vector4d goal_px_ = Eigen::Vector4d::Zero();
-  std::deque<Eigen::Vector4d> window_;  // the last `frames` errors the hand can act on
+  // The figures a status reports are over the last 2 s (at 60 Hz): longer than a backlash limit
+  // cycle's period, so that they are the cycle's, not those of its latest jump.
+  static constexpr int kReportFrames = 120;
+  ErrorWindow window_;  // the last errors the hand can act on, enough for the tests and the report
   double unseen_s_ = 0;
+
+  bool arrived(double dt_s) const;
 };
 
 /// The open loop's last step: the IK solution nearest the current joints, commanded as position

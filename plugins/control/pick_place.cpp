@@ -59,7 +59,7 @@ class PickPlace : public Sequencer {
     const PlaceGoal& place = *target_.place;
     if (target_.phase != TaskPhase::Measure && sinceEntered(f) > timeout_s_)
       return fail(f, "phase " + std::string(toString(target_.phase)) + formatted(" did not finish within %.2f s", timeout_s_) +
-                         (status && !std::isnan(status->error_px) ? formatted(" (image error %.3f px)", status->error_px) : ""));
+                         errorReport(status));
     switch (target_.phase) {
       case TaskPhase::Measure:
         if (seen(features, place.object_feature) && seen(features, place.pad_feature)) {

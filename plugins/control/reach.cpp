@@ -54,7 +54,7 @@ class Reach : public Sequencer {
       }
     }
     if (target_.phase != TaskPhase::Hold && !target_.ended() && f.time_s() > timeout_s_)
-      fail(f, formatted("not arrived within %.2f s", timeout_s_));
+      fail(f, formatted("not arrived within %.2f s", timeout_s_) + errorReport(status));
   }
 
   std::string feature_;

@@ -58,6 +58,18 @@ class Sequencer : public Stage {
     else if (target_.phase == TaskPhase::Done && end_run) f.endOfStream();
   }
   double sinceEntered(const Frame& f) const { return f.time_s() - entered_s_; }
+  /// Why a goal was not reached, by the controller's figures of its recent error (visual servo;
+  /// "" when it gives none): stuck away from the goal, hunting about it, or still on its way.
+  static std::string errorReport(const ControlStatus* s) {
+    if (!s || s->recent.frames <= 0 || std::isnan(s->recent.mean_px)) return "";
+    const RecentError& r = s->recent;
+    // Stuck: it jitters by a small part of its distance from the goal. Oscillating: it swings
+    // back and forth (a ramp or a decay swings once).
+    const std::string how = r.amplitude_px <= 0.1 * r.mean_px ? formatted("not moving (±%.3f px)", r.amplitude_px)
+                            : r.swings >= 2 ? formatted("oscillating ±%.3f px (%d swings)", r.amplitude_px, r.swings)
+                                            : formatted("still moving (%.3f px in that time)", r.drift_px);
+    return formatted(": mean image error %.3f px over the last %d frames, ", r.mean_px, r.frames) + how;
+  }
 
   Target target_;
   std::string failure_;

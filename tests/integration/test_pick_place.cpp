@@ -4,10 +4,14 @@
 #include <algorithm>
 #include <unistd.h>
 
+#include <atomic>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iterator>
 #include <map>
 #include <sstream>
+#include <thread>
 
 #include "rhecs/domain/finger_kinematics.hpp"
 
@@ -19,7 +23,7 @@ std::map<std::string, double> run(const std::string& file, std::vector<std::stri
                                   rhecs::RunStatus expected = rhecs::RunStatus::Completed, std::string* error = nullptr) {
   // The pick-and-place files record to one path; the tests run at once (ctest -j), each in a
   // process of its own, and a path is one run's at a time: each run records to a file of its own.
-  static int n = 0;
+  static std::atomic<int> n = 0;
   const bool records = file.rfind("sim_pick_place", 0) == 0;
   const bool chosen = std::any_of(overrides.begin(), overrides.end(), [](const std::string& o) { return o.rfind("stages.record.", 0) == 0; });
   if (records && !chosen)
@@ -37,6 +41,58 @@ std::vector<std::string> lines(const char* file) {
   return out;
 }
 std::string level(const char* l) { return std::string("resources.world.params.calibration_error=") + l; }
+
+/// The pick-and-place run at each seed, two at a time (each run is an engine of its own).
+std::vector<std::map<std::string, double>> runSeeds(const std::vector<std::string>& overrides, int seeds) {
+  std::vector<std::map<std::string, double>> out(seeds);
+  std::atomic<int> next = 0;
+  auto work = [&] {
+    for (int i; (i = next++) < seeds;) {
+      auto with = overrides;
+      with.push_back("resources.world.params.seed=" + std::to_string(i + 1));
+      out[i] = run("sim_pick_place.yaml", with);
+    }
+  };
+  std::thread other(work);
+  work();
+  other.join();
+  return out;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? NAN : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+/// The recorder's rows (cells) of one phase, the last `n` of them.
+std::vector<std::vector<std::string>> lastRows(const std::string& csv, const std::string& phase, std::size_t n) {
+  std::ifstream in(csv);
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::vector<std::string> cell;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cell.push_back(c);
+    if (cell.size() >= 17 && cell[2] == phase) rows.push_back(cell);
+  }
+  if (rows.size() > n) rows.erase(rows.begin(), rows.end() - static_cast<std::ptrdiff_t>(n));
+  return rows;
+}
+
+/// How often a series went from the quarter of its range nearest its least to the quarter
+/// nearest its greatest, or back: a limit cycle swings at every jump, a ramp once.
+int swings(const std::vector<double>& x) {
+  const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
+  int n = 0, side = 0;
+  for (double v : x) {
+    const double t = (v - *lo) / std::max(*hi - *lo, 1e-12);
+    const int now = t > 0.75 ? 1 : t < 0.25 ? -1 : side;
+    n += side != 0 && now != side;
+    side = now;
+  }
+  return n;
+}
 }  // namespace
 
 TEST(PickPlace, TheVisualServoGraspsToHalfAMillimetreWhateverTheCalibration) {
@@ -204,4 +260,95 @@ TEST(PickPlace, ARunThatEndsBeforeTheTaskIsDoneHasFailedIt) {
   EXPECT_EQ(m.at("task.success"), 0.0);
   EXPECT_NE(why.find("at the end of the run: the run ended in phase approach, before the task was done"), std::string::npos)
       << why;
+}
+
+namespace {
+/// Backlash makes the integral drive the motor across the dead band, the link jump past the goal,
+/// and the tip hunt about it: the error a square wave of ± a few tenths of a pixel, a period of
+/// one to two seconds, whose short-window mean never held within the 0.05 px of the converged
+/// test (at 0.01 rad every run timed out in the approach, reach or lift; at 0.02 rad in the
+/// approach). The servo's hunting test arrives as the tip passes the goal. Measured over seeds
+/// 1-10: grasp median 0.051 mm (worst 0.125) at 0.01 rad, 0.098 mm (worst 0.227) at 0.02 rad,
+/// box on the pad within 2.6 mm; without backlash the figures are those of the converged test.
+/// The 0.1 mm bound on the median is the requirement's, with little room at 0.02 rad: there one
+/// joint passes through the goal while the others dwell about 0.1 mm off it.
+void expectPickAndPlaceWithBacklash(double backlash_rad) {
+  const auto runs = runSeeds({"resources.world.params.backlash_rad=" + std::to_string(backlash_rad)}, 10);
+  std::vector<double> grasp_mm;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto& m = runs[i];
+    ASSERT_TRUE(m.count("task.success")) << "seed " << i + 1;
+    EXPECT_EQ(m.at("task.success"), 1.0) << "seed " << i + 1;
+    EXPECT_EQ(m.at("errors.success"), 1.0) << "seed " << i + 1;
+    if (m.count("errors.reach_error_mm")) grasp_mm.push_back(m.at("errors.reach_error_mm"));
+    if (m.count("errors.object_on_pad_error_mm")) {
+      EXPECT_LT(m.at("errors.object_on_pad_error_mm"), 7.0) << "seed " << i + 1;
+    }
+  }
+  ASSERT_EQ(grasp_mm.size(), runs.size());
+  EXPECT_LE(median(grasp_mm), 0.1);
+  EXPECT_LT(*std::max_element(grasp_mm.begin(), grasp_mm.end()), 0.5);  // the 0.5 mm goal of the first test
+}
+}  // namespace
+
+TEST(PickPlace, TenMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.01); }
+
+TEST(PickPlace, TwentyMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.02); }
+
+TEST(PickPlace, APhaseThatTimesOutSaysWhetherTheTipWasStuckOrHunting) {
+  // The message carries the servo's figures of its error over the last 120 frames (2 s); the
+  // recorder's rows say what the error measured and what the finger truly did then.
+  const std::string csv = std::string(::testing::TempDir()) + "/timeout_" + std::to_string(::getpid()) + ".csv";
+  double mean_px = 0, amplitude_px = 0;
+  auto figures = [&](const std::string& why, const char* how) {
+    const std::string head = "phase approach did not finish within 6.00 s: mean image error ";
+    const auto at = why.find(head);
+    ASSERT_NE(at, std::string::npos) << why;
+    ASSERT_EQ(std::sscanf(why.c_str() + at + head.size(), "%lf px over the last 120 frames, ", &mean_px), 1) << why;
+    const auto pm = why.find(how);
+    ASSERT_NE(pm, std::string::npos) << why;
+    ASSERT_EQ(std::sscanf(why.c_str() + pm + std::string(how).size(), "%lf", &amplitude_px), 1) << why;
+  };
+
+  // The box 13 cm out, beyond the finger's reach: the servo runs the joints to their limits and
+  // the tip stays there, 27 mm from its goal, every true joint still to 1 mrad.
+  std::string why;
+  run("sim_pick_place.yaml", {"resources.world.params.object_xy_m=[0.13, 0.0]", "stages.record.params.csv=" + csv},
+      rhecs::RunStatus::TaskFailed, &why);
+  figures(why, "not moving (±");
+  auto rows = lastRows(csv, "approach", 120);
+  ASSERT_EQ(rows.size(), 120u);
+  double sum_px = 0;
+  for (const auto& r : rows) sum_px += std::stod(r[3]);
+  EXPECT_NEAR(mean_px, sum_px / 120, 0.02 * mean_px);  // the error held still: its mean is every frame's
+  EXPECT_GT(mean_px, 5.0);
+  EXPECT_LT(amplitude_px, 0.1 * mean_px);
+  for (int j = 13; j <= 15; ++j) {
+    std::vector<double> q;
+    for (const auto& r : rows) q.push_back(std::stod(r[j]));
+    EXPECT_LT(*std::max_element(q.begin(), q.end()) - *std::min_element(q.begin(), q.end()), 1e-3) << "joint " << j - 12;
+  }
+  EXPECT_GT(std::stod(rows.back()[16]), 10.0);
+
+  // 20 mrad of backlash with the hunting test shut (its band no wider than the tolerance): the
+  // tip hunts about its goal as it did before that test, and the phase times out. The mean is
+  // near the goal, the swing the size of the error the servo measured; the true joints swing.
+  run("sim_pick_place.yaml", {"resources.world.params.backlash_rad=0.02", "stages.control.params.arrive_band_px=0.05",
+                              "stages.record.params.csv=" + csv}, rhecs::RunStatus::TaskFailed, &why);
+  figures(why, "oscillating ±");
+  rows = lastRows(csv, "approach", 120);
+  ASSERT_EQ(rows.size(), 120u);
+  double largest_px = 0;
+  for (const auto& r : rows) largest_px = std::max(largest_px, std::stod(r[3]));
+  EXPECT_LT(mean_px, 0.5 * amplitude_px);
+  EXPECT_GT(amplitude_px, 0.1);
+  EXPECT_LE(amplitude_px, largest_px * 1.0001);
+  EXPECT_GE(amplitude_px, 0.5 * largest_px);
+  int joint_swings = 0;
+  for (int j = 13; j <= 15; ++j) {
+    std::vector<double> q;
+    for (const auto& r : rows) q.push_back(std::stod(r[j]));
+    joint_swings = std::max(joint_swings, swings(q));
+  }
+  EXPECT_GE(joint_swings, 2);
 }

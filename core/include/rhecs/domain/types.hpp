@@ -149,12 +149,24 @@ struct Target {
   bool ended() const { return phase == TaskPhase::Done || phase == TaskPhase::Failed; }
 };
 
+/// A controller's image error over its last frames (each figure the largest over the four
+/// coordinates), so that a phase that times out can say whether the tip was stuck away from the
+/// goal, hunting about it, or still on its way.
+struct RecentError {
+  int frames = 0;                                                 ///< 0: no figures (a model-based controller)
+  double mean_px = std::numeric_limits<double>::quiet_NaN();      ///< the mean
+  double amplitude_px = std::numeric_limits<double>::quiet_NaN(); ///< half the peak-to-peak
+  double drift_px = std::numeric_limits<double>::quiet_NaN();     ///< the newer half's mean less the older half's
+  int swings = 0;  ///< how often the coordinate of the largest amplitude went from its lower to its upper quarter or back
+};
+
 /// What a controller says about the target it was given on the same frame; the task reads it on
 /// the next frame, over a feedback edge (`status: control.status@prev`).
 struct ControlStatus {
   std::uint64_t target_id = 0;  ///< the Target::id this is about
   bool arrived = false;         ///< at the goal, by the controller's own test
   double error_px = std::numeric_limits<double>::quiet_NaN();  ///< visual servo: the image error the hand can act on
+  RecentError recent;           ///< visual servo: that error over its last frames
   std::string failure;          ///< non-empty: the goal cannot be reached (unreachable, the tip lost), and why
 };
 
