@@ -12,6 +12,7 @@ add_library(rhecs_core SHARED
   src/engine/log.cpp
   src/engine/output_file.cpp
   src/common/text_file.cpp
+  src/common/yaml_document.cpp
   src/domain/camera_model.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp

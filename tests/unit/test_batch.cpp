@@ -490,6 +490,9 @@ output: out
   EXPECT_TRUE(hasError(e, "11:38", "unknown metric 'stats.sink.bogus_us'")) << joined(e);
   const auto docs = batchErrors("batch_two_docs", "base: base.yaml\nmetrics: [stats.frames]\noutput: out\n---\noutput: other\n");
   EXPECT_TRUE(hasError(docs, "5:1", "second one begins here")) << joined(docs);
+  // Found by fuzz_batch: a ',' after the document once hung the loader (yaml-cpp 0.7's LoadAll).
+  const auto comma = batchErrors("batch_stray_comma", "{ base: base.yaml, metrics: [stats.frames], output: out } ,\n");
+  EXPECT_TRUE(hasError(comma, "1:59", "not valid YAML: no value can begin here")) << joined(comma);
   // A metric of a stage no base has: at the metric, before anything runs.
   const rhecs::BatchSpec spec = load(writeBatch("batch_bad_stage", "base: base.yaml\nmetrics: [sink.frames_seen, snk.frames_seen, stats.sinc.p99_us]\n"
                                                                  "output: out\n"));

@@ -575,3 +575,18 @@ TEST(Validation, ASecondYamlDocumentIsAnErrorAtItsStart) {
   ASSERT_EQ(l.errors.size(), 1u) << allErrors(l);
   EXPECT_TRUE(hasError(l, 8, 1, "a pipeline file holds one YAML document; a second one begins here"));
 }
+
+TEST(Validation, AStrayCommaIsAnErrorAtItsPlace) {
+  // Found by the fuzz targets (tests/fuzz): yaml-cpp 0.7's LoadAll never returned on a ',' before the document
+  // or after its end, taking memory until the machine ran out.
+  auto first = loadText("# nothing before it\n\n,\n");
+  ASSERT_EQ(first.errors.size(), 1u) << allErrors(first);
+  EXPECT_TRUE(hasError(first, 3, 1, "malformed YAML: no value can begin here (a ',' outside [ ] and { }?)")) << allErrors(first);
+  auto after = loadText("{ stages: { src: { type: test.source } } } ,\n");
+  ASSERT_EQ(after.errors.size(), 1u) << allErrors(after);
+  EXPECT_TRUE(hasError(after, 1, 44, "no value can begin here")) << allErrors(after);
+  // A second document that is a ',' is a second document, at its ','.
+  auto second = loadText(std::string(kValid) + "---\n,\n");
+  ASSERT_EQ(second.errors.size(), 1u) << allErrors(second);
+  EXPECT_TRUE(hasError(second, 8, 1, "a second one begins here")) << allErrors(second);
+}

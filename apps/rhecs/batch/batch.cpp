@@ -26,6 +26,7 @@
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/stats.hpp"
 #include "rhecs/text_file.hpp"
+#include "rhecs/yaml_document.hpp"
 
 namespace rhecs {
 
@@ -33,10 +34,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-SourceLoc locOf(const YAML::Node& n, const std::string& file) {
-  const YAML::Mark m = n.Mark();
+SourceLoc locOf(const YAML::Mark& m, const std::string& file) {
   return m.line < 0 ? SourceLoc{file, 0, 0} : SourceLoc{file, m.line + 1, m.column + 1};
 }
+SourceLoc locOf(const YAML::Node& n, const std::string& file) { return locOf(n.Mark(), file); }
 
 /// A YAML value as the text an override takes (flow style for lists and maps).
 std::string yamlText(const YAML::Node& n) {
@@ -302,12 +303,14 @@ BatchLoad loadBatchText(const std::string& yaml_text, const std::string& path, s
   auto error = [&](const SourceLoc& l, std::string m) { out.errors.push_back({l, std::move(m)}); };
   YAML::Node root;
   try {
-    const std::vector<YAML::Node> documents = YAML::LoadAll(yaml_text);
-    if (documents.size() > 1) {
-      error(locOf(documents[1], path), "a batch file holds one YAML document; a second one begins here (after '---')");
+    const YamlDocument doc = loadYamlDocument(yaml_text);
+    if (doc.after != YamlDocument::After::Nothing) {
+      error(locOf(doc.where, path), doc.after == YamlDocument::After::Document
+                                        ? "a batch file holds one YAML document; a second one begins here (after '---')"
+                                        : "not valid YAML: no value can begin here (a ',' outside [ ] and { }?)");
       return out;
     }
-    if (!documents.empty()) root = documents[0];
+    root = doc.root;
   } catch (const YAML::Exception& e) {
     error({path, e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0}, "not valid YAML: " + e.msg);
     return out;

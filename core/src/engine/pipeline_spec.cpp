@@ -3,15 +3,16 @@
 #include <map>
 #include <set>
 
+#include "rhecs/yaml_document.hpp"
 #include "text.hpp"
 
 namespace rhecs::spec {
 
-SourceLoc locOf(const YAML::Node& node, const std::string& file) {
-  YAML::Mark m = node.Mark();
+SourceLoc locOf(const YAML::Mark& m, const std::string& file) {
   if (m.line < 0) return {file, 0, 0};
   return {file, m.line + 1, m.column + 1};
 }
+SourceLoc locOf(const YAML::Node& node, const std::string& file) { return locOf(node.Mark(), file); }
 
 namespace {
 
@@ -136,12 +137,14 @@ Spec parse(const std::string& yaml_text, const std::string& file, std::vector<Di
   spec.root_loc = {file, 1, 1};
   YAML::Node root;
   try {
-    const std::vector<YAML::Node> documents = YAML::LoadAll(yaml_text);
-    if (documents.size() > 1) {
-      errors.push_back({locOf(documents[1], file), "a pipeline file holds one YAML document; a second one begins here (after '---')"});
+    const YamlDocument doc = loadYamlDocument(yaml_text);
+    if (doc.after != YamlDocument::After::Nothing) {
+      errors.push_back({locOf(doc.where, file), doc.after == YamlDocument::After::Document
+                                                    ? "a pipeline file holds one YAML document; a second one begins here (after '---')"
+                                                    : "malformed YAML: no value can begin here (a ',' outside [ ] and { }?)"});
       return spec;
     }
-    if (!documents.empty()) root = documents[0];
+    root = doc.root;
   } catch (const YAML::Exception& e) {
     SourceLoc l{file, e.mark.line >= 0 ? e.mark.line + 1 : 0, e.mark.column >= 0 ? e.mark.column + 1 : 0};
     errors.push_back({l, "malformed YAML: " + e.msg});

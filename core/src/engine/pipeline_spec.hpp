@@ -49,6 +49,7 @@ Spec parse(const std::string& yaml_text, const std::string& file, std::vector<Di
 /// Applies "path=value" overrides in order.
 void applyOverrides(Spec& spec, const std::vector<std::string>& overrides, std::vector<Diagnostic>& errors);
 
+SourceLoc locOf(const YAML::Mark& mark, const std::string& file);
 SourceLoc locOf(const YAML::Node& node, const std::string& file);
 
 }  // namespace rhecs::spec
