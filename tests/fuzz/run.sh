@@ -5,7 +5,8 @@
 #   bash tests/fuzz/run.sh 600 fuzz_set fuzz_batch   # only these targets
 # RHECS_FUZZ_JOBS=2 runs two targets at a time (default 1). Each target's corpus grows in
 # build-fuzz/corpus/TARGET (seeded from pipelines/ and tests/fuzz/corpus/; the source tree is
-# never written); what a target found is in build-fuzz/fuzz/TARGET/ (crash-*, leak-*,
+# never written) and is kept: a later run starts from what earlier ones found (remove the folder
+# to start from the seeds again). What a target found is in build-fuzz/fuzz/TARGET/ (crash-*, leak-*,
 # timeout-*, oom-*), its log in build-fuzz/fuzz/TARGET.log. Exits non-zero when a target found
 # anything (libFuzzer then exits non-zero) or did not run.
 set -euo pipefail
@@ -23,6 +24,8 @@ echo "== libFuzzer targets (clang, ASan + UBSan): ${targets[*]}, ${seconds} s ea
 CC=clang CXX=clang++ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHECS_SANITIZE=fuzz >/dev/null
 cmake --build "$build" -j2 --target "${targets[@]}"
 
+# LeakSanitizer is on: libFuzzer checks an input that allocated more than it freed, and the process
+# at exit (no leak is reported from the plugins' one-time loading, so none is exempted).
 # As in .ci/run: UBSan errors are recoverable in the build so that the suppression file applies;
 # halt_on_error makes any other one a finding (libFuzzer writes it out as a crash).
 export ASAN_OPTIONS=detect_leaks=1
@@ -32,7 +35,7 @@ seeds_of() {
   case "$1" in
     fuzz_pipeline) echo "$src"/pipelines/*.yaml ;;
     fuzz_set) echo "$src"/tests/fuzz/corpus/set/* ;;
-    fuzz_batch) echo "$src"/pipelines/batch/*.yaml ;;
+    fuzz_batch) echo "$src"/pipelines/batch/*.yaml "$src"/tests/fuzz/corpus/batch/* ;;
     fuzz_results) echo "$src"/tests/fuzz/corpus/results/* ;;
   esac
 }
