@@ -5,15 +5,15 @@
 //
 //   base: ../sim_reach.yaml                # relative to this file
 //   vary:
-//     - name: controller                   # named alternatives: a set of overrides each
+//     - name: law                          # named alternatives: a set of overrides each
 //       alternatives:
-//         visual_servo: { stages.reach.type: control.visual_servo }
-//         model_based:  { stages.reach.type: control.model_based }
+//         pi:     { stages.control.params.k_i_per_s2: 4 }
+//         p_only: { stages.control.params.k_i_per_s2: 0 }
 //     - name: calibration                  # a sweep: one override path, its values
 //       path: resources.world.params.calibration_error
 //       values: [none, moderate, large]
 //     - name: k_p
-//       path: stages.reach.params.k_p_per_s
+//       path: stages.control.params.k_p_per_s
 //       range: [4, 16, 4]                  # from, to (inclusive), step
 //   repeat: { path: resources.world.params.seed, seeds: [1, 2, 3] }   # or count: N (seeds 1..N)
 //   metrics: [errors.reach_error_mm, reach.frames_to_arrive, stats.frames_per_s, stats.tip.p99_us]
@@ -26,7 +26,7 @@
 //     - name: method
 //       alternatives:
 //         visual_servo: { base: ../sim_reach.yaml }
-//         model_based:  { base: ../sim_reach_ik.yaml, run.frames: 120 }  # the model-based chain
+//         model_based:  { base: ../sim_reach_model_based.yaml, run.frames: 120 }  # the model-based chain
 //
 // Only one axis may do so; the top-level `base` is then needed only for its alternatives that
 // name none. Every combination loads its own base, and is checked before anything runs.
