@@ -356,17 +356,19 @@ TEST(Engine, ASlowFirstFrameIsAWarmUpNotFramesDropped) {
   // every realtime run counted its 5 overrun ticks as dropped. The clock now starts after it.
   RunResult r = runWithDeadline(R"(stages:
   src:  { type: test.source }
-  sink: { type: test.sink, in: { in: src.value }, params: { first_sleep_us: 80000 } }
-run: { frames: 10, clock: realtime, rate_hz: 50, max_in_flight: 1 }
+  sink: { type: test.sink, in: { in: src.value }, params: { first_sleep_us: 500000 } }
+run: { frames: 5, clock: realtime, rate_hz: 10, max_in_flight: 1 }
 )");
+  // A tenth of a second a frame, so that only the warm-up (five periods) could drop one, not a
+  // loaded machine's hiccup (a 20 ms period was missed once in CI).
   ASSERT_EQ(r.status, RunStatus::Completed);
-  EXPECT_EQ(r.stats.frames, 10u);
+  EXPECT_EQ(r.stats.frames, 5u);
   EXPECT_EQ(r.stats.dropped_frames, 0u);
   const auto times = Probe::get().times("sink");
-  ASSERT_EQ(times.size(), 10u);
+  ASSERT_EQ(times.size(), 5u);
   // The clock's time starts with frame 0 at 0 and frame 1 one period later, due at once after
   // frame 0 ended: the warm-up is outside the run's time line.
-  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_NEAR(times[i], static_cast<double>(i) / 50.0, 0.015) << i;
+  for (std::size_t i = 0; i < times.size(); ++i) EXPECT_NEAR(times[i], static_cast<double>(i) / 10.0, 0.05) << i;
 }
 
 TEST(Engine, DISABLED_ARacyStatelessStage) {  // run by TsanSeesARaceInAStage, in a process of its own
