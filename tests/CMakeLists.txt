@@ -30,7 +30,12 @@ function(rhecs_test name)
   target_link_libraries(${name} PRIVATE rhecs_core rhecs_test_probe GTest::gtest_main Threads::Threads)
   target_compile_definitions(${name} PRIVATE ${RHECS_TEST_DEFINITIONS})
   add_dependencies(${name} rhecs_test rhecs_signal not_a_plugin wrong_abi duplicate rhecs)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+  # A test's time limit: 120 s, or ${name}_timeout_s (set before the call) for a slower program.
+  set(timeout_s 120)
+  if(DEFINED ${name}_timeout_s)
+    set(timeout_s ${${name}_timeout_s})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT ${timeout_s})
 endfunction()
 
 rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
@@ -70,6 +75,8 @@ add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)
 
 rhecs_test(test_perception integration/test_perception.cpp)
 add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eval)
+# The backlash tests run 10 pick-and-places each: ~20 s in Release, over 120 s under ASan on 2 cores.
+set(test_pick_place_timeout_s 900)
 rhecs_test(test_pick_place integration/test_pick_place.cpp)
 add_dependencies(test_pick_place rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control)
 
