@@ -45,6 +45,7 @@ class StereoCamera : public Stage {
     // The two views are independent: render them on two cores.
     tbb::parallel_invoke([&] { renderView(s, 0, f.index(), images.view[0]); },
                          [&] { renderView(s, 1, f.index(), images.view[1]); });
+    images.view[0].stamp_s = images.view[1].stamp_s = f.time_s();  // the simulated shutter is the frame's instant
     f.out("images", std::move(images));
     f.out("truth", truth(s, f.time_s()));
   }

@@ -17,6 +17,9 @@ namespace rhecs {
 struct Image {
   int width = 0, height = 0, channels = 1;
   std::vector<std::uint8_t> pixels;  ///< height * width * channels bytes, row-major
+  /// When the image was captured, on its source's clock (s): the backend's time stamp where it
+  /// gives one, else monotonic time at grab; a recording's on playback; the frame time in simulation.
+  double stamp_s = 0;
 
   Image() = default;
   Image(int w, int h, int c, std::uint8_t fill = 0)
