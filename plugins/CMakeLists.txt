@@ -2,6 +2,7 @@
 add_subdirectory(signal)
 add_subdirectory(sim)
 add_subdirectory(io)
+add_subdirectory(camera)
 add_subdirectory(geometry)
 add_subdirectory(vision)
 add_subdirectory(eval)
