@@ -106,3 +106,6 @@ add_executable(soak bench/soak.cpp)
 target_link_libraries(soak PRIVATE rhecs_core CLI11::CLI11)
 target_compile_definitions(soak PRIVATE ${RHECS_TEST_DEFINITIONS})
 add_dependencies(soak rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control)
+
+rhecs_test(test_camera unit/test_camera.cpp)
+target_link_libraries(test_camera PRIVATE rhecs_camera_model opencv_videoio opencv_imgcodecs)

@@ -101,8 +101,7 @@ class VideoCaptureSource : public FrameSource {
       open();
       warnings = caught.reason();
     }
-    if (!capture_.isOpened())
-      fail(warnings.empty() ? std::string("the backend refused it without a reason") : warnings);
+    if (!capture_.isOpened()) fail(warnings.empty() ? silentRefusal() : warnings + " — " + silentRefusal());
     if (backend_ == Backend::V4l2) applyRequests();
   }
 
@@ -129,6 +128,15 @@ class VideoCaptureSource : public FrameSource {
  private:
   [[noreturn]] void fail(const std::string& reason) const {
     throw SourceError(SourceError::Kind::CannotOpen, "cannot open " + name() + ": " + reason);
+  }
+
+  /// What OpenCV's backends mean when they refuse without a word.
+  std::string silentRefusal() const {
+    switch (backend_) {
+      case Backend::Ffmpeg: return "FFmpeg cannot read it as a video (not a video file, or a codec FFmpeg lacks)";
+      case Backend::Gstreamer: return "GStreamer cannot play it (does every element exist? gst-inspect-1.0 NAME; does it end in appsink?)";
+      default: return "the driver refused it (busy in another program? not a capture device? v4l2-ctl --list-devices)";
+    }
   }
 
   void open() {
@@ -165,9 +173,12 @@ class VideoCaptureSource : public FrameSource {
     check("fps", spec_.fps, cv::CAP_PROP_FPS);
   }
 
-  /// A file's frames carry the file's presentation time; a live frame the backend's stamp
-  /// (V4L2: the driver's buffer time, GStreamer: the buffer's time), else monotonic at grab.
+  /// A file's frames carry the file's presentation time; a V4L2 frame the driver's buffer time
+  /// (CLOCK_MONOTONIC on UVC cameras, so two cameras' stamps compare), else monotonic at grab.
+  /// GStreamer: monotonic at grab, since OpenCV 4.6 answers CAP_PROP_POS_MSEC with the
+  /// pipeline's position, not the buffer's time (it warns so itself).
   double stamp(double grabbed_s) {
+    if (backend_ == Backend::Gstreamer) return grabbed_s;
     const double backend_s = capture_.get(cv::CAP_PROP_POS_MSEC) / 1000.0;
     if (!live()) return backend_s;
     return backend_s > 0 ? backend_s : grabbed_s;
