@@ -109,3 +109,8 @@ add_dependencies(soak rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_con
 
 rhecs_test(test_camera unit/test_camera.cpp)
 target_link_libraries(test_camera PRIVATE rhecs_camera_model opencv_videoio opencv_imgcodecs)
+
+add_executable(bench_camera bench/bench_camera.cpp)
+target_link_libraries(bench_camera PRIVATE rhecs_core opencv_core opencv_imgcodecs opencv_videoio benchmark::benchmark)
+target_compile_definitions(bench_camera PRIVATE ${RHECS_TEST_DEFINITIONS})
+add_dependencies(bench_camera rhecs_camera)

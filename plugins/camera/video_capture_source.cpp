@@ -116,9 +116,10 @@ class VideoCaptureSource : public FrameSource {
 
   Image retrieve() override {
     const double grabbed_s = monotonicNow_s();
-    cv::Mat m;
-    if (!capture_.retrieve(m) || m.empty()) throw SourceError(SourceError::Kind::BadFrame, name() + ": a grabbed frame could not be decoded");
-    return toImage(m, spec_.colour, stamp(grabbed_s));
+    // Into the same buffer every frame: backends copy into a Mat of the right size in place.
+    if (!capture_.retrieve(decoded_) || decoded_.empty())
+      throw SourceError(SourceError::Kind::BadFrame, name() + ": a grabbed frame could not be decoded");
+    return toImage(decoded_, spec_.colour, stamp(grabbed_s));
   }
 
   bool live() const override { return backend_ != Backend::Ffmpeg; }
@@ -187,6 +188,7 @@ class VideoCaptureSource : public FrameSource {
   CaptureSpec spec_;
   Backend backend_;
   cv::VideoCapture capture_;
+  cv::Mat decoded_;
   std::vector<std::string> warnings_;
 };
 
@@ -204,8 +206,15 @@ Image toImage(const cv::Mat& frame, bool colour, double stamp_s) {
       throw SourceError(SourceError::Kind::BadFrame, std::to_string(frame.channels()) +
                         "-channel frames (raw YUYV?) are not supported: ask the backend for BGR or GRAY8");
   }
-  Image im(out.cols, out.rows, out.channels());
-  for (int y = 0; y < out.rows; ++y) std::memcpy(im.row(y), out.ptr(y), static_cast<std::size_t>(out.cols) * out.channels());
+  Image im;
+  im.width = out.cols, im.height = out.rows, im.channels = out.channels();
+  const std::size_t row_bytes = static_cast<std::size_t>(out.cols) * out.channels();
+  if (out.isContinuous()) {
+    im.pixels.assign(out.data, out.data + row_bytes * out.rows);  // one copy, no zero fill first
+  } else {
+    im.pixels.resize(row_bytes * out.rows);
+    for (int y = 0; y < out.rows; ++y) std::memcpy(im.row(y), out.ptr(y), row_bytes);
+  }
   im.stamp_s = stamp_s;
   return im;
 }
