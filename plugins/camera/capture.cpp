@@ -10,7 +10,7 @@ class Capture : public Stage {
     StageContract c = StageContract("camera.capture",
                                     "Source: one camera, video file, image sequence (gaps allowed) or GStreamer pipeline "
                                     "(ending in appsink), each frame stamped (the backend's time, else monotonic at grab). "
-                                    "Simulated clock: every frame in order; realtime: always the newest (those skipped are "
+                                    "Simulated clock: every frame in order; realtime and source clocks: always the newest, a file at the pace of its stamps (those skipped are "
                                     "counted). The end of a file or sequence ends the run.");
     c.output<Image>("image", "the frame, grey or BGR")
         .sensesWorld()

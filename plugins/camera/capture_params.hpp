@@ -44,10 +44,11 @@ inline CaptureSpec captureSpec(const Config& c, const std::string& uri) {
   return s;
 }
 
-/// Every frame in order on the simulated clock; the newest on the realtime clock.
+/// Every frame in order on the simulated clock; the newest on the realtime and source clocks (a
+/// file then at the pace of its time stamps, as its camera delivered it).
 inline GrabberOptions grabberOptions(const Config& c) {
   GrabberOptions o;
-  o.delivery = c.run().realtime ? Delivery::Newest : Delivery::Every;
+  o.delivery = c.run().realtime || c.run().source_paced ? Delivery::Newest : Delivery::Every;
   o.timeout_s = c.param<double>("timeout_s");
   return o;
 }

@@ -10,7 +10,7 @@ class Stereo : public Stage {
     StageContract c = StageContract("camera.stereo",
                                     "Source: two cameras (or one side-by-side stream) grabbed together (both grab(), then "
                                     "both retrieve()) and paired by time stamp within pair_tolerance_s; a frame with no "
-                                    "partner is dropped and counted. Simulated clock: every pair in order; realtime: "
+                                    "partner is dropped and counted. Simulated clock: every pair in order; realtime and source clocks: "
                                     "always the newest pair (those skipped are counted). The end of either stream ends the run.");
     c.output<StereoImages>("images", "camera 1 (left) and camera 2 (right), each stamped")
         .sensesWorld()

@@ -371,6 +371,24 @@ run: { frames: 5, clock: realtime, rate_hz: 10, max_in_flight: 1 }
   for (std::size_t i = 0; i < times.size(); ++i) EXPECT_NEAR(times[i], static_cast<double>(i) / 10.0, 0.05) << i;
 }
 
+TEST(Engine, OnTheSourceClockTheSourcePacesTheRunAndFramesCarryTheWallTime) {
+  // A camera that blocks 5 ms per frame: the frames follow it, none is dropped, and their times
+  // are when the source was asked for them (frame/rate_hz would be 1 ms apart).
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source, params: { spin_us: 5000 } }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 20, clock: source, rate_hz: 1000, max_in_flight: 2 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.frames, 20u);
+  EXPECT_EQ(r.stats.dropped_frames, 0u);
+  const auto times = Probe::get().times("sink");
+  ASSERT_EQ(times.size(), 20u);
+  EXPECT_GE(times[0], 0.0);
+  for (std::size_t i = 1; i < times.size(); ++i) EXPECT_GE(times[i] - times[i - 1], 0.0049) << i;
+  EXPECT_LT(times.back(), r.stats.wall_s);
+}
+
 TEST(Engine, DISABLED_ARacyStatelessStage) {  // run by TsanSeesARaceInAStage, in a process of its own
   runWithDeadline(R"(stages:
   src:  { type: test.source }

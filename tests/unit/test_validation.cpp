@@ -284,7 +284,7 @@ run: { frames: -3, max_in_flight: 0, clock: realtim, rate: 5 }
 )");
   EXPECT_TRUE(hasError(l, 3, 16, "run.frames expects a whole number >= 0"));
   EXPECT_TRUE(hasError(l, 3, 35, "run.max_in_flight expects a whole number in [1, 64]"));
-  EXPECT_TRUE(hasError(l, 3, 45, "run.clock expects 'simulated' or 'realtime', got 'realtim' (did you mean 'realtime'"));
+  EXPECT_TRUE(hasError(l, 3, 45, "run.clock expects 'simulated', 'realtime' or 'source', got 'realtim' (did you mean 'realtime'"));
   EXPECT_TRUE(hasError(l, 3, 54, "unknown run option 'rate'"));
 }
 

@@ -188,6 +188,7 @@ struct Engine::Impl {
   std::atomic<bool> interrupted{false};
   std::atomic<int> in_flight{0};
   std::atomic<bool> source_ended{false};
+  Clock::time_point run_start = Clock::now();  ///< when the graph started (clock: source stamps frames from it)
   std::atomic<std::uint64_t> entered{0};
   std::uint64_t dropped = 0;
   LatencyHistogram frame_latency_us;
@@ -303,7 +304,7 @@ struct Engine::Impl {
   }
 
   bool createAll() {
-    RunInfo info{pipeline.run.rate_hz, pipeline.run.clock == ClockKind::Realtime};
+    RunInfo info{pipeline.run.rate_hz, pipeline.run.clock == ClockKind::Realtime, pipeline.run.clock == ClockKind::Source};
     std::map<std::string, std::shared_ptr<Resource>, std::less<>> by_name;
     auto resourcesOf = [&](const std::vector<ParamSpec>& specs, const std::map<std::string, ParamValue, std::less<>>& params) {
       std::map<std::string, std::shared_ptr<Resource>, std::less<>> out;
@@ -501,6 +502,8 @@ struct Engine::Impl {
     StageRuntime& source = *stages.front();
     Msg head = tick;
     head.started = Clock::now();
+    // The source paces the run: the frame's time is when the source was asked for it.
+    if (pipeline.run.clock == ClockKind::Source) head.time_s = std::chrono::duration<double>(head.started - run_start).count();
     if (source_ended.load()) return remember(source, head);  // admitted before the end was known: passes empty
     bool end_of_stream = false;
     Msg m = runStage(source, head, nullptr, &end_of_stream);
@@ -545,6 +548,7 @@ struct Engine::Impl {
   }
 
   void runGraphInArena() {
+    run_start = Clock::now();
     flow::graph g;
     graph = &g;
     // The stage nodes belong to this graph: they must go before it does, however we leave.

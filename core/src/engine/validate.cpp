@@ -209,10 +209,11 @@ RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
     } else if (e.key == "clock") {
       if (n.IsScalar() && n.Scalar() == "simulated") r.clock = ClockKind::Simulated;
       else if (n.IsScalar() && n.Scalar() == "realtime") r.clock = ClockKind::Realtime;
+      else if (n.IsScalar() && n.Scalar() == "source") r.clock = ClockKind::Source;
       else {
         std::string got = n.IsScalar() ? n.Scalar() : "";
-        c.error(e.value.loc, "run.clock expects 'simulated' or 'realtime', got " + Checker::describe(n) +
-                                 text::didYouMean(got, {"simulated", "realtime"}));
+        c.error(e.value.loc, "run.clock expects 'simulated', 'realtime' or 'source', got " + Checker::describe(n) +
+                                 text::didYouMean(got, {"simulated", "realtime", "source"}));
       }
     } else if (e.key == "rate_hz") {
       // A frame at least every 1000 s: the clock's arithmetic (frame × period in nanoseconds) then

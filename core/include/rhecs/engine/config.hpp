@@ -17,6 +17,9 @@ namespace rhecs {
 struct RunInfo {
   double rate_hz = 60.0;   ///< frame rate of the source (run.rate_hz)
   bool realtime = false;   ///< clock: realtime (true) or simulated
+  /// clock: source: the source paces the run (a camera blocks until it has a frame); a source
+  /// that reads a file should deliver it at the pace of its time stamps, as the camera did.
+  bool source_paced = false;
 };
 
 class ConfigError : public std::runtime_error {

@@ -26,7 +26,10 @@ struct Diagnostic {
   std::string str() const { return loc.str() + ": " + message; }
 };
 
-enum class ClockKind { Simulated, Realtime };
+/// Simulated: frames as fast as the graph takes them, stamped frame/rate_hz (deterministic).
+/// Realtime: a tick every 1/rate_hz of wall time. Source: as simulated, but the source paces the
+/// run (a camera delivers when it has a frame) and frames are stamped with the wall time.
+enum class ClockKind { Simulated, Realtime, Source };
 
 struct RunOptions {
   std::uint64_t frames = 0;        ///< 0: until the source ends or Ctrl-C
