@@ -114,3 +114,7 @@ add_executable(bench_camera bench/bench_camera.cpp)
 target_link_libraries(bench_camera PRIVATE rhecs_core opencv_core opencv_imgcodecs opencv_videoio benchmark::benchmark)
 target_compile_definitions(bench_camera PRIVATE ${RHECS_TEST_DEFINITIONS})
 add_dependencies(bench_camera rhecs_camera)
+
+rhecs_test(test_camera_pipelines integration/test_camera_pipelines.cpp)
+target_link_libraries(test_camera_pipelines PRIVATE opencv_core opencv_imgcodecs)
+add_dependencies(test_camera_pipelines rhecs_camera rhecs_io)

@@ -40,6 +40,18 @@ TEST(StereoRig, CalibrationFileRoundTrip) {
   std::filesystem::remove(path);
 }
 
+TEST(StereoRig, TheShippedCalibrationOfTheSimulatedRigIsDefaultRig) {
+  // pipelines/calibration/default_rig.yaml calibrates stereo_track.yaml on sim_view's recordings.
+  const StereoRig shipped = loadStereoRig(std::string(RHECS_SOURCE_DIR) + "/pipelines/calibration/default_rig.yaml");
+  const StereoRig rig = DefaultRig::rig();
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_LT((shipped.camera[i].pose().R - rig.camera[i].pose().R).norm(), 1e-15);
+    EXPECT_LT((shipped.camera[i].pose().T - rig.camera[i].pose().T).norm(), 1e-15);
+    const Eigen::Vector3d p = DefaultRig::workspaceCentre() + Eigen::Vector3d(0.02, -0.03, 0.01);
+    EXPECT_LT((*shipped.camera[i].projectPoint(p) - *rig.camera[i].projectPoint(p)).norm(), 1e-9);
+  }
+}
+
 TEST(StereoRig, BadCalibrationFilesNameFileLineAndKey) {
   std::string good = stereoRigToYaml(DefaultRig::rig());
   auto expectError = [](const std::string& text, const std::string& fragment) {

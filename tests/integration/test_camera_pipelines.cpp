@@ -1,0 +1,138 @@
+// The camera stages in pipelines: camera_view on a real sequence (visp-images-data's mire-2),
+// a stereo pair of sequences with a frame missing, the source clock pacing a file by its stamps,
+// and the faults: a camera that cannot open, and one that stops delivering (every device is then
+// stopped safely).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "pipeline_helpers.hpp"
+#include "probe.hpp"
+
+namespace fs = std::filesystem;
+using namespace rhecs;
+
+namespace {
+
+const std::string kMire = "/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm";
+
+fs::path freshDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("rhecs_camera_pipelines_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+/// The project's plugins and the test plugin (test.device records safeStop in the probe).
+Registry& withTestPlugins() {
+  static Registry r;
+  static bool loaded = [] {
+    EXPECT_EQ(r.loadPlugins({RHECS_PLUGIN_DIR, RHECS_TEST_PLUGIN_DIR}).problemCount(), 0u);
+    return true;
+  }();
+  (void)loaded;
+  return r;
+}
+
+RunResult runText(const std::string& yaml) {
+  auto l = loadPipelineText(yaml, "test.yaml", withTestPlugins());
+  EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
+  if (!l.ok()) return {};
+  Engine engine(*l.pipeline, EngineOptions{nullptr, LogLevel::Warn});
+  return engine.run();
+}
+
+bool sameImage(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+}  // namespace
+
+TEST(CameraView, ShowsTheRealMire2SequenceFrameByFrameInAPreviewAViewerCanRead) {
+  if (!fs::exists(fs::path(kMire).parent_path())) {
+    if (std::getenv("CI")) FAIL() << "visp-images-data is missing: .ci/deps installs it";
+    GTEST_SKIP() << "visp-images-data is not installed";
+  }
+  const fs::path d = freshDir("view");
+  const RunResult r = test::runPipelineFile(
+      "camera_view.yaml", {"stages.camera.params.uri=\"" + kMire + "\"", "stages.camera.params.sequence_fps=1000",
+                           "stages.preview.params.file=" + (d / "preview.png").string(), "stages.preview.params.rate_hz=100"});
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  const auto s = test::summaries(r);
+  // The source clock delivers the newest frame; at 1000 frames/s a slow machine skips some.
+  EXPECT_EQ(s.at("camera.frames_delivered") + s.at("camera.frames_skipped"), 501);
+  EXPECT_GE(s.at("preview.previews_written"), 1);
+  // The preview is one of the sequence's frames, bit for bit, as OpenCV reads it.
+  const cv::Mat shown = cv::imread((d / "preview.png").string(), cv::IMREAD_UNCHANGED);
+  bool found = false;
+  for (int n = 1; n <= 501 && !found; ++n) found = sameImage(shown, cv::imread(cv::format(kMire.c_str(), n), cv::IMREAD_GRAYSCALE));
+  EXPECT_TRUE(found);
+  fs::remove_all(d);
+}
+
+TEST(CameraStereo, PairsTwoSequencesAndReportsTheFrameWithoutAPartnerInTheSummary) {
+  const fs::path d = freshDir("stereo");
+  fs::create_directories(d / "left");
+  fs::create_directories(d / "right");
+  for (int n = 0; n < 8; ++n) {
+    cv::imwrite((d / cv::format("left/%02d.png", n)).string(), cv::Mat(20, 30, CV_8UC1, cv::Scalar(n)));
+    if (n != 5) cv::imwrite((d / cv::format("right/%02d.png", n)).string(), cv::Mat(20, 30, CV_8UC1, cv::Scalar(100 + n)));
+  }
+  const RunResult r = runText("stages:\n  cams: { type: camera.stereo, params: { left: \"" + (d / "left/%02d.png").string() +
+                              "\", right: \"" + (d / "right/%02d.png").string() + "\" } }\n"
+                              "  show: { type: io.preview, in: { images: cams.images }, params: { file: " +
+                              (d / "p.png").string() + " } }\nrun: { frames: 0 }\n");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  const auto s = test::summaries(r);
+  EXPECT_EQ(s.at("cams.frames_delivered"), 7);
+  EXPECT_EQ(s.at("cams.unpaired_left"), 1);  // left 05: right 05 is missing
+  EXPECT_EQ(s.at("cams.unpaired_right"), 0);
+  EXPECT_EQ(r.stats.frames, 7u);
+  fs::remove_all(d);
+}
+
+TEST(CameraSourceClock, AFileIsDeliveredAtThePaceOfItsTimeStamps) {
+  const fs::path d = freshDir("paced");
+  for (int n = 0; n < 20; ++n) cv::imwrite((d / cv::format("%02d.png", n)).string(), cv::Mat(8, 8, CV_8UC1, cv::Scalar(n)));
+  const RunResult r = runText("stages:\n  cam: { type: camera.capture, params: { uri: \"" + (d / "%02d.png").string() +
+                              "\", sequence_fps: 50 } }\n"
+                              "  show: { type: io.preview, in: { image: cam.image }, params: { file: " + (d / "p.png").string() +
+                              " } }\nrun: { frames: 0, clock: source }\n");
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  // Frame 19 is due 19/50 s after frame 0: the run cannot be shorter.
+  EXPECT_GE(r.stats.wall_s, 19 / 50.0);
+  const auto s = test::summaries(r);
+  EXPECT_EQ(s.at("cam.frames_delivered") + s.at("cam.frames_skipped"), 20);
+  EXPECT_EQ(r.stats.dropped_frames, 0u);
+  fs::remove_all(d);
+}
+
+TEST(CameraFaults, ACameraThatCannotOpenFailsTheRunAtStartNamingStageDeviceAndReason) {
+  const RunResult r = test::runPipelineFile("camera_view.yaml", {"stages.camera.params.uri=/dev/video97"});
+  EXPECT_EQ(r.status, RunStatus::Failed);
+  EXPECT_NE(r.error.find("stage 'camera' (camera.capture) failed to start: cannot open V4L2 '/dev/video97': No such file or directory"),
+            std::string::npos) << r.error;
+  EXPECT_EQ(r.stats.frames, 0u);
+}
+
+TEST(CameraFaults, ACameraThatStopsDeliveringFailsTheRunWithStageAndFrameAndEveryDeviceIsStopped) {
+  test::Probe::get().reset();
+  const fs::path d = freshDir("stall");
+  // A live pipeline with a frame every 10 s: nothing for longer than the timeout.
+  const RunResult r = runText(R"(resources:
+  arm: { type: test.device, params: { label: arm } }
+stages:
+  camera:  { type: camera.capture, params: { uri: "videotestsrc is-live=true ! video/x-raw,framerate=1/10 ! appsink", timeout_s: 0.5 } }
+  sink:    { type: io.preview, in: { image: camera.image }, params: { file: )" + (d / "p.png").string() + R"( } }
+run: { frames: 0, clock: source }
+)");
+  EXPECT_EQ(r.status, RunStatus::Failed);
+  EXPECT_NE(r.error.find("stage 'camera' (camera.capture) failed on frame 0: GStreamer pipeline"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("no frame for 0.5 s (timeout_s)"), std::string::npos) << r.error;
+  const auto events = test::Probe::get().events();
+  EXPECT_NE(std::find(events.begin(), events.end(), "safeStop:arm"), events.end());
+  fs::remove_all(d);
+}
