@@ -116,9 +116,20 @@ class VideoCaptureSource : public FrameSource {
 
   Image retrieve() override {
     const double grabbed_s = monotonicNow_s();
-    // Into the same buffer every frame: backends copy into a Mat of the right size in place.
-    if (!capture_.retrieve(decoded_) || decoded_.empty())
-      throw SourceError(SourceError::Kind::BadFrame, name() + ": a grabbed frame could not be decoded");
+    // Once the frame's geometry is known and needs no conversion, the backend decodes straight
+    // into the Image's buffer (OpenCV's backends copy into a Mat of the right size in place).
+    if (!decoded_.empty() && decoded_.channels() == (spec_.colour ? 3 : 1) && decoded_.depth() == CV_8U) {
+      Image im(decoded_.cols, decoded_.rows, decoded_.channels());
+      cv::Mat into(im.height, im.width, decoded_.type(), im.pixels.data());
+      if (!capture_.retrieve(into) || into.empty()) badFrame();
+      if (into.data == im.pixels.data()) {
+        im.stamp_s = stamp(grabbed_s);
+        return im;
+      }
+      decoded_ = into;  // the geometry changed: the general path below from now on
+      return toImage(decoded_, spec_.colour, stamp(grabbed_s));
+    }
+    if (!capture_.retrieve(decoded_) || decoded_.empty()) badFrame();
     return toImage(decoded_, spec_.colour, stamp(grabbed_s));
   }
 
@@ -127,6 +138,9 @@ class VideoCaptureSource : public FrameSource {
   std::vector<std::string> warnings() const override { return warnings_; }
 
  private:
+  [[noreturn]] void badFrame() const {
+    throw SourceError(SourceError::Kind::BadFrame, name() + ": a grabbed frame could not be decoded");
+  }
   [[noreturn]] void fail(const std::string& reason) const {
     throw SourceError(SourceError::Kind::CannotOpen, "cannot open " + name() + ": " + reason);
   }
