@@ -1,6 +1,7 @@
 # Look at what the simulated cameras see: the finger sweeps through a scripted joint trajectory
-# over the box and the pad; both views are written side by side as PNG files, with the ground
-# truth of every feature in recording/sim_view/truth.csv.
+# over the box and the pad; every 6th frame's views are written as PNG files in
+# recording/sim_view/left/ and right/ (listed, with their stamps, in frames.csv), with the ground
+# truth of every feature, every frame, in recording/sim_view/truth.csv. io.playback replays it.
 name: sim_view
 resources:
   world: { type: sim.world, params: { seed: 1 } }

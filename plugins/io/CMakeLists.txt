@@ -1,5 +1,7 @@
 # io: recording and playback.
-rhecs_add_plugin(rhecs_io LIBRARIES opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio SOURCES
+rhecs_add_plugin(rhecs_io LIBRARIES opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio TBB::tbb SOURCES
   stereo_recorder.cpp
+  playback.cpp
+  feature_log.cpp
   recorder.cpp
 )

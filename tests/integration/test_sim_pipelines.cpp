@@ -38,13 +38,14 @@ TEST(SimPipelines, SimViewIsBitIdenticalRunToRun) {
   ASSERT_EQ(runSimView(kScratch / "a", o).status, rhecs::RunStatus::Completed);
   ASSERT_EQ(runSimView(kScratch / "b", o).status, rhecs::RunStatus::Completed);
   int images = 0;
-  for (const auto& e : fs::directory_iterator(kScratch / "a")) {
-    const fs::path other = kScratch / "b" / e.path().filename();
+  for (const auto& e : fs::recursive_directory_iterator(kScratch / "a")) {
+    if (!e.is_regular_file()) continue;
+    const fs::path other = kScratch / "b" / fs::relative(e.path(), kScratch / "a");
     ASSERT_TRUE(fs::exists(other)) << other;
-    EXPECT_EQ(slurp(e.path()), slurp(other)) << e.path().filename();
+    EXPECT_EQ(slurp(e.path()), slurp(other)) << e.path();
     images += e.path().extension() == ".png";
   }
-  EXPECT_EQ(images, 6);  // frames 0, 4, ..., 20
+  EXPECT_EQ(images, 2 * 6);  // frames 0, 4, ..., 20, both views
   // The truth log has 4 features per frame, and the finger moved along the script.
   std::ifstream csv(kScratch / "a" / "truth.csv");
   std::string header, line;
@@ -55,7 +56,7 @@ TEST(SimPipelines, SimViewIsBitIdenticalRunToRun) {
   EXPECT_EQ(rows, 24 * 4);
   // A different seed gives different noise.
   ASSERT_EQ(runSimView(kScratch / "c", {"run.frames=1", "resources.world.params.seed=2"}).status, rhecs::RunStatus::Completed);
-  EXPECT_NE(slurp(kScratch / "a" / "frame_000000.png"), slurp(kScratch / "c" / "frame_000000.png"));
+  EXPECT_NE(slurp(kScratch / "a" / "left" / "000000.png"), slurp(kScratch / "c" / "left" / "000000.png"));
 }
 
 TEST(SimPipelines, TheStereoRecorderLeavesWholeFilesAndRefusesASecondRunIntoItsFolder) {
@@ -63,12 +64,19 @@ TEST(SimPipelines, TheStereoRecorderLeavesWholeFilesAndRefusesASecondRunIntoItsF
   const fs::path dir = kScratch / "whole";
   ASSERT_EQ(runSimView(dir, {"run.frames=7", "stages.record.params.every_n=6"}).status, rhecs::RunStatus::Completed);
   std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  for (const auto& e : fs::recursive_directory_iterator(dir)) names.push_back(fs::relative(e.path(), dir).string());
   std::sort(names.begin(), names.end());
-  EXPECT_EQ(names, (std::vector<std::string>{"frame_000000.png", "frame_000006.png", "truth.csv"}));  // no .partial, no .tmp
-  const cv::Mat image = cv::imread((dir / "frame_000006.png").string(), cv::IMREAD_UNCHANGED);
-  EXPECT_EQ(image.cols, 2 * 640);
-  EXPECT_EQ(image.rows, 480);
+  EXPECT_EQ(names, (std::vector<std::string>{"frames.csv", "joints.csv", "left", "left/000000.png", "left/000006.png", "right",
+                                             "right/000000.png", "right/000006.png", "truth.csv"}));  // no .partial, no .tmp
+  for (const char* view : {"left", "right"}) {
+    const cv::Mat image = cv::imread((dir / view / "000006.png").string(), cv::IMREAD_UNCHANGED);
+    EXPECT_EQ(image.cols, 640);
+    EXPECT_EQ(image.rows, 480);
+  }
+  // frames.csv lists the two recorded frames, with their stamps (the simulated frame times) and files.
+  EXPECT_EQ(slurp(dir / "frames.csv"), "frame,time_s,stamp1_s,stamp2_s,left,right\n"
+                                       "0,0,0,0,left/000000.png,right/000000.png\n"
+                                       "6,0.1,0.1,0.1,left/000006.png,right/000006.png\n");
   // Another run holds the folder's truth.csv: this one is refused at its start, naming it.
   fs::remove_all(dir);
   rhecs::OutputFile held((dir / "truth.csv").string());
@@ -87,8 +95,8 @@ TEST(SimPipelines, MotionBlurSmearsTheMovingTipMarker) {
   blurred.push_back("stages.cameras.params.motion_blur_samples=8");
   ASSERT_EQ(runSimView(kScratch / "sharp", fast).status, rhecs::RunStatus::Completed);
   ASSERT_EQ(runSimView(kScratch / "blur", blurred).status, rhecs::RunStatus::Completed);
-  const cv::Mat sharp = cv::imread((kScratch / "sharp" / "frame_000012.png").string(), cv::IMREAD_GRAYSCALE);
-  const cv::Mat blur = cv::imread((kScratch / "blur" / "frame_000012.png").string(), cv::IMREAD_GRAYSCALE);
+  const cv::Mat sharp = cv::imread((kScratch / "sharp" / "left" / "000012.png").string(), cv::IMREAD_GRAYSCALE);
+  const cv::Mat blur = cv::imread((kScratch / "blur" / "left" / "000012.png").string(), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(sharp.empty());
   ASSERT_EQ(sharp.size(), blur.size());
   // The sharp image has the marker's full brightness (250) somewhere; smeared over ~5 px, the
