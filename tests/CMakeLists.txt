@@ -73,6 +73,10 @@ rhecs_test(test_sim_pipelines integration/test_sim_pipelines.cpp)
 target_link_libraries(test_sim_pipelines PRIVATE opencv_core opencv_imgcodecs)
 add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)
 
+rhecs_test(test_playback integration/test_playback.cpp)
+target_link_libraries(test_playback PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(test_playback rhecs_sim rhecs_io rhecs_vision rhecs_geometry rhecs_eval)
+
 rhecs_test(test_perception integration/test_perception.cpp)
 add_dependencies(test_perception rhecs_sim rhecs_vision rhecs_geometry rhecs_eval)
 # The backlash tests run 10 pick-and-places each: ~20 s in Release, over 120 s under ASan on 2 cores.
