@@ -7,6 +7,8 @@
 // falls behind skips frames (counted) rather than queue them.
 // Everything that can be checked before the first frame is: the folder, the CSVs (strict: a bad
 // row fails the run at start, naming file:line), and that every image file is there.
+#include <oneapi/tbb/parallel_invoke.h>
+
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -240,7 +242,8 @@ class Playback : public Stage {
 
   void emit(Frame& f, const RecordedFrame& r) {
     StereoImages s;
-    for (int i = 0; i < 2; ++i) s.view[i] = loadView(r, i);
+    // Decoding is most of the work (~2–3 ms a 640×480 view): the two views on two cores.
+    tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
     f.out("images", std::move(s));
     if (auto t = truth_.find(r.frame); t != truth_.end()) f.out("truth", t->second);
     if (auto q = joints_.find(r.frame); q != joints_.end()) f.out("joints", q->second);
