@@ -85,13 +85,23 @@ rhecs::Registry& registry() {
   return r;
 }
 
+std::chrono::steady_clock::time_point run_started;  // just before the last runText's engine started
+
 RunResult runText(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
   auto l = rhecs::loadPipelineText(yaml, "test.yaml", registry(), overrides);
   EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
   if (!l.ok()) return {};
   rhecs::Engine engine(*l.pipeline, rhecs::EngineOptions{nullptr, rhecs::LogLevel::Warn});
+  run_started = std::chrono::steady_clock::now();
   return engine.run();
 }
+
+/// The recordings are tens of MB: gone when the tests are.
+class RemoveScratch : public ::testing::Environment {
+ public:
+  void TearDown() override { fs::remove_all(kScratch); }
+};
+const auto* const remove_scratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
 RunResult runFile(const std::string& file, const std::vector<std::string>& overrides) {
   auto l = rhecs::loadPipelineFile(std::string(RHECS_SOURCE_DIR) + "/pipelines/" + file, registry(), overrides);
   EXPECT_TRUE(l.ok()) << (l.errors.empty() ? "" : l.errors[0].str());
@@ -289,18 +299,19 @@ TEST(Playback, RealtimeIsPacedByTheRecordedStampsAndSkipsRatherThanQueues) {
   ASSERT_FALSE(played.empty());
   EXPECT_EQ(played.back().images->view[0].stamp_s, live.back().images->view[0].stamp_s);
   EXPECT_GT(s.at("play.idle_ticks"), 0);  // 100 Hz ticks, 20 Hz frames: most ticks have nothing new
-  // Never early: a frame arrives no sooner after the first than its recorded offset (less the
-  // first frame's own decoding, well under 50 ms), and the stamps are the recorded ones, rising.
+  // Never early: the first tick comes after the run started, so a frame due `offset` after it
+  // arrives no sooner than that after the start (no tolerance needed); the stamps are the
+  // recorded ones, rising.
   const double first_stamp_s = played.front().images->view[0].stamp_s;
   for (std::size_t k = 1; k < played.size(); ++k) {
     const double offset_s = played[k].images->view[0].stamp_s - first_stamp_s;
-    const double arrived_s = std::chrono::duration<double>(played[k].arrived - played.front().arrived).count();
-    EXPECT_GE(arrived_s, offset_s - 0.05) << "frame " << k;
+    const double arrived_s = std::chrono::duration<double>(played[k].arrived - run_started).count();
+    EXPECT_GE(arrived_s, offset_s) << "frame " << k;
     EXPECT_GT(played[k].images->view[0].stamp_s, played[k - 1].images->view[0].stamp_s);
   }
   // It lasts as long as the recording: not less (it is paced), and not much more (even on a
   // loaded machine the replay skips rather than falls behind).
-  EXPECT_GE(r.stats.wall_s, span_s - 0.05);
+  EXPECT_GE(r.stats.wall_s, span_s);
   EXPECT_LT(r.stats.wall_s, span_s + 2.0);
 }
 
