@@ -76,6 +76,8 @@ rhecs_test(test_sim_pipelines integration/test_sim_pipelines.cpp)
 target_link_libraries(test_sim_pipelines PRIVATE opencv_core opencv_imgcodecs)
 add_dependencies(test_sim_pipelines rhecs_sim rhecs_io)
 
+# It runs sim_track (120 frames, rendered 6×6) three times: ~10 s in Release, several times that under ASan.
+set(test_playback_timeout_s 300)
 rhecs_test(test_playback integration/test_playback.cpp)
 target_link_libraries(test_playback PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(test_playback rhecs_sim rhecs_io rhecs_vision rhecs_geometry rhecs_eval)
