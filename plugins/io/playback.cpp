@@ -29,6 +29,9 @@ namespace {
 
 /// A recording's PNG is far below this; a larger file given by mistake fails at once.
 constexpr std::size_t kMaxImageBytes = 256u << 20;
+/// Not the configuration files' 16 MB: truth.csv grows ~50 kB a second at 60 Hz with four
+/// features (16 MB would be 5 minutes); this is hours of it.
+constexpr std::size_t kMaxCsvBytes = std::size_t{1} << 30;
 
 struct RecordedFrame {
   std::uint64_t frame = 0;
@@ -42,7 +45,7 @@ struct RecordedFrame {
 /// has no rows (false is returned).
 template <class Row>
 bool readCsv(const fs::path& path, std::string_view header, bool optional, Row row) {
-  const TextFile file = readTextFile(path.string());
+  const TextFile file = readTextFile(path.string(), kMaxCsvBytes);
   if (!file.ok()) {
     if (optional && !fs::exists(path)) return false;
     std::string why = file.error;
