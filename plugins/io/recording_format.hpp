@@ -11,7 +11,6 @@
 // so a replay hands on bit-identical values; a row of frames.csv is written only once both of
 // its images are in place.
 #include <charconv>
-#include <cmath>
 #include <cstdint>
 #include <iomanip>
 #include <sstream>
