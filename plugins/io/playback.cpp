@@ -10,6 +10,7 @@
 #include <oneapi/tbb/parallel_invoke.h>
 
 #include <chrono>
+#include <thread>
 #include <filesystem>
 #include <map>
 #include <opencv2/core.hpp>
@@ -37,7 +38,8 @@ struct RecordedFrame {
   std::uint64_t frame = 0;
   double time_s = 0;
   double stamp_s[2] = {0, 0};
-  std::string file[2];  ///< relative to the recording's folder
+  std::string file[2];  ///< relative to the recording's folder; file[1] empty: one camera
+  bool mono() const { return file[1].empty(); }
 };
 
 /// Calls row(fields, line) for each row of the CSV at path after its header; throws
@@ -103,15 +105,18 @@ class Playback : public Stage {
                          "recorded stamps, and the truth and joint readings of the frames that have them. Simulated "
                          "clock: every recorded frame in order. Realtime clock: on each tick the newest frame due by its "
                          "recorded stamps (frames it is late for are skipped and counted; a tick with no new frame emits "
-                         "nothing). The run ends after the last frame (use run.frames: 0). A folder or file that cannot be "
-                         "read, or a bad row, fails the run at start.")
-        .output<StereoImages>("images", "the recorded views, stamp_s as recorded")
+                         "nothing). Source clock: each frame when it is due by its stamps. The run ends after the last frame "
+                         "(use run.frames: 0). A folder or file that cannot be read, or a bad row, fails the run at start. "
+                         "A recording of one camera gives `image` only.")
+        .output<StereoImages>("images", "the recorded views, stamp_s as recorded (two-camera recordings)")
+        .output<Image>("image", "the view of a one-camera recording, stamp_s as recorded")
         .output<GroundTruth>("truth", "the recorded ground truth (frames that have it)")
         .output<JointState>("joints", "the recorded joint readings (frames that have them)")
         .requiredParam<std::string>("directory", "the recording's folder");
   }
 
-  explicit Playback(const Config& c) : dir_(c.param<std::string>("directory")), realtime_(c.run().realtime) {
+  explicit Playback(const Config& c)
+      : dir_(c.param<std::string>("directory")), realtime_(c.run().realtime), source_paced_(c.run().source_paced) {
     std::error_code ec;
     if (!fs::is_directory(dir_, ec))
       throw std::runtime_error("cannot open the recording '" + dir_.string() + "': " +
@@ -133,10 +138,14 @@ class Playback : public Stage {
       return;
     }
     std::size_t k = next_;
-    if (realtime_) {
+    if (realtime_ || source_paced_) {
       const auto now = std::chrono::steady_clock::now();
       if (!started_) first_tick_ = now, started_ = true;
-      const double elapsed_s = std::chrono::duration<double>(now - first_tick_).count();
+      double elapsed_s = std::chrono::duration<double>(now - first_tick_).count();
+      if (offset_s(k) > elapsed_s && source_paced_) {  // the source clock: wait for it, as for a camera
+        std::this_thread::sleep_for(std::chrono::duration<double>(offset_s(k) - elapsed_s));
+        elapsed_s = offset_s(k);
+      }
       if (offset_s(k) > elapsed_s) {
         ++idle_ticks_;  // the next recorded frame is not due yet: nothing new on this tick
         return;
@@ -166,12 +175,13 @@ class Playback : public Stage {
                                     std::to_string(frames_.back().frame) + ": frames must increase");
       r.time_s = rec::parseDouble(f[1], "time_s");
       r.stamp_s[0] = rec::parseDouble(f[2], "stamp1_s");
-      r.stamp_s[1] = rec::parseDouble(f[3], "stamp2_s");
+      const bool mono = f[3].empty() && f[5].empty();  // a recording of one camera
+      r.stamp_s[1] = mono ? r.stamp_s[0] : rec::parseDouble(f[3], "stamp2_s");
       // Realtime replay is paced by camera 1's stamps: they must not go back.
       if (!std::isfinite(r.stamp_s[0]) || (!frames_.empty() && r.stamp_s[0] < frames_.back().stamp_s[0]))
         throw std::invalid_argument("stamp1_s is " + std::string(f[2]) + ": stamps must be finite and never go back");
       r.file[0] = imageField(f[4], "left");
-      r.file[1] = imageField(f[5], "right");
+      if (!mono) r.file[1] = imageField(f[5], "right");
       frames_.push_back(std::move(r));
     });
     if (frames_.empty())
@@ -216,7 +226,7 @@ class Playback : public Stage {
   /// At start, not when the frame comes: a replay that cannot finish should not begin.
   void checkImagesExist() const {
     for (const RecordedFrame& r : frames_)
-      for (int i = 0; i < 2; ++i) {
+      for (int i = 0; i < (r.mono() ? 1 : 2); ++i) {
         std::error_code ec;
         const fs::path p = dir_ / r.file[i];
         if (!fs::is_regular_file(p, ec))
@@ -244,10 +254,14 @@ class Playback : public Stage {
   }
 
   void emit(Frame& f, const RecordedFrame& r) {
-    StereoImages s;
-    // Decoding is most of the work (~2–3 ms a 640×480 view): the two views on two cores.
-    tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
-    f.out("images", std::move(s));
+    if (r.mono()) {
+      f.out("image", loadView(r, 0));
+    } else {
+      StereoImages s;
+      // Decoding is most of the work (~2–3 ms a 640×480 view): the two views on two cores.
+      tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
+      f.out("images", std::move(s));
+    }
     if (auto t = truth_.find(r.frame); t != truth_.end()) f.out("truth", t->second);
     if (auto q = joints_.find(r.frame); q != joints_.end()) f.out("joints", q->second);
   }
@@ -256,7 +270,7 @@ class Playback : public Stage {
   double offset_s(std::size_t k) const { return frames_[k].stamp_s[0] - frames_.front().stamp_s[0]; }
 
   fs::path dir_;
-  bool realtime_;
+  bool realtime_, source_paced_;
   std::vector<RecordedFrame> frames_;
   std::map<std::uint64_t, GroundTruth> truth_;
   std::map<std::uint64_t, JointState> joints_;

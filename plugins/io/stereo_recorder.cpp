@@ -32,8 +32,10 @@ class StereoRecorder : public Stage {
                          "a row per feature) when `truth` is connected, and DIR/joints.csv "
                          "(frame,time_s,q1_rad,q2_rad,q3_rad,dq1_rad_s,dq2_rad_s,dq3_rad_s,grasping) when `joints` is; "
                          "else their header only. Numbers are the shortest decimals that read back bit-identical. The CSVs "
-                         "appear when the run ends (until then: NAME.partial); a second run into the same DIR is refused.")
-        .input<StereoImages>("images", "the two views")
+                         "appear when the run ends (until then: NAME.partial); a second run into the same DIR is refused. "
+                         "One camera (`image` instead of `images`): DIR/left/ only, and stamp2_s and right empty.")
+        .optionalInput<StereoImages>("images", "the two views")
+        .optionalInput<Image>("image", "one camera's view (instead of `images`)")
         .optionalInput<GroundTruth>("truth", "ground truth to record (simulation only)")
         .optionalInput<JointState>("joints", "joint readings to record")
         .param("directory", std::string("recording"), "output folder (created if missing)")
@@ -54,13 +56,19 @@ class StereoRecorder : public Stage {
     if (const GroundTruth* t = f.tryIn<GroundTruth>("truth")) writeTruth(f.index(), *t);
     if (const JointState* q = f.tryIn<JointState>("joints")) writeJoints(f, *q);
     if (f.index() % every_n_ != 0) return;
-    const StereoImages& s = f.in<StereoImages>("images");
+    const std::string row = std::to_string(f.index()) + ',' + rec::number(f.time_s()) + ',';
+    if (const Image* one = f.tryIn<Image>("image")) {
+      frames_.writeLine(row + rec::number(one->stamp_s) + ",," + writeView(*one, 0, f.index()) + ',');
+      ++written_;
+      return;
+    }
+    const StereoImages* s = f.tryIn<StereoImages>("images");
+    if (!s) return;  // no images this frame
     std::string files[2];
     // PNG encoding is most of the work (~3 ms a 640×480 view): the two views on two cores.
-    tbb::parallel_invoke([&] { files[0] = writeView(s.view[0], 0, f.index()); },
-                         [&] { files[1] = writeView(s.view[1], 1, f.index()); });
-    frames_.writeLine(std::to_string(f.index()) + ',' + rec::number(f.time_s()) + ',' + rec::number(s.view[0].stamp_s) + ',' +
-                      rec::number(s.view[1].stamp_s) + ',' + files[0] + ',' + files[1]);
+    tbb::parallel_invoke([&] { files[0] = writeView(s->view[0], 0, f.index()); },
+                         [&] { files[1] = writeView(s->view[1], 1, f.index()); });
+    frames_.writeLine(row + rec::number(s->view[0].stamp_s) + ',' + rec::number(s->view[1].stamp_s) + ',' + files[0] + ',' + files[1]);
     ++written_;
   }
   void close() override {

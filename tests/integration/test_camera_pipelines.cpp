@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -70,6 +71,38 @@ TEST(CameraView, ShowsTheRealMire2SequenceFrameByFrameInAPreviewAViewerCanRead) 
   bool found = false;
   for (int n = 1; n <= 501 && !found; ++n) found = sameImage(shown, cv::imread(cv::format(kMire.c_str(), n), cv::IMREAD_GRAYSCALE));
   EXPECT_TRUE(found);
+  fs::remove_all(d);
+}
+
+TEST(CameraView, RecordsEveryFrameOfACameraLosslesslyWithItsStampsForPlayback) {
+  if (!fs::exists(fs::path(kMire).parent_path())) {
+    if (std::getenv("CI")) FAIL() << "visp-images-data is missing: .ci/deps installs it";
+    GTEST_SKIP() << "visp-images-data is not installed";
+  }
+  const fs::path d = freshDir("record");
+  // The simulated clock: every frame in order, so every frame is recorded.
+  const RunResult r = test::runPipelineFile(
+      "camera_view.yaml", {"stages.camera.params.uri=\"" + kMire + "\"", "run.clock=simulated", "stages.camera.params.sequence_fps=25",
+                           "stages.preview.params.file=" + (d / "preview.png").string(),
+                           "stages.record.params.directory=" + (d / "rec").string()});
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(test::summaries(r).at("record.frames_written"), 501);
+  for (int n : {1, 2, 250, 501}) {  // frame n-1 holds image n, bit for bit, stamped n / 25 s
+    const cv::Mat recorded = cv::imread((d / cv::format("rec/left/%06d.png", n - 1)).string(), cv::IMREAD_UNCHANGED);
+    EXPECT_TRUE(sameImage(recorded, cv::imread(cv::format(kMire.c_str(), n), cv::IMREAD_GRAYSCALE))) << n;
+  }
+  // io.playback replays it as one camera, every frame, each with its stamp.
+  const RunResult replay = runText("stages:\n  play: { type: io.playback, params: { directory: " + (d / "rec").string() +
+                                   " } }\n  show: { type: io.preview, in: { image: play.image }, params: { file: " +
+                                   (d / "replay.png").string() + " } }\nrun: { frames: 0 }\n");
+  ASSERT_EQ(replay.status, RunStatus::Completed) << replay.error;
+  EXPECT_EQ(test::summaries(replay).at("play.frames_played"), 501);
+  std::ifstream frames(d / "rec/frames.csv");
+  std::string header, row;
+  std::getline(frames, header);
+  std::getline(frames, row);
+  EXPECT_EQ(row.substr(0, 2), "0,");
+  EXPECT_NE(row.find(",0.04,,left/000000.png,"), std::string::npos) << row;  // image 1 at 1/25 s
   fs::remove_all(d);
 }
 
