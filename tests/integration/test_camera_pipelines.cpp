@@ -7,6 +7,9 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -124,6 +127,58 @@ TEST(CameraStereo, PairsTwoSequencesAndReportsTheFrameWithoutAPartnerInTheSummar
   EXPECT_EQ(s.at("cams.unpaired_left"), 1);  // left 05: right 05 is missing
   EXPECT_EQ(s.at("cams.unpaired_right"), 0);
   EXPECT_EQ(r.stats.frames, 7u);
+  fs::remove_all(d);
+}
+
+namespace {
+std::vector<std::vector<std::string>> readCsv(const fs::path& path) {
+  std::ifstream in(path);
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  std::getline(in, line);  // the header
+  while (std::getline(in, line)) {
+    std::vector<std::string> fields;
+    std::stringstream ss(line);
+    for (std::string f; std::getline(ss, f, ',');) fields.push_back(f);
+    if (!line.empty() && line.back() == ',') fields.emplace_back();
+    rows.push_back(fields);
+  }
+  return rows;
+}
+}  // namespace
+
+TEST(StereoTrack, TriangulatesTwoRecordedCamerasThroughTheCalibrationFileToTheSimulatorsTruth) {
+  const fs::path d = freshDir("stereo_track");
+  // sim_view records every 6th of 240 frames (60 Hz) as left/NNNNNN.png, right/NNNNNN.png, and
+  // the truth of every frame.
+  const RunResult rec = test::runPipelineFile("sim_view.yaml", {"stages.record.params.directory=" + (d / "rec").string()});
+  ASSERT_EQ(rec.status, RunStatus::Completed) << rec.error;
+  const RunResult r = test::runPipelineFile(
+      "stereo_track.yaml", {"stages.cameras.params.left=\"" + (d / "rec/left/%06d.png").string() + "\"",
+                            "stages.cameras.params.right=\"" + (d / "rec/right/%06d.png").string() + "\"",
+                            "stages.log.params.csv=" + (d / "features.csv").string(),
+                            "resources.rig.params.file=" RHECS_SOURCE_DIR "/pipelines/calibration/default_rig.yaml"});
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(test::summaries(r).at("cameras.frames_delivered"), 40);
+  std::map<std::pair<int, std::string>, Eigen::Vector3d> truth;  // (recorded frame, feature) → world_m
+  for (const auto& row : readCsv(d / "rec/truth.csv"))
+    truth[{std::stoi(row[0]), row[2]}] = {std::stod(row[3]), std::stod(row[4]), std::stod(row[5])};
+  std::map<std::string, std::vector<double>> errors_mm;
+  for (const auto& row : readCsv(d / "features.csv")) {
+    if (row[14] != "1") continue;  // not triangulated
+    const Eigen::Vector3d p(std::stod(row[11]), std::stod(row[12]), std::stod(row[13]));
+    // The pipeline's frame k is the image sequence's k-th file: recorded frame 6k.
+    errors_mm[row[2]].push_back((p - truth.at({6 * std::stoi(row[0]), row[2]})).norm() * 1e3);
+  }
+  for (const char* feature : {"fingertip", "object_marker"}) {
+    const std::vector<double>& e = errors_mm[feature];
+    ASSERT_GE(e.size(), 30u) << feature;
+    double sum2 = 0;
+    for (double x : e) sum2 += x * x;
+    // README (Perception): 0.1 mm RMS at the fingertip, 0.02 mm at the marker, σ = 2.
+    EXPECT_LT(std::sqrt(sum2 / static_cast<double>(e.size())), 0.5) << feature;
+    EXPECT_LT(*std::max_element(e.begin(), e.end()), 2.0) << feature;
+  }
   fs::remove_all(d);
 }
 
