@@ -142,6 +142,27 @@ TEST(ImageSequence, ReadsTheRealMire2SequenceAsOpenCvDoes) {
     EXPECT_TRUE(samePixels(frames[n - 1], cv::imread(cv::format(kMire.c_str(), n), cv::IMREAD_GRAYSCALE))) << n;
 }
 
+TEST(ImageSequence, PairsOpenCvsStereoChessboardImagesAcrossTheirMissingTenthPair) {
+  // opencv-doc's left01..14.jpg / right01..14.jpg: the 10th pair is not there.
+  const std::string dir = "/usr/share/doc/opencv-doc/examples/data/";
+  if (!installed(dir + "left01.jpg")) GTEST_SKIP() << "opencv-doc is not installed";
+  std::vector<std::unique_ptr<FrameSource>> two;
+  two.push_back(openSource(spec(dir + "left%02d.jpg")));
+  two.push_back(openSource(spec(dir + "right%02d.jpg")));
+  Grabber g(std::move(two), {});
+  std::vector<int> numbers;
+  while (auto set = g.next()) {
+    const int n = static_cast<int>(std::lround((*set)[0].stamp_s * 30));
+    numbers.push_back(n);
+    EXPECT_EQ((*set)[0].stamp_s, (*set)[1].stamp_s);
+    EXPECT_TRUE(samePixels((*set)[0], cv::imread(dir + cv::format("left%02d.jpg", n), cv::IMREAD_GRAYSCALE))) << n;
+    EXPECT_TRUE(samePixels((*set)[1], cv::imread(dir + cv::format("right%02d.jpg", n), cv::IMREAD_GRAYSCALE))) << n;
+  }
+  const std::vector<int> expected{1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14};
+  EXPECT_EQ(numbers, expected);
+  EXPECT_EQ(g.counts().unpaired[0] + g.counts().unpaired[1], 0u);
+}
+
 TEST(VideoFile, ALosslessVideoWrittenByOpenCvReadsBackBitIdenticalWithItsTimeStamps) {
   const fs::path d = freshDir("video");
   const std::string path = (d / "ffv1.avi").string();
