@@ -49,6 +49,13 @@ RunResult runText(const std::string& yaml) {
   return engine.run();
 }
 
+/// Whether visp-images-data is installed; on CI (which installs it) its absence is a failure.
+bool haveMire() {
+  if (fs::exists(fs::path(kMire).parent_path())) return true;
+  if (std::getenv("CI")) ADD_FAILURE() << "visp-images-data is missing: .ci/deps installs it";
+  return false;
+}
+
 bool sameImage(const cv::Mat& a, const cv::Mat& b) {
   return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
 }
@@ -56,10 +63,7 @@ bool sameImage(const cv::Mat& a, const cv::Mat& b) {
 }  // namespace
 
 TEST(CameraView, ShowsTheRealMire2SequenceFrameByFrameInAPreviewAViewerCanRead) {
-  if (!fs::exists(fs::path(kMire).parent_path())) {
-    if (std::getenv("CI")) FAIL() << "visp-images-data is missing: .ci/deps installs it";
-    GTEST_SKIP() << "visp-images-data is not installed";
-  }
+  if (!haveMire()) GTEST_SKIP() << "visp-images-data is not installed";
   const fs::path d = freshDir("view");
   const RunResult r = test::runPipelineFile(
       "camera_view.yaml", {"stages.camera.params.uri=\"" + kMire + "\"", "stages.camera.params.sequence_fps=1000",
@@ -78,10 +82,7 @@ TEST(CameraView, ShowsTheRealMire2SequenceFrameByFrameInAPreviewAViewerCanRead) 
 }
 
 TEST(CameraView, RecordsEveryFrameOfACameraLosslesslyWithItsStampsForPlayback) {
-  if (!fs::exists(fs::path(kMire).parent_path())) {
-    if (std::getenv("CI")) FAIL() << "visp-images-data is missing: .ci/deps installs it";
-    GTEST_SKIP() << "visp-images-data is not installed";
-  }
+  if (!haveMire()) GTEST_SKIP() << "visp-images-data is not installed";
   const fs::path d = freshDir("record");
   // The simulated clock: every frame in order, so every frame is recorded.
   const RunResult r = test::runPipelineFile(
