@@ -83,7 +83,23 @@ add_dependencies(test_pick_place rhecs_sim rhecs_vision rhecs_geometry rhecs_eva
 add_executable(bench_vision bench/bench_vision.cpp)
 target_link_libraries(bench_vision PRIVATE rhecs_vision_model rhecs_geometry_model rhecs_sim_model benchmark::benchmark)
 # The vpDot2 comparison, only where ViSP is installed: it is a peer to measure, not a dependency.
-find_package(VISP QUIET)
+# Debian's libvisp-blob-dev ships no CMake or pkg-config file (libvisp-dev does): then its header
+# and libraries are looked for directly. CI installs it (.ci/deps), so there it must be found.
+find_package(VISP QUIET COMPONENTS visp_core visp_blob)
+if(NOT VISP_FOUND)
+  find_path(RHECS_VISP_INCLUDE_DIR visp3/blob/vpDot2.h PATH_SUFFIXES ${CMAKE_LIBRARY_ARCHITECTURE})
+  find_library(RHECS_VISP_BLOB_LIBRARY visp_blob)
+  find_library(RHECS_VISP_CORE_LIBRARY visp_core)
+  if(RHECS_VISP_INCLUDE_DIR AND RHECS_VISP_BLOB_LIBRARY AND RHECS_VISP_CORE_LIBRARY)
+    set(VISP_FOUND TRUE)
+    set(VISP_INCLUDE_DIRS ${RHECS_VISP_INCLUDE_DIR})
+    set(VISP_LIBRARIES ${RHECS_VISP_BLOB_LIBRARY} ${RHECS_VISP_CORE_LIBRARY})
+  endif()
+endif()
+if(NOT VISP_FOUND AND "$ENV{CI}" STREQUAL "true")
+  message(FATAL_ERROR "CI: ViSP's vpDot2 (libvisp-blob-dev, .ci/deps) not found: the real-image tests need it")
+endif()
+set(visp_image_dir /usr/share/visp-images-data/ViSP-images)
 if(VISP_FOUND)
   add_library(bench_visp_dot2 STATIC bench/visp_dot2.cpp)
   set_target_properties(bench_visp_dot2 PROPERTIES CXX_STANDARD 17)  # ViSP 3.5's headers are not C++20
@@ -93,8 +109,14 @@ if(VISP_FOUND)
   target_link_libraries(bench_vision PRIVATE bench_visp_dot2)
 endif()
 
-rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp)
+rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp unit/test_vision_real.cpp)
 target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)
+# Issue 13: tracking on real sequences (visp-images-data), against vpDot2 where ViSP is found.
+target_compile_definitions(test_vision PRIVATE RHECS_VISP_IMAGES="${visp_image_dir}")
+if(VISP_FOUND)
+  target_compile_definitions(test_vision PRIVATE RHECS_HAVE_VISP)
+  target_link_libraries(test_vision PRIVATE bench_visp_dot2)
+endif()
 
 # Issue 11: the documents cite only what the repository holds (the paper, domain/README.md §N),
 # and every domain/README.md section they cite exists.

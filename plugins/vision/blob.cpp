@@ -60,6 +60,23 @@ struct Component {
   std::optional<double> median_grey;  ///< of its pixels, when the search already knows it
 };
 
+/// The centroid of the component with its holes filled: its outer contour's area. Where the rim is
+/// blurred symmetrically, the region above any threshold between the marker's and the
+/// background's grey levels has the marker's centre, whatever the levels inside it.
+template <class InComponent>
+std::optional<Blob> regionCentre(const Component& comp, InComponent&& inComponent) {
+  const cv::Rect box = comp.box;
+  cv::Mat mask(box.height + 2, box.width + 2, CV_8U, cv::Scalar(0));  // a border of one pixel for the contour
+  for (int y = 0; y < box.height; ++y)
+    for (int x = 0; x < box.width; ++x) mask.at<std::uint8_t>(y + 1, x + 1) = inComponent(box.x + x, box.y + y) ? 255 : 0;
+  std::vector<std::vector<cv::Point>> outer;
+  cv::findContours(mask.clone(), outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::drawContours(mask, outer, -1, cv::Scalar(255), cv::FILLED);
+  const cv::Moments m = cv::moments(mask, true);
+  if (m.m00 <= 0) return std::nullopt;
+  return Blob{{m.m10 / m.m00 + box.x - 1, m.m01 / m.m00 + box.y - 1}, static_cast<double>(comp.area_px), box};
+}
+
 /// The component's sub-pixel centre. Rim fit: see rim_fit.hpp. Moments: each pixel of the
 /// component and of the ring touching it is weighted by c = (p − b)·(L − b) / |L − b|², clamped
 /// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
@@ -82,6 +99,7 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
     level = medianColour<C>(blob_pixels);
   }
   const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
+  if (method == CentreMethod::Region) return regionCentre(comp, inComponent);
   if (method == CentreMethod::RimFit) {
     // The component holds the pixels more than (threshold) covered: its radius is a little
     // under the rim's, which fitRim's search range absorbs.

@@ -16,6 +16,8 @@ enum class CentreMethod {
   Moments,  ///< coverage-weighted moments: any shape
   RimFit,   ///< an ellipse fitted to the rim (rim_fit.hpp): round markers, robust to what touches them;
             ///< the moments where too little of the rim is clean to fit
+  Region,   ///< the centroid of the component with its holes filled (what vpDot2 computes): any
+            ///< marker whose rim is symmetric, however unevenly lit its interior
 };
 
 /// Which of the components within the area limits is the feature: a position rule, for scenes

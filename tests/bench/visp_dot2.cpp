@@ -18,13 +18,13 @@ VispDot2Sequence::VispDot2Sequence(const std::vector<const std::uint8_t*>& frame
 
 VispDot2Sequence::~VispDot2Sequence() = default;
 
-std::vector<std::array<double, 2>> VispDot2Sequence::track(double u, double v) const {
+std::vector<std::array<double, 2>> VispDot2Sequence::track(double u, double v, double gray_level_precision) const {
   vpDot2 dot;
   dot.setGraphics(false);
-  // Its grey levels from the clicked pixel: within 5 % of it (250 → 237–255), so the table (200)
-  // and the box's marker (230) stay out. (The overload taking explicit levels reports "No dot
+  // Its grey levels from the clicked pixel: on the rendered ball, within 5 % of it (250 → 237–255),
+  // so the table (200) and the box's marker (230) stay out. (The overload taking explicit levels reports "No dot
   // was found" on this ball, even on a synthetic disc.)
-  dot.setGrayLevelPrecision(0.95);
+  dot.setGrayLevelPrecision(gray_level_precision);
   dot.initTracking(images_->frames[0], vpImagePoint(v, u));
   std::vector<std::array<double, 2>> cogs;
   for (const auto& frame : images_->frames) {

@@ -12,8 +12,9 @@ class VispDot2Sequence {
   VispDot2Sequence(const std::vector<const std::uint8_t*>& frames, int width, int height);
   ~VispDot2Sequence();
   /// vpDot2 initialised at (u, v) on the first frame, then tracked through all: its centre of
-  /// gravity (u, v) in each frame.
-  std::vector<std::array<double, 2>> track(double u, double v) const;
+  /// gravity (u, v) in each frame. `gray_level_precision`: vpDot2's (its grey levels within
+  /// that fraction of the clicked pixel's).
+  std::vector<std::array<double, 2>> track(double u, double v, double gray_level_precision = 0.95) const;
 
  private:
   struct Images;

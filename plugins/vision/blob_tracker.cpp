@@ -1,0 +1,243 @@
+#include "blob_tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+namespace rhecs::vision {
+
+struct BlobTracker::Candidate {
+  cv::Rect box;  ///< image coordinates
+  int area_px = 0;
+  Eigen::Vector2d centroid_px{0, 0};
+  cv::Point pixel;  ///< one pixel of it (image coordinates): where findBlob starts its fill
+  bool cut = false;  ///< touches the search window's edge inside the image: not all of it was seen
+  double fill = 0, level = 0, surround = 0;
+};
+
+namespace {
+
+cv::Rect around(const Eigen::Vector2d& c, double half_px, const cv::Mat& image) {
+  const int h = static_cast<int>(std::ceil(half_px));
+  const int u = static_cast<int>(std::lround(c.x())), v = static_cast<int>(std::lround(c.y()));
+  return cv::Rect(u - h, v - h, 2 * h + 1, 2 * h + 1) & cv::Rect(0, 0, image.cols, image.rows);
+}
+
+double medianOf(std::vector<std::uint8_t>& v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+/// The component's fill of its moment ellipse, and the medians of its grey levels and of the ring
+/// 3–6 px around it (its surround: what the learned threshold separates it from).
+void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, int label, BlobTracker::Candidate& c) {
+  const cv::Mat own = labels(c.box - roi.tl()) == label;
+  const cv::Moments m = cv::moments(own, true);
+  const double det = (m.mu20 * m.mu02 - m.mu11 * m.mu11) / (m.m00 * m.m00 * m.m00 * m.m00);
+  // A filled ellipse of second moments μ has semi-axes 2√λ: area 4π√det(μ/m00).
+  c.fill = det > 0 ? m.m00 / (4 * std::numbers::pi * std::sqrt(det)) : 0;
+  const cv::Rect frame(0, 0, grey.cols, grey.rows);
+  const cv::Rect outer = cv::Rect(c.box.x - 6, c.box.y - 6, c.box.width + 12, c.box.height + 12) & frame;
+  cv::Mat in(outer.size(), CV_8U, cv::Scalar(0)), near;
+  own.copyTo(in(c.box - outer.tl()));
+  cv::dilate(in, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {7, 7}));
+  thread_local std::vector<std::uint8_t> inside, ring;
+  inside.clear(), ring.clear();
+  for (int y = 0; y < outer.height; ++y)
+    for (int x = 0; x < outer.width; ++x) {
+      const std::uint8_t g = grey.at<std::uint8_t>(outer.y + y, outer.x + x);
+      if (in.at<std::uint8_t>(y, x)) inside.push_back(g);
+      else if (!near.at<std::uint8_t>(y, x)) ring.push_back(g);
+    }
+  c.level = medianOf(inside), c.surround = medianOf(ring);
+}
+
+/// The connected components (8-connected) of the pixels of `roi` in [lo, hi], opened if asked.
+std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int open_radius_px,
+                                               cv::Mat& labels) {
+  cv::Mat mask, stats, centroids;
+  cv::inRange(grey(roi), cv::Scalar(lo), cv::Scalar(hi), mask);
+  if (open_radius_px > 0) {
+    const int k = 2 * open_radius_px + 1;
+    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+  }
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  const cv::Rect frame(0, 0, grey.cols, grey.rows);
+  std::vector<BlobTracker::Candidate> out(static_cast<std::size_t>(std::max(0, n - 1)));
+  for (int i = 1; i < n; ++i) {
+    BlobTracker::Candidate& c = out[static_cast<std::size_t>(i - 1)];
+    c.box = cv::Rect(stats.at<int>(i, cv::CC_STAT_LEFT) + roi.x, stats.at<int>(i, cv::CC_STAT_TOP) + roi.y,
+                     stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
+    c.area_px = stats.at<int>(i, cv::CC_STAT_AREA);
+    c.centroid_px = {centroids.at<double>(i, 0) + roi.x, centroids.at<double>(i, 1) + roi.y};
+    c.cut = (c.box.x == roi.x && roi.x > 0) || (c.box.y == roi.y && roi.y > 0) ||
+            (c.box.br().x == roi.br().x && roi.br().x < frame.width) || (c.box.br().y == roi.br().y && roi.br().y < frame.height);
+  }
+  // One pixel of each: the first in raster order.
+  std::vector<bool> seen(out.size(), false);
+  for (int y = 0; y < labels.rows; ++y)
+    for (int x = 0; x < labels.cols; ++x)
+      if (const int l = labels.at<int>(y, x); l > 0 && !seen[static_cast<std::size_t>(l - 1)])
+        seen[static_cast<std::size_t>(l - 1)] = true, out[static_cast<std::size_t>(l - 1)].pixel = {x + roi.x, y + roi.y};
+  return out;
+}
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g", v);
+  return b;
+}
+
+}  // namespace
+
+std::optional<Eigen::Vector2d> BlobTracker::predicted() const {
+  if (!last_) return std::nullopt;
+  if (!previous_) return last_;
+  return *last_ + (*last_ - *previous_);  // constant velocity over the last two frames
+}
+
+TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initial_px) {
+  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0;
+  const cv::Rect frame(0, 0, grey.cols, grey.rows);
+  const cv::Point at(static_cast<int>(std::lround(initial_px.x())), static_cast<int>(std::lround(initial_px.y())));
+  if (!frame.contains(at)) return {false, {}, "initial_px lies outside the image", false};
+  // A local window's two modes: the blob and its surround, once the window is larger than the
+  // blob (a large, unevenly lit blob fills a small window: it is grown until the blob fits).
+  for (double half = rules_.window_px;; half *= 2) {
+    const cv::Rect roi = around(initial_px, half, grey);
+    cv::Mat ignored, labels;
+    const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
+    cv::Mat patch = grey(around(initial_px, 1, grey)).clone();
+    std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
+    bright_ = medianOf(v) > t;
+    const int lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
+    auto comps = components(grey, roi, lo, hi, rules_.open_radius_px, labels);
+    // The component under the 3×3 pixels around initial_px.
+    const Candidate* seed = nullptr;
+    for (int dy = -1; dy <= 1 && !seed; ++dy)
+      for (int dx = -1; dx <= 1 && !seed; ++dx) {
+        const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
+        if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
+          seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
+      }
+    if (!seed) return {false, {}, "no blob at initial_px (" + fmt(initial_px.x()) + ", " + fmt(initial_px.y()) + ")", false};
+    if (seed->cut && roi != frame) continue;
+    Candidate c = *seed;
+    describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
+    learn(c);
+    last_area_px_ = c.area_px;
+    return begin(grey, c.centroid_px, std::sqrt(c.area_px / std::numbers::pi));
+  }
+}
+
+TrackResult BlobTracker::start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max) {
+  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0;
+  low_ = intensity_min, high_ = intensity_max;
+  bright_ = true;
+  // The seed's own window finds it again; its grey levels and its surround's then set the window.
+  const double radius = std::sqrt(seed.area_px / std::numbers::pi);
+  TrackResult r = search(grey, around(seed.centre_px, radius + rules_.window_px, grey), seed.centre_px, false);
+  if (!r.found) return r;
+  bright_ = level_ > surround_;
+  return begin(grey, seed.centre_px, radius);
+}
+
+/// After the seed's window is learned: the blob found again with the learned window, nearest `at`.
+TrackResult BlobTracker::begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px) {
+  last_.reset(), previous_.reset();
+  TrackResult r = search(grey, around(at, radius_px + rules_.window_px, grey), at, false);
+  if (!r.found) last_area_px_ = 0;
+  return r;
+}
+
+TrackResult BlobTracker::track(const cv::Mat& grey) {
+  if (!last_) return {false, {}, "not started", false};
+  const double reach = radius_px_ + rules_.window_px;
+  TrackResult r;
+  if (lost_frames_ == 0) {
+    r = search(grey, around(*predicted(), reach, grey), *predicted(), true);
+  } else {
+    // Lost: for a while around where it would be had it kept its velocity, the window widened by
+    // 2 px per lost frame for the velocity's error; then the whole image. Not faster: another
+    // marker like it may lie just beyond the window (on mire-2, 66 px away).
+    const Eigen::Vector2d velocity = previous_ ? Eigen::Vector2d(*last_ - *previous_) : Eigen::Vector2d::Zero();
+    const Eigen::Vector2d at = *last_ + velocity * (lost_frames_ + 1);
+    const double half = lost_frames_ <= rules_.search_frames ? reach + 2.0 * lost_frames_ : grey.cols + grey.rows;
+    r = search(grey, around(at, half, grey), at, true);
+    if (r.found) r.reacquired = true, previous_.reset();  // its velocity is unknown after the gap
+  }
+  if (!r.found) ++lost_frames_;
+  else lost_frames_ = 0;
+  return r;
+}
+
+void BlobTracker::learn(const Candidate& c) {
+  level_ = c.level, surround_ = c.surround;
+  if (rules_.level != Level::Learned) return;
+  const double t = c.surround + rules_.threshold_fraction * (c.level - c.surround);
+  bright_ = c.level > c.surround;
+  low_ = bright_ ? static_cast<int>(std::floor(t)) + 1 : 0;
+  high_ = bright_ ? 255 : static_cast<int>(std::floor(t));
+}
+
+/// Why `c` is not the blob, or "" if it is.
+std::string BlobTracker::failure(const Candidate& c, bool check_area) const {
+  const ShapeRules& s = rules_.shape;
+  if (c.cut) return "cut by the search window (larger than the window reaches)";
+  if (c.area_px < s.min_area_px || c.area_px > s.max_area_px)
+    return "area " + std::to_string(c.area_px) + " px outside " + std::to_string(s.min_area_px) + "–" + std::to_string(s.max_area_px);
+  if (check_area && last_area_px_ > 0 && (c.area_px * s.area_ratio < last_area_px_ || c.area_px > last_area_px_ * s.area_ratio))
+    return "area " + std::to_string(c.area_px) + " px, last " + fmt(last_area_px_) + " px (ratio limit " + fmt(s.area_ratio) + ")";
+  if (c.fill < s.min_fill) return "fill of its moment ellipse " + fmt(c.fill) + " < " + fmt(s.min_fill) + " (not blob-shaped)";
+  if (std::abs(c.level - c.surround) < s.min_contrast)
+    return "contrast to its surround " + fmt(std::abs(c.level - c.surround)) + " < " + fmt(s.min_contrast) + " grey levels";
+  return {};
+}
+
+TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const Eigen::Vector2d& at, bool check_area) {
+  int lo = low_, hi = high_;
+  if (rules_.level == Level::Otsu) {
+    cv::Mat ignored;
+    const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
+    lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
+  }
+  cv::Mat labels;
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, rules_.open_radius_px, labels);
+  std::vector<std::size_t> order(comps.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return distance(a) < distance(b); });
+  std::string nearest_failure;
+  for (const std::size_t i : order) {
+    Candidate& c = comps[i];
+    if (c.area_px < std::min(3, rules_.shape.min_area_px)) continue;  // a noise speck says nothing
+    describe(grey, labels, roi, static_cast<int>(i) + 1, c);
+    std::string why = failure(c, check_area);
+    if (why.empty()) {
+      BlobRules measured;
+      measured.intensity_min = lo, measured.intensity_max = hi;
+      measured.component = {1, c.area_px, rules_.open_radius_px, Pick::Largest, rules_.centre};
+      const cv::Rect box(c.box.x - 4, c.box.y - 4, c.box.width + 8, c.box.height + 8);
+      if (auto blob = findBlob(grey, box, measured, Eigen::Vector2d(c.pixel.x, c.pixel.y))) {
+        accept(c, *blob);
+        return {true, *blob, {}, false};
+      }
+      why = "no sub-pixel centre";
+    }
+    if (nearest_failure.empty())
+      nearest_failure = "nearest component (" + fmt(c.centroid_px.x()) + ", " + fmt(c.centroid_px.y()) + "): " + why;
+  }
+  if (!nearest_failure.empty()) return {false, {}, nearest_failure, false};
+  return {false, {}, "no component of grey levels " + std::to_string(lo) + "–" + std::to_string(hi) + " within the search window", false};
+}
+
+void BlobTracker::accept(const Candidate& c, const Blob& blob) {
+  previous_ = last_, last_ = blob.centre_px;
+  last_area_px_ = c.area_px, radius_px_ = std::sqrt(c.area_px / std::numbers::pi);
+  learn(c);  // illumination drifts: the window follows the blob's own levels
+}
+
+}  // namespace rhecs::vision

@@ -1,0 +1,95 @@
+#pragma once
+// Starting at a chosen blob and following it, as vpDot2 does (initTracking at a clicked point,
+// then track): the intensity window is learned from the blob's own grey levels and re-learned on
+// every good detection (illumination drift); the position is predicted from the last two frames
+// and the component nearest the prediction that passes the shape test is the blob, never simply
+// the largest in the window. A blob that fails is reported lost with the reason and searched for
+// around its predicted position for a few frames, then in the whole image.
+// Framework-free: the vision stages adapt it (blob.hpp's FeatureTracker).
+#include <optional>
+#include <string>
+
+#include "blob.hpp"
+
+namespace rhecs::vision {
+
+/// Where the intensity window comes from.
+enum class Level {
+  Window,   ///< the hand-set intensity window (BlobRules' intensity_min … intensity_max)
+  Otsu,     ///< Otsu's threshold of the search window, each frame (the two modes of its histogram)
+  Learned,  ///< from the blob's own grey levels and its surround's, re-learned on each detection
+};
+
+/// What a component must be to be the tracked blob.
+struct ShapeRules {
+  int min_area_px = 10, max_area_px = 5000;  ///< absolute limits
+  double area_ratio = 2.0;   ///< and within [last / ratio, last · ratio] of the last accepted area
+  double min_fill = 0.6;     ///< its area over that of the ellipse of its second moments (a disc: 1)
+  double min_contrast = 20;  ///< grey levels between its median and its surround's median
+};
+
+struct BlobTrackerRules {
+  Level level = Level::Learned;
+  int intensity_min = 200, intensity_max = 255;  ///< Level::Window
+  /// Level::Learned: the threshold lies this fraction of the way from the surround's median to
+  /// the blob's (0.5: midway, where a blurred rim is half covered).
+  double threshold_fraction = 0.5;
+  ShapeRules shape;
+  int window_px = 24;  ///< half-size of the search window around the prediction, beyond the blob's own radius
+  /// Lost: searched for this many frames around its predicted position (the window widened by
+  /// 2 px a frame), then in the whole image.
+  int search_frames = 10;
+  /// The region's centroid, as vpDot2's: on mire-2's unevenly lit dots it agrees with vpDot2 to
+  /// 0.04–0.08 px median, where the rim fit (made for round markers) strays up to 2.9 px on the
+  /// elongated, blurred ones (tests/unit/test_vision_real.cpp).
+  CentreMethod centre = CentreMethod::Region;
+  int open_radius_px = 0;
+};
+
+struct TrackResult {
+  bool found = false;
+  Blob blob;                ///< when found
+  std::string lost_reason;  ///< when not: why (no component, or why the nearest one failed)
+  bool reacquired = false;  ///< found after one or more lost frames, by the wider search
+};
+
+/// One blob in one camera. A value class: copy it to branch a track.
+class BlobTracker {
+ public:
+  explicit BlobTracker(BlobTrackerRules rules)
+      : rules_(std::move(rules)), low_(rules_.intensity_min), high_(rules_.intensity_max) {}
+
+  /// Starts at the blob under (or touching the 3×3 pixels around) `initial_px`: its window
+  /// learned from an Otsu split of a local window around it, grown until the blob fits inside.
+  TrackResult start(const cv::Mat& grey, const Eigen::Vector2d& initial_px);
+  /// Starts from a blob already found with the intensity window [intensity_min, intensity_max]
+  /// (e.g. by findBlob's pick rule on the first frame): its window then learned as above.
+  TrackResult start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max);
+  /// The blob in the next frame. Before a start: not found.
+  TrackResult track(const cv::Mat& grey);
+
+  bool started() const { return last_.has_value(); }
+  bool lost() const { return lost_frames_ > 0; }
+  /// The intensity window in force, [low, high].
+  std::pair<int, int> window() const { return {low_, high_}; }
+  std::optional<Eigen::Vector2d> predicted() const;
+
+  struct Candidate;  ///< a connected component of the window's pixels (blob_tracker.cpp)
+
+ private:
+  TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
+  TrackResult search(const cv::Mat& grey, const cv::Rect& roi, const Eigen::Vector2d& at, bool check_area);
+  std::string failure(const Candidate& c, bool check_area) const;
+  void learn(const Candidate& c);
+  void accept(const Candidate& c, const Blob& blob);
+
+  BlobTrackerRules rules_;
+  int low_ = 0, high_ = 255;
+  bool bright_ = true;                 // the blob is brighter than its surround
+  double level_ = 0, surround_ = 0;    // their medians at the last detection
+  std::optional<Eigen::Vector2d> last_, previous_;
+  double last_area_px_ = 0, radius_px_ = 0;
+  int lost_frames_ = 0;
+};
+
+}  // namespace rhecs::vision
