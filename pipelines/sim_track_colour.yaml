@@ -10,7 +10,7 @@ stages:
   tip:         { type: vision.colour_segment, in: { images: cameras.images },
                  params: { feature: fingertip, hue_min: 170, hue_max: 10, saturation_min: 120, min_area_px: 20, centre: rim_fit } }
   marker:      { type: vision.colour_segment, in: { images: cameras.images },
-                 params: { feature: object_marker, hue_min: 50, hue_max: 70, saturation_min: 120, min_area_px: 20 } }
+                 params: { feature: object_marker, hue_min: 50, hue_max: 70, saturation_min: 120, min_area_px: 20, centre: moments } }
   features:    { type: vision.merge, in: { in0: tip.features, in1: marker.features } }
   undistort:   { type: geometry.undistort, in: { features: features.features }, params: { rig: world } }
   triangulate: { type: geometry.triangulate_midpoint, in: { features: undistort.features }, params: { rig: world } }

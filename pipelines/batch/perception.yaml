@@ -28,6 +28,7 @@ vary:
         stages.marker.params.intensity_min: ""
         stages.marker.params.intensity_max: ""
         stages.marker.params.min_area_px: ""
+        stages.marker.params.centre: ""
         stages.marker.params.initial_px: [278, 255, 275, 253]
   - name: triangulation
     alternatives:

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <functional>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <vector>
@@ -325,6 +326,13 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   const auto comp = components.pick(grey, roi, lo, rules.intensity_max, c, step, near_px);
   if (!comp) return std::nullopt;
   return measure<1>(grey, *comp, [&](int x, int y) { return components.inBest(grey, x, y); }, c.centre);
+}
+
+std::optional<Blob> measureComponent(const cv::Mat& grey, const cv::Rect& box, int area_px, const Eigen::Vector2d& centroid_px,
+                                     const std::function<bool(int, int)>& inComponent, CentreMethod method) {
+  Component comp;
+  comp.box = box, comp.area_px = area_px, comp.centroid_px = centroid_px;
+  return measure<1>(grey, comp, inComponent, method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

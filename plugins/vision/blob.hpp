@@ -2,6 +2,7 @@
 // Finding a bright (or dark) blob by its intensity, and its sub-pixel centre. Pure functions on
 // cv::Mat headers; the vision stages are thin adapters over them.
 #include <opencv2/core.hpp>
+#include <functional>
 #include <optional>
 
 #include "rhecs/domain/types.hpp"
@@ -86,24 +87,42 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules,
                              const std::optional<Eigen::Vector2d>& near = std::nullopt);
 
-/// The parameters every blob detector shares: area limits, opening, centre method, tracking window.
+/// The centre of a component of a grey image already segmented (e.g. on a smoothed copy): the
+/// pixels for which `inComponent(x, y)` holds, within `box`, of `area_px` and plain centroid
+/// `centroid_px`; by `method`, reading the grey levels of `grey` as findBlob does.
+std::optional<Blob> measureComponent(const cv::Mat& grey, const cv::Rect& box, int area_px, const Eigen::Vector2d& centroid_px,
+                                     const std::function<bool(int, int)>& inComponent, CentreMethod method);
+
+/// The parameters every blob detector shares: area limits, opening, centre method, tracking window,
+/// where to start, and the shape a tracked blob must keep.
 inline StageContract& declareBlobParams(StageContract& c) {
-  return c.param("min_area_px", 10, "smallest accepted component").range(1, 1000000)
-      .param("max_area_px", 5000, "largest accepted component").range(1, 1000000)
+  return c.param("min_area_px", 10, "smallest accepted component").range(1, 1000000).unit("px")
+      .param("max_area_px", 5000, "largest accepted component").range(1, 1000000).unit("px")
       .lessOrEqual("min_area_px", "max_area_px")
-      .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10)
-      .param("pick", std::string("largest"), "which component within the area limits is the feature: the largest, "
-             "or by position in the image (highest: smallest v)")
+      .param("open_radius_px", 0, "morphological opening radius (0: none)").range(0, 10).unit("px")
+      .param("pick", std::string("largest"), "which component within the area limits is the feature when it is first "
+             "found without initial_px: the largest, or by position in the image (highest: smallest v)")
       .choices({"largest", "highest", "lowest", "leftmost", "rightmost"})
       .param("region_px", std::vector<double>{},
              "u0 v0 u1 v1 of camera 1, then of camera 2: search only within these rectangles; empty: the whole image")
-      .param("centre", std::string("moments"),
-             "moments: coverage-weighted moments (any shape); rim_fit: an ellipse fitted to the rim (round markers; "
-             "unbiased where the marker touches other objects)")
-      .choices({"moments", "rim_fit"})
-      .param("tracking", true, "after a detection, follow the component under its last position, within a window around it "
-             "(by the pick rule if none is there); the full frame when lost")
-      .param("window_px", 24, "half-size of the tracking window").range(4, 320);
+      .param("initial_px", std::vector<double>{},
+             "u1 v1 u2 v2: start at the blob under (or next to) these pixels in each camera, as vpDot2's initTracking at a "
+             "clicked point; empty: start at the component `pick` chooses")
+      .param("centre", std::string("region"),
+             "region: centroid of the component, holes filled (vpDot2's; any marker with a symmetric rim, however unevenly "
+             "lit inside); moments: coverage-weighted moments (uniform markers: reads sub-pixel coverage off the grey "
+             "levels); rim_fit: an ellipse fitted to the rim (round markers that other objects touch, e.g. the fingertip)")
+      .choices({"region", "moments", "rim_fit"})
+      .param("tracking", true, "after a detection, follow it: the component nearest the position predicted from the last "
+             "two frames that passes the shape test (never simply the largest); lost: searched around its predicted "
+             "position for 10 frames, then the whole image")
+      .param("window_px", 24, "half-size of the tracking window beyond the blob's radius (≥ its motion per frame)").range(4, 320).unit("px")
+      .param("area_ratio", 2.0, "tracking: a component's area must lie within [last / ratio, last · ratio] of the last "
+             "accepted one").range(1.05, 100)
+      .param("min_fill", 0.6, "tracking: smallest fill of the ellipse of its second moments (a filled ellipse: 1; a ring "
+             "or a ragged patch: less)").range(0, 1)
+      .param("min_contrast", 20.0, "tracking: smallest difference between the median grey levels of the component and of "
+             "the ring 3–6 px around it").range(0, 255).unit("grey levels");
 }
 
 /// The ComponentRules of a stage declared with declareBlobParams.
@@ -112,7 +131,8 @@ inline ComponentRules componentRules(const Config& c) {
   r.min_area_px = c.param<int>("min_area_px");
   r.max_area_px = c.param<int>("max_area_px");
   r.open_radius_px = c.param<int>("open_radius_px");
-  r.centre = c.param<std::string>("centre") == "rim_fit" ? CentreMethod::RimFit : CentreMethod::Moments;
+  const std::string centre = c.param<std::string>("centre");
+  r.centre = centre == "rim_fit" ? CentreMethod::RimFit : centre == "moments" ? CentreMethod::Moments : CentreMethod::Region;
   const std::string pick = c.param<std::string>("pick");
   r.pick = pick == "highest" ? Pick::Highest : pick == "lowest" ? Pick::Lowest : pick == "leftmost" ? Pick::Leftmost
            : pick == "rightmost" ? Pick::Rightmost : Pick::Largest;
@@ -126,66 +146,5 @@ inline StageContract& declareDetectorPorts(StageContract& c, int channels) {
       .namedBy("feature")
       .requiredParam<std::string>("feature", "the feature's name (e.g. fingertip, object_marker)");
 }
-
-/// One named feature in both views: in a window around its last position when tracking (the
-/// whole image on the first frame and whenever it is lost), found by `find(image, roi, near)`
-/// (`near`: the last position when tracking). The
-/// shared body of the detector stages declared with declareDetectorPorts and declareBlobParams.
-class FeatureTracker {
- public:
-  FeatureTracker(const Config& c, std::string stage_type, int channels)
-      : name_(c.param<std::string>("feature")), stage_type_(std::move(stage_type)), channels_(channels),
-        tracking_(c.param<bool>("tracking")), window_(c.param<int>("window_px")) {
-    const auto r = c.param<std::vector<double>>("region_px");
-    if (!r.empty() && r.size() != 8)
-      throw ConfigError("region_px needs 8 numbers (u0 v0 u1 v1 of camera 1, then of camera 2) or none, got " +
-                        std::to_string(r.size()));
-    for (std::size_t i = 0; i < 2 && !r.empty(); ++i) {
-      const double u0 = r[4 * i], v0 = r[4 * i + 1], u1 = r[4 * i + 2], v1 = r[4 * i + 3];
-      if (u1 <= u0 || v1 <= v0)
-        throw ConfigError("region_px of camera " + std::to_string(i + 1) + " is empty: needs u0 < u1 and v0 < v1");
-      region_[i] = cv::Rect(static_cast<int>(u0), static_cast<int>(v0), static_cast<int>(u1 - u0), static_cast<int>(v1 - v0));
-    }
-  }
-
-  /// Reads the frame's images, finds the feature in both and writes it to the frame's features.
-  template <class Find>
-  void detect(Frame& f, Find&& find) {
-    const StereoImages& images = f.in<StereoImages>("images");
-    for (const Image& im : images.view)
-      if (im.channels != channels_)
-        throw std::runtime_error(stage_type_ + " needs " + (channels_ == 1 ? "grey images (sim.stereo_camera mode: grey)"
-                                                                           : "BGR images (sim.stereo_camera mode: bgr)"));
-    PixelFeatures out;
-    out.points.push_back(update(images, find));
-    f.out("features", std::move(out));
-  }
-
- private:
-  template <class Find>
-  StereoPoint update(const StereoImages& images, Find&& find) {
-    StereoPoint p;
-    p.name = name_;
-    for (int i = 0; i < 2; ++i) {
-      const cv::Mat view = asMat(images.view[i]);
-      const cv::Rect searched = region_[i] ? *region_[i] : cv::Rect(0, 0, view.cols, view.rows);
-      std::optional<Blob> blob;
-      if (tracking_ && last_[i])
-        blob = find(view, searched & cv::Rect(static_cast<int>(last_[i]->x()) - window_, static_cast<int>(last_[i]->y()) - window_,
-                                              2 * window_ + 1, 2 * window_ + 1), last_[i]);
-      if (!blob) blob = find(view, searched, std::nullopt);
-      if (blob) p.at[i] = blob->centre_px, p.valid[i] = true, p.quality[i] = blob->area_px, last_[i] = blob->centre_px;
-      else last_[i].reset();
-    }
-    return p;
-  }
-
-  std::string name_, stage_type_;
-  int channels_;
-  bool tracking_;
-  int window_;
-  std::optional<cv::Rect> region_[2];  // none: the whole image
-  std::optional<Eigen::Vector2d> last_[2];
-};
 
 }  // namespace rhecs::vision

@@ -36,7 +36,7 @@ double medianOf(std::vector<std::uint8_t>& v) {
 void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, int label, BlobTracker::Candidate& c) {
   const cv::Mat own = labels(c.box - roi.tl()) == label;
   const cv::Moments m = cv::moments(own, true);
-  const double det = (m.mu20 * m.mu02 - m.mu11 * m.mu11) / (m.m00 * m.m00 * m.m00 * m.m00);
+  const double det = (m.mu20 * m.mu02 - m.mu11 * m.mu11) / (m.m00 * m.m00);  // of the covariance, px⁴
   // A filled ellipse of second moments μ has semi-axes 2√λ: area 4π√det(μ/m00).
   c.fill = det > 0 ? m.m00 / (4 * std::numbers::pi * std::sqrt(det)) : 0;
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
@@ -55,11 +55,19 @@ void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, i
   c.level = medianOf(inside), c.surround = medianOf(ring);
 }
 
-/// The connected components (8-connected) of the pixels of `roi` in [lo, hi], opened if asked.
-std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int open_radius_px,
-                                               cv::Mat& labels) {
-  cv::Mat mask, stats, centroids;
-  cv::inRange(grey(roi), cv::Scalar(lo), cv::Scalar(hi), mask);
+/// The connected components (8-connected) of the pixels of `roi` in [lo, hi], smoothed and opened if asked.
+std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int smooth_radius_px,
+                                               int open_radius_px, cv::Mat& labels) {
+  cv::Mat mask, stats, centroids, smoothed;
+  if (smooth_radius_px > 0) {
+    // Segmented on a box mean: pixel noise shrinks by its width (σ = 16 → 5.3 at 3×3), so that
+    // neither the marker's own pixels drop out nor the surround's join it.
+    const int k = 2 * smooth_radius_px + 1;
+    cv::blur(grey(roi), smoothed, {k, k}, {-1, -1}, cv::BORDER_REPLICATE);
+  } else {
+    smoothed = grey(roi);
+  }
+  cv::inRange(smoothed, cv::Scalar(lo), cv::Scalar(hi), mask);
   if (open_radius_px > 0) {
     const int k = 2 * open_radius_px + 1;
     cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
@@ -109,12 +117,16 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
   for (double half = rules_.window_px;; half *= 2) {
     const cv::Rect roi = around(initial_px, half, grey);
     cv::Mat ignored, labels;
+    double darkest = 0, brightest = 0;
+    cv::minMaxLoc(grey(roi), &darkest, &brightest);
+    if (brightest - darkest < rules_.shape.min_contrast && roi == frame)
+      return {false, {}, "no blob at initial_px: the image around it is flat", false};
     const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
     cv::Mat patch = grey(around(initial_px, 1, grey)).clone();
     std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
     bright_ = medianOf(v) > t;
     const int lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
-    auto comps = components(grey, roi, lo, hi, rules_.open_radius_px, labels);
+    auto comps = components(grey, roi, lo, hi, rules_.smooth_radius_px, rules_.open_radius_px, labels);
     // The component under the 3×3 pixels around initial_px.
     const Candidate* seed = nullptr;
     for (int dy = -1; dy <= 1 && !seed; ++dy)
@@ -127,6 +139,7 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
     if (seed->cut && roi != frame) continue;
     Candidate c = *seed;
     describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
+    if (const std::string why = failure(c, false); !why.empty()) return {false, {}, "no blob at initial_px: " + why, false};
     learn(c);
     last_area_px_ = c.area_px;
     return begin(grey, c.centroid_px, std::sqrt(c.area_px / std::numbers::pi));
@@ -179,8 +192,12 @@ void BlobTracker::learn(const Candidate& c) {
   if (rules_.level != Level::Learned) return;
   const double t = c.surround + rules_.threshold_fraction * (c.level - c.surround);
   bright_ = c.level > c.surround;
-  low_ = bright_ ? static_cast<int>(std::floor(t)) + 1 : 0;
-  high_ = bright_ ? 255 : static_cast<int>(std::floor(t));
+  // As wide again beyond the blob's own level, as vpDot2's window around its mean: a brighter
+  // marker touching a mid-grey one (the fingertip on the box's marker) stays out of it.
+  const double beyond = 2 * c.level - t;
+  low_ = static_cast<int>(std::floor(bright_ ? t : beyond)) + 1;
+  high_ = static_cast<int>(std::floor(bright_ ? beyond : t));
+  low_ = std::clamp(low_, 0, 255), high_ = std::clamp(high_, 0, 255);
 }
 
 /// Why `c` is not the blob, or "" if it is.
@@ -205,7 +222,7 @@ TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const 
     lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
   }
   cv::Mat labels;
-  std::vector<Candidate> comps = components(grey, roi, lo, hi, rules_.open_radius_px, labels);
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, rules_.smooth_radius_px, rules_.open_radius_px, labels);
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };
@@ -217,11 +234,12 @@ TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const 
     describe(grey, labels, roi, static_cast<int>(i) + 1, c);
     std::string why = failure(c, check_area);
     if (why.empty()) {
-      BlobRules measured;
-      measured.intensity_min = lo, measured.intensity_max = hi;
-      measured.component = {1, c.area_px, rules_.open_radius_px, Pick::Largest, rules_.centre};
-      const cv::Rect box(c.box.x - 4, c.box.y - 4, c.box.width + 8, c.box.height + 8);
-      if (auto blob = findBlob(grey, box, measured, Eigen::Vector2d(c.pixel.x, c.pixel.y))) {
+      const int label = static_cast<int>(i) + 1;
+      auto inComponent = [&](int x, int y) {
+        const cv::Point p = cv::Point(x, y) - roi.tl();
+        return p.x >= 0 && p.y >= 0 && p.x < labels.cols && p.y < labels.rows && labels.at<int>(p) == label;
+      };
+      if (auto blob = measureComponent(grey, c.box, c.area_px, c.centroid_px, inComponent, rules_.centre)) {
         accept(c, *blob);
         return {true, *blob, {}, false};
       }

@@ -5,7 +5,7 @@
 // and the component nearest the prediction that passes the shape test is the blob, never simply
 // the largest in the window. A blob that fails is reported lost with the reason and searched for
 // around its predicted position for a few frames, then in the whole image.
-// Framework-free: the vision stages adapt it (blob.hpp's FeatureTracker).
+// Framework-free: the vision stages adapt it (feature_tracker.hpp).
 #include <optional>
 #include <string>
 
@@ -32,7 +32,8 @@ struct BlobTrackerRules {
   Level level = Level::Learned;
   int intensity_min = 200, intensity_max = 255;  ///< Level::Window
   /// Level::Learned: the threshold lies this fraction of the way from the surround's median to
-  /// the blob's (0.5: midway, where a blurred rim is half covered).
+  /// the blob's (0.5: midway, where a blurred rim is half covered); the window reaches as far
+  /// beyond the blob's median on the other side.
   double threshold_fraction = 0.5;
   ShapeRules shape;
   int window_px = 24;  ///< half-size of the search window around the prediction, beyond the blob's own radius
@@ -44,6 +45,9 @@ struct BlobTrackerRules {
   /// elongated, blurred ones (tests/unit/test_vision_real.cpp).
   CentreMethod centre = CentreMethod::Region;
   int open_radius_px = 0;
+  /// Segmentation on a (2r + 1)² box mean of the image (the centre still reads the raw pixels):
+  /// pixel noise shrinks by 2r + 1. 0: the raw pixels.
+  int smooth_radius_px = 1;
 };
 
 struct TrackResult {

@@ -1,6 +1,6 @@
 // vision.colour_segment: one named feature found by its colour (HSV ranges), the alternative to
 // intensity thresholding; the same outputs and tracking.
-#include "blob.hpp"
+#include "feature_tracker.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::vision {

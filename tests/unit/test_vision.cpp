@@ -5,6 +5,7 @@
 #include <random>
 
 #include "blob.hpp"
+#include "blob_tracker.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "rim_fit.hpp"
 #include "scene.hpp"
@@ -230,4 +231,82 @@ TEST(BlobRules, PositionRulesPickAmongBlobsOfTheSameIntensity) {
     ASSERT_TRUE(lost);
     EXPECT_LT((lost->centre_px - big).norm(), 0.05) << open_radius;
   }
+}
+
+namespace {
+
+/// Discs of exact coverage (16×16 samples a pixel) on a 128×96 image of `background`: each
+/// (centre, radius, level); a level may vary across the disc by `gradient` grey levels per pixel
+/// along u (an unevenly lit marker).
+cv::Mat discs(const std::vector<std::tuple<Eigen::Vector2d, double, double>>& ds, int background, double gradient = 0) {
+  cv::Mat im(96, 128, CV_8U, cv::Scalar(background));
+  for (const auto& [c, r, level] : ds)
+    for (int y = static_cast<int>(c.y() - r) - 1; y <= static_cast<int>(c.y() + r) + 1; ++y)
+      for (int x = static_cast<int>(c.x() - r) - 1; x <= static_cast<int>(c.x() + r) + 1; ++x) {
+        int in = 0;
+        for (int sy = 0; sy < 16; ++sy)
+          for (int sx = 0; sx < 16; ++sx) {
+            const double dx = x - 0.5 + (sx + 0.5) / 16 - c.x(), dy = y - 0.5 + (sy + 0.5) / 16 - c.y();
+            in += dx * dx + dy * dy <= r * r;
+          }
+        const double l = level + gradient * (x - c.x());
+        im.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::lround(background + (l - background) * in / 256.0));
+      }
+  return im;
+}
+
+}  // namespace
+
+TEST(BlobTracker, FollowsASmallDotPastALargerBlobNeverSimplyTheLargest) {
+  // The swap of issue 13, built: a small dot (radius 3) moving 10 px per frame along u passes a
+  // larger blob (radius 6) 16 px below its path. The tracker, started at the small dot, stays on
+  // it in every frame: within 0.15 px of its true centre (the exact-coverage disc's; the region
+  // centroid of a disc of radius 3 is quantised to its pixels by up to ~0.1 px).
+  vision::BlobTracker t{vision::BlobTrackerRules{}};
+  const Eigen::Vector2d large(64, 60);
+  for (int k = 0; k < 10; ++k) {
+    const Eigen::Vector2d small(18.3 + 10 * k, 44.2);
+    const cv::Mat im = discs({{small, 3.0, 230}, {large, 6.0, 240}}, 40);
+    const vision::TrackResult r = k == 0 ? t.start(im, {18, 44}) : t.track(im);
+    ASSERT_TRUE(r.found) << "frame " << k << ": " << r.lost_reason;
+    EXPECT_LT((r.blob.centre_px - small).norm(), 0.15) << "frame " << k;
+  }
+}
+
+TEST(BlobTracker, LearnsItsWindowFromTheBlobAndFollowsIlluminationDrift) {
+  // A dot at 200 on 60 learns a window from the midway threshold (130) up; the light then falls
+  // 4 % a frame for 20 frames (to 44 % at the end: dot 88 on 26, below the first window's
+  // threshold), and the window follows: found in every frame, within 0.1 px (the region centroid's
+  // quantisation at radius 5).
+  vision::BlobTracker t{vision::BlobTrackerRules{}};
+  const Eigen::Vector2d c(50.3, 40.6);
+  for (int k = 0; k <= 20; ++k) {
+    const double light = 1.0 - 0.028 * k;
+    const cv::Mat im = discs({{c, 5.0, 200 * light}}, static_cast<int>(std::lround(60 * light)));
+    const vision::TrackResult r = k == 0 ? t.start(im, {50, 41}) : t.track(im);
+    ASSERT_TRUE(r.found) << "frame " << k << ": " << r.lost_reason;
+    EXPECT_LT((r.blob.centre_px - c).norm(), 0.1) << "frame " << k;
+    if (k == 0) {
+      EXPECT_NEAR(t.window().first, 131, 2);
+    }
+  }
+  EXPECT_LT(t.window().first, 100);
+}
+
+TEST(BlobTracker, ReportsWhyItLostTheBlob) {
+  // A dot replaced by a ring of the same size (a marker seen edge-on, or a reflection): the ring
+  // fails the fill test and the reason says so; no dot at initial_px: said so.
+  vision::BlobTracker t{vision::BlobTrackerRules{}};
+  const Eigen::Vector2d c(60, 48);
+  ASSERT_TRUE(t.start(discs({{c, 6.0, 220}}, 40), {60, 48}).found);
+  cv::Mat ring = discs({{c, 7.0, 220}}, 40);
+  cv::Mat hole = discs({{c, 5.0, 40}}, 220);
+  ring = cv::min(ring, hole);
+  const vision::TrackResult r = t.track(ring);
+  EXPECT_FALSE(r.found);
+  EXPECT_NE(r.lost_reason.find("fill"), std::string::npos) << r.lost_reason;
+  vision::BlobTracker u{vision::BlobTrackerRules{}};
+  const vision::TrackResult none = u.start(cv::Mat(96, 128, CV_8U, cv::Scalar(40)), {60, 48});
+  EXPECT_FALSE(none.found);
+  EXPECT_NE(none.lost_reason.find("no blob at initial_px"), std::string::npos) << none.lost_reason;
 }
