@@ -14,11 +14,11 @@ stages:
   cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 4 } }
   encoders: { type: sim.encoders, in: { images: cameras.images }, params: { world: world } }
   tip:      { type: vision.threshold, in: { images: cameras.images },
-              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, threshold_fraction: 0.8, min_area_px: 20, centre: rim_fit } }
+              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, level: window, min_area_px: 20, centre: rim_fit } }
   object:   { type: vision.threshold, in: { images: cameras.images },
               params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20, centre: moments } }
   pad:      { type: vision.threshold, in: { images: cameras.images },
-              params: { feature: pad, intensity_min: 105, intensity_max: 135, min_area_px: 200, max_area_px: 20000, centre: moments } }
+              params: { feature: pad, intensity_min: 105, intensity_max: 135, threshold_fraction: 0.7, min_area_px: 200, max_area_px: 20000, centre: moments } }
   features: { type: vision.merge, in: { in0: tip.features, in1: object.features, in2: pad.features }, params: { inputs: 3 } }
   task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints, status: control.status@prev },
               params: { grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015] } }

@@ -14,7 +14,7 @@ struct BlobTracker::Candidate {
   Eigen::Vector2d centroid_px{0, 0};
   cv::Point pixel;  ///< one pixel of it (image coordinates): where findBlob starts its fill
   bool cut = false;  ///< touches the search window's edge inside the image: not all of it was seen
-  double fill = 0, level = 0, surround = 0;
+  double fill = 0, level = 0, surround = 0, noise = 0;
 };
 
 namespace {
@@ -31,8 +31,8 @@ double medianOf(std::vector<std::uint8_t>& v) {
   return v[v.size() / 2];
 }
 
-/// The component's fill of its moment ellipse, and the medians of its grey levels and of the ring
-/// 3–6 px around it (its surround: what the learned threshold separates it from).
+/// The component's fill of its moment ellipse, and the medians of its interior's grey levels and
+/// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
 void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, int label, BlobTracker::Candidate& c) {
   const cv::Mat own = labels(c.box - roi.tl()) == label;
   const cv::Moments m = cv::moments(own, true);
@@ -41,18 +41,32 @@ void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, i
   c.fill = det > 0 ? m.m00 / (4 * std::numbers::pi * std::sqrt(det)) : 0;
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Rect outer = cv::Rect(c.box.x - 6, c.box.y - 6, c.box.width + 12, c.box.height + 12) & frame;
-  cv::Mat in(outer.size(), CV_8U, cv::Scalar(0)), near;
+  cv::Mat in(outer.size(), CV_8U, cv::Scalar(0)), near, core;
   own.copyTo(in(c.box - outer.tl()));
   cv::dilate(in, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {7, 7}));
-  thread_local std::vector<std::uint8_t> inside, ring;
-  inside.clear(), ring.clear();
+  // The blob's level from its interior with the holes filled: a component segmented from noisy
+  // pixels holds only those above the threshold, and their median would be biased upwards.
+  std::vector<std::vector<cv::Point>> contour;
+  cv::findContours(in.clone(), contour, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::Mat filled(in.size(), CV_8U, cv::Scalar(0));
+  cv::drawContours(filled, contour, -1, cv::Scalar(255), cv::FILLED);
+  cv::erode(filled, core, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+  if (cv::countNonZero(core) < 4) core = filled;
+  thread_local std::vector<std::uint8_t> inside, ring, steps;
+  inside.clear(), ring.clear(), steps.clear();
+  auto inRing = [&](int x, int y) { return !in.at<std::uint8_t>(y, x) && !near.at<std::uint8_t>(y, x); };
   for (int y = 0; y < outer.height; ++y)
     for (int x = 0; x < outer.width; ++x) {
       const std::uint8_t g = grey.at<std::uint8_t>(outer.y + y, outer.x + x);
-      if (in.at<std::uint8_t>(y, x)) inside.push_back(g);
+      if (core.at<std::uint8_t>(y, x)) inside.push_back(g);
       else if (!near.at<std::uint8_t>(y, x)) ring.push_back(g);
+      if (x + 1 < outer.width && inRing(x, y) && inRing(x + 1, y))
+        steps.push_back(static_cast<std::uint8_t>(std::abs(grey.at<std::uint8_t>(outer.y + y, outer.x + x + 1) - g)));
     }
   c.level = medianOf(inside), c.surround = medianOf(ring);
+  // The surround's pixel noise from its neighbours' differences (so that a surround of several
+  // flat surfaces, table and finger, is not taken for noise): σ = 1.4826 · median|Δ| / √2.
+  c.noise = 1.4826 * medianOf(steps) / std::numbers::sqrt2;
 }
 
 /// The connected components (8-connected) of the pixels of `roi` in [lo, hi], smoothed and opened if asked.
@@ -108,7 +122,7 @@ std::optional<Eigen::Vector2d> BlobTracker::predicted() const {
 }
 
 TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initial_px) {
-  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0;
+  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0, seed_levels_.reset();
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Point at(static_cast<int>(std::lround(initial_px.x())), static_cast<int>(std::lround(initial_px.y())));
   if (!frame.contains(at)) return {false, {}, "initial_px lies outside the image", false};
@@ -126,7 +140,7 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
     std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
     bright_ = medianOf(v) > t;
     const int lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
-    auto comps = components(grey, roi, lo, hi, rules_.smooth_radius_px, rules_.open_radius_px, labels);
+    auto comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, labels);
     // The component under the 3×3 pixels around initial_px.
     const Candidate* seed = nullptr;
     for (int dy = -1; dy <= 1 && !seed; ++dy)
@@ -147,7 +161,7 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
 }
 
 TrackResult BlobTracker::start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max) {
-  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0;
+  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0, seed_levels_.reset();
   low_ = intensity_min, high_ = intensity_max;
   bright_ = true;
   // The seed's own window finds it again; its grey levels and its surround's then set the window.
@@ -188,13 +202,26 @@ TrackResult BlobTracker::track(const cv::Mat& grey) {
 }
 
 void BlobTracker::learn(const Candidate& c) {
-  level_ = c.level, surround_ = c.surround;
+  level_ = seed_levels_ && previous_ ? (2 * level_ + c.level) / 3 : c.level, surround_ = c.surround;
+  if (!seed_levels_) seed_levels_ = {c.level, c.surround};
+  else if (std::abs(level_ - learned_at_) < 3) return;  // hold the window through jitter: it moved the centre's first guess
+  learned_at_ = level_;
+  // Illumination scales the blob's and its surround's levels alike: the surround is the seed's,
+  // scaled as the blob's own level has, not what happens to lie around it now (the box's marker
+  // beside the fingertip would raise the threshold into the ball's rim).
+  const double scale = seed_levels_->first > 0 ? level_ / seed_levels_->first : 1.0;
+  const double surround = seed_levels_->second * scale;
+  const double t = surround + rules_.threshold_fraction * (level_ - surround);
+  // Smoothed as far as it takes to keep the threshold 3 σ from both levels (a (2r + 1)² mean
+  // divides σ by 2r + 1), up to smooth_radius_px; not at all where the noise is that far already,
+  // so that the raw rim stays sharp for the centre's first guess.
+  const double margin = std::min(std::abs(t - surround), std::abs(level_ - t));
+  const double width = margin > 0 ? 3 * c.noise / margin : 1e9;
+  smooth_px_ = width <= 1 ? 0 : std::min(rules_.smooth_radius_px, static_cast<int>(std::ceil((width - 1) / 2)));
   if (rules_.level != Level::Learned) return;
-  const double t = c.surround + rules_.threshold_fraction * (c.level - c.surround);
-  bright_ = c.level > c.surround;
-  // As wide again beyond the blob's own level, as vpDot2's window around its mean: a brighter
-  // marker touching a mid-grey one (the fingertip on the box's marker) stays out of it.
-  const double beyond = 2 * c.level - t;
+  bright_ = level_ > surround;
+  // As wide again beyond the blob's own level, as vpDot2's window around its mean.
+  const double beyond = 2 * level_ - t;
   low_ = static_cast<int>(std::floor(bright_ ? t : beyond)) + 1;
   high_ = static_cast<int>(std::floor(bright_ ? beyond : t));
   low_ = std::clamp(low_, 0, 255), high_ = std::clamp(high_, 0, 255);
@@ -222,7 +249,7 @@ TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const 
     lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
   }
   cv::Mat labels;
-  std::vector<Candidate> comps = components(grey, roi, lo, hi, rules_.smooth_radius_px, rules_.open_radius_px, labels);
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, labels);
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };
@@ -254,7 +281,11 @@ TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const 
 
 void BlobTracker::accept(const Candidate& c, const Blob& blob) {
   previous_ = last_, last_ = blob.centre_px;
-  last_area_px_ = c.area_px, radius_px_ = std::sqrt(c.area_px / std::numbers::pi);
+  // The area and level to compare with are running means (a third of the new each frame): at
+  // high noise one frame's area and median jitter by tens of percent, the marker's do not.
+  const bool first = last_area_px_ <= 0 || !previous_;
+  last_area_px_ = first ? c.area_px : (2 * last_area_px_ + c.area_px) / 3;
+  radius_px_ = std::sqrt(last_area_px_ / std::numbers::pi);
   learn(c);  // illumination drifts: the window follows the blob's own levels
 }
 

@@ -45,9 +45,10 @@ struct BlobTrackerRules {
   /// elongated, blurred ones (tests/unit/test_vision_real.cpp).
   CentreMethod centre = CentreMethod::Region;
   int open_radius_px = 0;
-  /// Segmentation on a (2r + 1)² box mean of the image (the centre still reads the raw pixels):
-  /// pixel noise shrinks by 2r + 1. 0: the raw pixels.
-  int smooth_radius_px = 1;
+  /// Where the surround's noise σ comes within 3 σ of the threshold from either side (blob or
+  /// surround): segmentation on a (2r + 1)² box mean of the image, r as small as keeps 3 σ / (2r + 1)
+  /// and at most this (the centre still reads the raw pixels). 0: the raw pixels always.
+  int smooth_radius_px = 2;
 };
 
 struct TrackResult {
@@ -90,7 +91,10 @@ class BlobTracker {
   BlobTrackerRules rules_;
   int low_ = 0, high_ = 255;
   bool bright_ = true;                 // the blob is brighter than its surround
+  int smooth_px_ = 0;                  // segment a (2r + 1)² mean of the image (the pixels are noisy)
   double level_ = 0, surround_ = 0;    // their medians at the last detection
+  std::optional<std::pair<double, double>> seed_levels_;  // the blob's and surround's at the start
+  double learned_at_ = 0;              // the blob's level when the window was last learned
   std::optional<Eigen::Vector2d> last_, previous_;
   double last_area_px_ = 0, radius_px_ = 0;
   int lost_frames_ = 0;

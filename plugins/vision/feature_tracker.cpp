@@ -54,6 +54,11 @@ void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find
     } else {
       r.lost_reason = "no component in the detector's window";
     }
+    if (r.found) {
+      const auto [lo, hi] = blob_[i]->window();
+      f.log().info(name_ + " started in camera " + std::to_string(i + 1) + ", grey levels " + std::to_string(lo) + "–" +
+                   std::to_string(hi));
+    }
   } else {
     r = blob_[i]->track(view);
   }

@@ -26,8 +26,10 @@ class Threshold : public Stage {
         .choices({"learned", "window", "otsu"})
         .param("threshold_fraction", 0.5, "level: learned — where the threshold lies from the surround's median (0) to "
                "the blob's (1); 0.5: where a blurred rim is half covered").range(0.05, 0.95)
-        .param("smooth_radius_px", 1, "tracking: segment a (2r+1)² box mean of the image, so that pixel noise shrinks "
-               "(σ / (2r+1)); the centre still reads the raw pixels. 0: the raw pixels").range(0, 5).unit("px");
+        .param("smooth_radius_px", 2, "tracking, where the pixel noise σ (measured around the blob) comes within 3 σ of "
+               "the learned threshold from the blob's or the surround's level: segment a (2r+1)² box mean of the image "
+               "instead (noise σ / (2r+1)), r as small as suffices and at most this; the centre still reads the raw "
+               "pixels. 0: the raw pixels always").range(0, 5).unit("px");
     return declareBlobParams(c);
   }
   explicit Threshold(const Config& c) : tracker_(c, "vision.threshold", 1, trackerRules(c), [this] { return window(); }) {
