@@ -241,7 +241,9 @@ std::string BlobTracker::failure(const Candidate& c, bool check_area) const {
   return {};
 }
 
-TrackResult BlobTracker::search(const cv::Mat& grey, const cv::Rect& roi, const Eigen::Vector2d& at, bool check_area) {
+TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area) {
+  if (!rules_.bounds_px.empty()) roi &= rules_.bounds_px;
+  if (roi.empty()) return {false, {}, "the search window lies outside region_px", false};
   int lo = low_, hi = high_;
   if (rules_.level == Level::Otsu) {
     cv::Mat ignored;

@@ -40,6 +40,8 @@ struct BlobTrackerRules {
   /// Lost: searched for this many frames around its predicted position (the window widened by
   /// 2 px a frame), then in the whole image.
   int search_frames = 10;
+  /// Searched only within this rectangle (the stage's region_px); empty: the whole image.
+  cv::Rect bounds_px;
   /// The region's centroid, as vpDot2's: on mire-2's unevenly lit dots it agrees with vpDot2 to
   /// 0.04–0.08 px median, where the rim fit (made for round markers) strays up to 2.9 px on the
   /// elongated, blurred ones (tests/unit/test_vision_real.cpp).
@@ -83,7 +85,7 @@ class BlobTracker {
 
  private:
   TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
-  TrackResult search(const cv::Mat& grey, const cv::Rect& roi, const Eigen::Vector2d& at, bool check_area);
+  TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area);
   std::string failure(const Candidate& c, bool check_area) const;
   void learn(const Candidate& c);
   void accept(const Candidate& c, const Blob& blob);

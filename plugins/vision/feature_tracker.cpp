@@ -45,7 +45,9 @@ void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find
   TrackResult r;
   if (!blob_[i] || !blob_[i]->started()) {
     // Started at the given pixel, or at the component the detector's pick rule chooses.
-    blob_[i].emplace(*grey_rules_);
+    BlobTrackerRules rules = *grey_rules_;
+    if (region_[i]) rules.bounds_px = *region_[i];
+    blob_[i].emplace(rules);
     if (initial_[i]) {
       r = blob_[i]->start(view, *initial_[i]);
     } else if (auto seed = find(view, searched(i, view), std::nullopt)) {
