@@ -12,6 +12,7 @@ vary:
         stages.tip.type: vision.colour_segment
         stages.tip.params.intensity_min: ""
         stages.tip.params.intensity_max: ""
+        stages.tip.params.threshold_fraction: ""
         stages.tip.params.hue_min: 170
         stages.tip.params.hue_max: 10
         stages.tip.params.saturation_min: 120

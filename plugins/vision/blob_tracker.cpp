@@ -86,7 +86,9 @@ std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Re
     const int k = 2 * open_radius_px + 1;
     cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
   }
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  // Wu's sequential labelling: the default may go parallel, whose start-up costs more than a
+  // tracking window's labelling.
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S, cv::CCL_WU);
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   std::vector<BlobTracker::Candidate> out(static_cast<std::size_t>(std::max(0, n - 1)));
   for (int i = 1; i < n; ++i) {
