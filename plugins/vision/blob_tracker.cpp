@@ -128,37 +128,54 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Point at(static_cast<int>(std::lround(initial_px.x())), static_cast<int>(std::lround(initial_px.y())));
   if (!frame.contains(at)) return {false, {}, "initial_px lies outside the image", false};
+  cv::Mat patch = grey(around(initial_px, 1, grey)).clone();
+  std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
+  const double seed_level = medianOf(v);
   // A local window's two modes: the blob and its surround, once the window is larger than the
   // blob (a large, unevenly lit blob fills a small window: it is grown until the blob fits).
+  // Where the window holds three surfaces (the ball, the table, the dark finger), the split of
+  // the first two from the third leaves the blob joined to the table: it is split again, Otsu
+  // over the levels on the blob's side of the first split only.
+  std::string why = "no blob at initial_px (" + fmt(initial_px.x()) + ", " + fmt(initial_px.y()) + ")";
   for (double half = rules_.window_px;; half *= 2) {
     const cv::Rect roi = around(initial_px, half, grey);
-    cv::Mat ignored, labels;
     double darkest = 0, brightest = 0;
     cv::minMaxLoc(grey(roi), &darkest, &brightest);
     if (brightest - darkest < rules_.shape.min_contrast && roi == frame)
       return {false, {}, "no blob at initial_px: the image around it is flat", false};
-    const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
-    cv::Mat patch = grey(around(initial_px, 1, grey)).clone();
-    std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
-    bright_ = medianOf(v) > t;
-    const int lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
-    auto comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, labels);
-    // The component under the 3×3 pixels around initial_px.
-    const Candidate* seed = nullptr;
-    for (int dy = -1; dy <= 1 && !seed; ++dy)
-      for (int dx = -1; dx <= 1 && !seed; ++dx) {
-        const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
-        if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
-          seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
+    int lo = 0, hi = 255;
+    for (int split = 0; split < 3 && hi - lo > rules_.shape.min_contrast; ++split) {
+      cv::Mat levels, ignored, labels;
+      cv::Mat(grey(roi).clone().reshape(1, 1)).copyTo(levels);
+      std::vector<std::uint8_t> in;
+      for (int k = 0; k < levels.cols; ++k)
+        if (const std::uint8_t g = levels.at<std::uint8_t>(0, k); g >= lo && g <= hi) in.push_back(g);
+      if (in.size() < 2) break;
+      const int t = static_cast<int>(cv::threshold(cv::Mat(1, static_cast<int>(in.size()), CV_8U, in.data()), ignored, 0, 255,
+                                                   cv::THRESH_BINARY | cv::THRESH_OTSU));
+      bright_ = seed_level > t;
+      if (bright_) lo = t + 1;
+      else hi = t;
+      auto comps = components(grey, roi, lo, hi, 0, rules_.open_radius_px, labels);
+      const Candidate* seed = nullptr;  // the component under the 3×3 pixels around initial_px
+      for (int dy = -1; dy <= 1 && !seed; ++dy)
+        for (int dx = -1; dx <= 1 && !seed; ++dx) {
+          const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
+          if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
+            seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
+        }
+      if (!seed) break;
+      Candidate c = *seed;
+      describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
+      if (const std::string fails = failure(c, false); !fails.empty()) {
+        why = "no blob at initial_px: " + fails;
+        continue;  // joined to its surround (or cut by the window): split again
       }
-    if (!seed) return {false, {}, "no blob at initial_px (" + fmt(initial_px.x()) + ", " + fmt(initial_px.y()) + ")", false};
-    if (seed->cut && roi != frame) continue;
-    Candidate c = *seed;
-    describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
-    if (const std::string why = failure(c, false); !why.empty()) return {false, {}, "no blob at initial_px: " + why, false};
-    learn(c);
-    last_area_px_ = c.area_px;
-    return begin(grey, c.centroid_px, std::sqrt(c.area_px / std::numbers::pi));
+      learn(c);
+      last_area_px_ = c.area_px;
+      return begin(grey, c.centroid_px, std::sqrt(c.area_px / std::numbers::pi));
+    }
+    if (roi == frame) return {false, {}, why, false};
   }
 }
 

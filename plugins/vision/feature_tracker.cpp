@@ -1,5 +1,7 @@
 #include "feature_tracker.hpp"
 
+#include <cstdio>
+
 namespace rhecs::vision {
 
 FeatureTracker::FeatureTracker(const Config& c, std::string stage_type, int channels, std::optional<BlobTrackerRules> grey_rules,
@@ -58,8 +60,10 @@ void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find
     }
     if (r.found) {
       const auto [lo, hi] = blob_[i]->window();
-      f.log().info(name_ + " started in camera " + std::to_string(i + 1) + ", grey levels " + std::to_string(lo) + "–" +
-                   std::to_string(hi));
+      char at[48];
+      std::snprintf(at, sizeof at, " at (%.1f, %.1f)", r.blob.centre_px.x(), r.blob.centre_px.y());
+      f.log().info(name_ + " started in camera " + std::to_string(i + 1) + at + ", grey levels " + std::to_string(lo) +
+                   "–" + std::to_string(hi));
     }
   } else {
     r = blob_[i]->track(view);

@@ -104,3 +104,19 @@ TEST(Perception, ADetectorSearchesOnlyItsRegion) {
   EXPECT_EQ(around["errors.fingertip.cam1.detected"], 1.0);
   EXPECT_EQ(around["errors.fingertip.cam2.detected"], 1.0);
 }
+
+TEST(Perception, AThresholdStageStartsAtItsInitialPxAndFollowsThatBlob) {
+  // A window that holds both the ball (250) and the box's marker (230): the stage follows the
+  // blob it is started on. At the ball's pixels (read off frame 0: the stage logs where it
+  // starts), the fingertip is found in every frame to the usual accuracy against the renderer's
+  // truth; at the marker's, the "fingertip" it reports is the marker, tens of pixels from the tip.
+  const std::string window = "stages.tip.params.intensity_min=215";
+  auto ball = run("sim_track.yaml", {"run.frames=60", window, "stages.tip.params.initial_px=[321, 209, 319, 209]"});
+  EXPECT_EQ(ball["errors.fingertip.cam1.detected"], 1.0);
+  EXPECT_EQ(ball["errors.fingertip.cam2.detected"], 1.0);
+  EXPECT_LT(ball["errors.fingertip.cam1.rms_px"], 0.1);
+  EXPECT_LT(ball["errors.fingertip.cam2.rms_px"], 0.1);
+  auto marker = run("sim_track.yaml", {"run.frames=60", window, "stages.tip.params.initial_px=[288, 266, 285, 263]"});
+  EXPECT_GT(marker["errors.fingertip.cam1.rms_px"], 20.0);
+  EXPECT_GT(marker["errors.fingertip.cam2.rms_px"], 20.0);
+}
