@@ -12,6 +12,7 @@ vary:
         stages.tip.type: vision.colour_segment
         stages.tip.params.intensity_min: ""
         stages.tip.params.intensity_max: ""
+        stages.tip.params.threshold_fraction: ""
         stages.tip.params.hue_min: 170
         stages.tip.params.hue_max: 10
         stages.tip.params.saturation_min: 120
@@ -28,6 +29,7 @@ vary:
         stages.marker.params.intensity_min: ""
         stages.marker.params.intensity_max: ""
         stages.marker.params.min_area_px: ""
+        stages.marker.params.centre: ""
         stages.marker.params.initial_px: [278, 255, 275, 253]
   - name: triangulation
     alternatives:
