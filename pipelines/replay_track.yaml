@@ -11,9 +11,9 @@ resources:
 stages:
   play:        { type: io.playback, params: { directory: recording/sim_track } }
   tip:         { type: vision.threshold, in: { images: play.images },
-                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
+                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, threshold_fraction: 0.8, min_area_px: 20, centre: rim_fit } }
   marker:      { type: vision.threshold, in: { images: play.images },
-                 params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
+                 params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20, centre: moments } }
   features:    { type: vision.merge, in: { in0: tip.features, in1: marker.features } }
   undistort:   { type: geometry.undistort, in: { features: features.features }, params: { rig: world } }
   triangulate: { type: geometry.triangulate_midpoint, in: { features: undistort.features }, params: { rig: world } }

@@ -13,9 +13,9 @@ stages:
   cameras:     { type: camera.stereo, params: { left: "recording/sim_view/left/%06d.png", right: "recording/sim_view/right/%06d.png",
                                                 sequence_fps: 60, pair_tolerance_s: 0.001 } }
   tip:         { type: vision.threshold, in: { images: cameras.images },
-                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, min_area_px: 20, centre: rim_fit } }
+                 params: { feature: fingertip, intensity_min: 241, intensity_max: 255, threshold_fraction: 0.8, min_area_px: 20, centre: rim_fit } }
   marker:      { type: vision.threshold, in: { images: cameras.images },
-                 params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20 } }
+                 params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20, centre: moments } }
   features:    { type: vision.merge, in: { in0: tip.features, in1: marker.features } }
   undistort:   { type: geometry.undistort, in: { features: features.features }, params: { rig: rig } }
   triangulate: { type: geometry.triangulate_midpoint, in: { features: undistort.features }, params: { rig: rig } }
