@@ -131,7 +131,7 @@ Grabber::~Grabber() {
 std::optional<std::vector<Image>> Grabber::next() {
   State& s = *state_;
   std::unique_lock<std::mutex> lock(s.mutex);
-  const bool got = s.changed.wait_for(lock, std::chrono::duration<double>(s.options.timeout_s),
+  s.changed.wait_for(lock, std::chrono::duration<double>(s.options.timeout_s),
                                       [&] { return !s.ready.empty() || s.ended || s.error || s.finished; });
   if (!s.ready.empty()) {
     std::vector<Image> set = std::move(s.ready.front());
@@ -142,7 +142,6 @@ std::optional<std::vector<Image>> Grabber::next() {
   }
   if (s.error) std::rethrow_exception(s.error);
   if (s.ended || s.finished) return std::nullopt;
-  (void)got;
   std::ostringstream what;
   what << names() << ": no frame for " << s.options.timeout_s << " s (timeout_s)";
   throw SourceError(SourceError::Kind::Stalled, what.str());
