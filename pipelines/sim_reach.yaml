@@ -9,9 +9,9 @@ stages:
   cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 4 } }
   encoders: { type: sim.encoders, in: { images: cameras.images }, params: { world: world } }
   tip:      { type: vision.threshold, in: { images: cameras.images },
-              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, level: window, min_area_px: 20, centre: rim_fit } }
+              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, threshold_fraction: 0.8, min_area_px: 20, centre: rim_fit } }
   object:   { type: vision.threshold, in: { images: cameras.images },
-              params: { feature: object_marker, intensity_min: 215, intensity_max: 240, level: window, min_area_px: 20, centre: moments } }
+              params: { feature: object_marker, intensity_min: 215, intensity_max: 240, threshold_fraction: 0.9, min_area_px: 20, centre: moments } }
   features: { type: vision.merge, in: { in0: tip.features, in1: object.features } }
   reach:    { type: control.reach, in: { features: features.features, status: control.status@prev },
               params: { target_feature: object_marker } }

@@ -291,9 +291,32 @@ void expectPickAndPlaceWithBacklash(double backlash_rad) {
 }
 }  // namespace
 
-TEST(PickPlace, TenMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.01); }
+// PickPlaceOverSeeds: ten whole runs each, the statistics of the task over seeds. They run in
+// the Release suite; CI's sanitizer pass leaves them out (.ci/run: the code they run is that of
+// the single-seed tests, at ten times the time).
+TEST(PickPlaceOverSeeds, TenMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.01); }
 
-TEST(PickPlace, TwentyMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.02); }
+TEST(PickPlaceOverSeeds, TwentyMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.02); }
+
+TEST(PickPlaceOverSeeds, SucceedsOnTenSeedsAtPixelNoiseSixteen) {
+  // Camera noise σ = 16 grey levels (the default is 2): the detectors learn their windows,
+  // segment a box mean of the image and follow their blobs by shape. Before issue 13 the
+  // fingertip was lost in the approach (55 px image error). Measured over seeds 1-10: grasp
+  // median 0.22 mm (worst 0.65), box on the pad within 2.6 mm (pipelines/batch/noise.yaml).
+  const auto runs = runSeeds({"stages.cameras.params.noise_sigma=16"}, 10);
+  std::vector<double> grasp_mm;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto& m = runs[i];
+    ASSERT_TRUE(m.count("task.success")) << "seed " << i + 1;
+    EXPECT_EQ(m.at("task.success"), 1.0) << "seed " << i + 1;
+    ASSERT_TRUE(m.count("errors.reach_error_mm")) << "seed " << i + 1;
+    grasp_mm.push_back(m.at("errors.reach_error_mm"));
+    EXPECT_LT(m.at("errors.reach_error_mm"), 1.0) << "seed " << i + 1;
+    ASSERT_TRUE(m.count("errors.object_on_pad_error_mm")) << "seed " << i + 1;
+    EXPECT_LT(m.at("errors.object_on_pad_error_mm"), 7.0) << "seed " << i + 1;  // the pad's own bound, as above
+  }
+  EXPECT_LT(median(grasp_mm), 0.5);  // the 0.5 mm goal of the first test, on the median
+}
 
 TEST(PickPlace, APhaseThatTimesOutSaysWhetherTheTipWasStuckOrHunting) {
   // The message carries the servo's figures of its error over the last 120 frames (2 s); the
