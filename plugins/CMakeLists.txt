@@ -1,4 +1,5 @@
-# One folder per plugin family; one .cpp per stage.
+# One folder per plugin family; one .cpp per stage. common/ holds what several families share.
+add_subdirectory(common)
 add_subdirectory(signal)
 add_subdirectory(sim)
 add_subdirectory(io)

@@ -67,7 +67,7 @@ add_executable(bench_sim bench/bench_sim.cpp)
 target_link_libraries(bench_sim PRIVATE rhecs_sim_model TBB::tbb benchmark::benchmark)
 
 add_executable(bench_io bench/bench_io.cpp)
-target_link_libraries(bench_io PRIVATE rhecs_sim_model opencv_core opencv_imgcodecs opencv_videoio benchmark::benchmark)
+target_link_libraries(bench_io PRIVATE rhecs_sim_model rhecs_image_mat opencv_core opencv_imgcodecs opencv_videoio benchmark::benchmark)
 
 rhecs_test(test_sim unit/test_sim.cpp)
 target_link_libraries(test_sim PRIVATE rhecs_sim_model)

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "frame_source.hpp"
+#include "image_mat.hpp"
 #include "image_sequence.hpp"
 
 namespace rhecs::camera {
@@ -120,7 +121,7 @@ class VideoCaptureSource : public FrameSource {
     // into the Image's buffer (OpenCV's backends copy into a Mat of the right size in place).
     if (!decoded_.empty() && decoded_.channels() == (spec_.colour ? 3 : 1) && decoded_.depth() == CV_8U) {
       Image im(decoded_.cols, decoded_.rows, decoded_.channels());
-      cv::Mat into(im.height, im.width, decoded_.type(), im.pixels.data());
+      cv::Mat into = asMutableMat(im);  // decoded_'s type: 8-bit, the channels asked
       if (!capture_.retrieve(into) || into.empty()) badFrame();
       if (into.data == im.pixels.data()) {
         im.stamp_s = stamp(grabbed_s);
@@ -220,17 +221,7 @@ Image toImage(const cv::Mat& frame, bool colour, double stamp_s) {
       throw SourceError(SourceError::Kind::BadFrame, std::to_string(frame.channels()) +
                         "-channel frames (raw YUYV?) are not supported: ask the backend for BGR or GRAY8");
   }
-  Image im;
-  im.width = out.cols, im.height = out.rows, im.channels = out.channels();
-  const std::size_t row_bytes = static_cast<std::size_t>(out.cols) * out.channels();
-  if (out.isContinuous()) {
-    im.pixels.assign(out.data, out.data + row_bytes * out.rows);  // one copy, no zero fill first
-  } else {
-    im.pixels.resize(row_bytes * out.rows);
-    for (int y = 0; y < out.rows; ++y) std::memcpy(im.row(y), out.ptr(y), row_bytes);
-  }
-  im.stamp_s = stamp_s;
-  return im;
+  return rhecs::toImage(out, stamp_s);  // the 8-bit check above makes it grey or BGR by now
 }
 
 Backend resolveBackend(const std::string& uri, Backend requested) {

@@ -16,6 +16,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "image_mat.hpp"
 #include "recording_format.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
@@ -247,10 +248,7 @@ class Playback : public Stage {
     const cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
     if (m.empty()) throw fail("not a PNG (or JPEG, TIFF...) image OpenCV can decode");
     if (m.type() != CV_8UC1 && m.type() != CV_8UC3) throw fail("not 8-bit grey or BGR (" + std::to_string(m.channels()) + " channels)");
-    Image im(m.cols, m.rows, m.channels());
-    for (int y = 0; y < m.rows; ++y) std::copy_n(m.ptr<std::uint8_t>(y), static_cast<std::size_t>(m.cols) * m.channels(), im.row(y));
-    im.stamp_s = r.stamp_s[i];
-    return im;
+    return toImage(m, r.stamp_s[i]);
   }
 
   void emit(Frame& f, const RecordedFrame& r) {

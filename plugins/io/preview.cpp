@@ -12,6 +12,7 @@
 #include <thread>
 #include <vector>
 
+#include "image_mat.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/engine/output_file.hpp"
 #include "rhecs/rhecs.hpp"
@@ -46,8 +47,8 @@ class Preview : public Stage {
     const auto now = std::chrono::steady_clock::now();
     if (handed_ > 0 && std::chrono::duration<double>(now - last_).count() < period_s_) return;
     cv::Mat shown;  // a copy: the writer outlives this frame's packets
-    if (one) wrap(*one).copyTo(shown);
-    else cv::hconcat(wrap(two->view[0]), wrap(two->view[1]), shown);
+    if (one) asMat(*one).copyTo(shown);
+    else cv::hconcat(asMat(two->view[0]), asMat(two->view[1]), shown);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       pending_ = std::move(shown);  // a newer frame replaces one the writer has not taken yet
@@ -62,9 +63,6 @@ class Preview : public Stage {
   }
 
  private:
-  static cv::Mat wrap(const Image& im) {
-    return cv::Mat(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
-  }
   void writeLoop() {
     std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {

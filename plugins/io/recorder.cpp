@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "image_mat.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
 
@@ -78,7 +79,7 @@ class Recorder : public Stage {
     cv::Mat both(s.view[0].height, s.view[0].width * 2, CV_8UC3);
     for (int i = 0; i < 2; ++i) {
       const Image& im = s.view[i];
-      cv::Mat view(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
+      const cv::Mat view = asMat(im);
       cv::Mat out = both(cv::Rect(i * im.width, 0, im.width, im.height));
       if (im.channels == 3) view.copyTo(out);
       else cv::cvtColor(view, out, cv::COLOR_GRAY2BGR);

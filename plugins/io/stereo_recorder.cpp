@@ -11,6 +11,7 @@
 #include <sstream>
 #include <vector>
 
+#include "image_mat.hpp"
 #include "recording_format.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/engine/output_file.hpp"
@@ -84,8 +85,7 @@ class StereoRecorder : public Stage {
     if (im.channels != 1 && im.channels != 3)
       throw std::runtime_error("view " + std::to_string(view + 1) + " has " + std::to_string(im.channels) +
                                " channels; the recording takes 1 (grey) or 3 (BGR)");
-    // A header-only wrap: no copy of the pixels.
-    const cv::Mat m(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
+    const cv::Mat m = asMat(im);  // a header-only wrap: no copy of the pixels
     const std::string name = rec::viewFile(view, frame), path = (dir_ / name).string();
     std::vector<std::uint8_t> png;
     // OpenCV's default PNG settings (zlib level 1, RLE strategy): the fastest and smallest of the

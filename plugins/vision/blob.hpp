@@ -5,6 +5,7 @@
 #include <functional>
 #include <optional>
 
+#include "image_mat.hpp"  // asMat: the functions here take an Image as a cv::Mat
 #include "rhecs/domain/types.hpp"
 #include "rhecs/engine/config.hpp"
 #include "rhecs/engine/contract.hpp"
@@ -57,11 +58,6 @@ struct Blob {
   double area_px = 0;
   cv::Rect box;
 };
-
-/// Wraps an rhecs::Image (grey) in a cv::Mat header, no copy.
-inline cv::Mat asMat(const Image& im) {
-  return cv::Mat(im.height, im.width, im.channels == 3 ? CV_8UC3 : CV_8UC1, const_cast<std::uint8_t*>(im.pixels.data()));
-}
 
 /// HSV ranges of a coloured marker (OpenCV's scales: hue 0–180, saturation and value 0–255).
 /// A hue range with min > max wraps through 180 → 0 (reds).

@@ -12,6 +12,7 @@
 #include <opencv2/videoio.hpp>
 #include <vector>
 
+#include "image_mat.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "scene.hpp"
 
@@ -30,7 +31,7 @@ cv::Mat view(std::uint64_t frame) {
   opt.noise_sigma = 2.0;
   Image im;
   renderer.render(rig.camera[0], finger, scene, opt, frame, im);
-  return cv::Mat(im.height, im.width, CV_8UC1, im.pixels.data()).clone();
+  return asMat(im).clone();
 }
 const std::vector<cv::Mat>& views() {
   static const std::vector<cv::Mat> v = [] {

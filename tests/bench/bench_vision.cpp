@@ -52,7 +52,7 @@ vision::BlobRules tipRules(const benchmark::State& state) {
 const char* centreLabel(const benchmark::State& state) { return state.range(0) == 0 ? "moments" : "rim_fit"; }
 
 void FullFrameDetection(benchmark::State& state) {
-  const cv::Mat grey = vision::asMat(scene().image);
+  const cv::Mat grey = asMat(scene().image);
   const vision::BlobRules rules = tipRules(state);
   for (auto _ : state) benchmark::DoNotOptimize(vision::findBlob(grey, cv::Rect(0, 0, grey.cols, grey.rows), rules));
   state.SetLabel(centreLabel(state));
@@ -61,7 +61,7 @@ BENCHMARK(FullFrameDetection)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void PlainOpenCvThresholdAndMoments(benchmark::State& state) {
   // The peer: cv::threshold + cv::moments on the 0/255 image (binaryImage = false, faster).
-  const cv::Mat grey = vision::asMat(scene().image);
+  const cv::Mat grey = asMat(scene().image);
   cv::Mat bin;
   for (auto _ : state) {
     cv::threshold(grey, bin, 240, 255, cv::THRESH_BINARY);
@@ -71,7 +71,7 @@ void PlainOpenCvThresholdAndMoments(benchmark::State& state) {
 BENCHMARK(PlainOpenCvThresholdAndMoments)->Unit(benchmark::kMicrosecond);
 
 void TrackingWindowDetection(benchmark::State& state) {
-  const cv::Mat grey = vision::asMat(scene().image);
+  const cv::Mat grey = asMat(scene().image);
   const Eigen::Vector2d at = scene().truth(scene().finger.forward(scene().state.joints_rad));
   const cv::Rect window(static_cast<int>(at.x()) - 24, static_cast<int>(at.y()) - 24, 49, 49);
   const vision::BlobRules rules = tipRules(state);
@@ -112,7 +112,7 @@ void TrackingAlongASequence(benchmark::State& state) {
   for (auto _ : state) {
     Eigen::Vector2d last = seq.truth[0];
     for (std::size_t f = 0; f < seq.frames.size(); ++f) {
-      const auto blob = vision::findBlob(vision::asMat(seq.frames[f]),
+      const auto blob = vision::findBlob(asMat(seq.frames[f]),
                                          cv::Rect(static_cast<int>(last.x()) - 24, static_cast<int>(last.y()) - 24, 49, 49), rules, last);
       if (!blob) state.SkipWithError("lost");
       last = blob->centre_px;
@@ -147,14 +147,14 @@ BENCHMARK(VispDot2AlongASequence)->Unit(benchmark::kMicrosecond);
 
 void RimFitAlone(benchmark::State& state) {
   // The rim fit's share of the tracking window: from the component's centroid and area.
-  const cv::Mat grey = vision::asMat(scene().image);
+  const cv::Mat grey = asMat(scene().image);
   const Eigen::Vector2d at = scene().truth(scene().finger.forward(scene().state.joints_rad)) + Eigen::Vector2d(0.3, -0.2);
   for (auto _ : state) benchmark::DoNotOptimize(vision::fitRim(grey, at, 6.5, Eigen::Vector3d(250, 0, 0)));
 }
 BENCHMARK(RimFitAlone)->Unit(benchmark::kMicrosecond);
 
 void CornerTracking(benchmark::State& state) {
-  const cv::Mat grey = vision::asMat(scene().image);
+  const cv::Mat grey = asMat(scene().image);
   const sim::FeaturePoints f = sim::featurePoints(scene().finger, scene().state);
   vision::Corner c;
   c.position_px = scene().truth(f.object_corner) + Eigen::Vector2d(0.7, -0.5);

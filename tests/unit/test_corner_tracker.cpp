@@ -78,7 +78,7 @@ PathResult trackAlongPath(int cam, int frames, double pan_amp_rad, double tilt_a
     last_truth = truth;
     ++r.frames;
     double contrast = 0;
-    const auto found = vision::trackCorner(vision::asMat(image), corner, search, &contrast);
+    const auto found = vision::trackCorner(asMat(image), corner, search, &contrast);
     if (!found) continue;  // lost: the next frame searches from the last good corner
     ++r.valid;
     corner = *found;
@@ -142,9 +142,9 @@ TEST_P(CornerPath, IsUnbiasedOnAFineRendering) {
   const Eigen::Vector2d truth = *camera.projectPoint(sim::featurePoints(finger, state).object_corner);
   const vision::Corner corner = roughStart(truth);
   double contrast = 0;
-  auto found = vision::trackCorner(vision::asMat(image), corner, vision::EdgeSearch{}, &contrast);
+  auto found = vision::trackCorner(asMat(image), corner, vision::EdgeSearch{}, &contrast);
   ASSERT_TRUE(found);
-  found = vision::trackCorner(vision::asMat(image), *found, vision::EdgeSearch{}, &contrast);  // tracking, levels learned
+  found = vision::trackCorner(asMat(image), *found, vision::EdgeSearch{}, &contrast);  // tracking, levels learned
   ASSERT_TRUE(found);
   std::printf("camera %d, 12x12 rays: error %.4f px\n", GetParam() + 1, (found->position_px - truth).norm());
   EXPECT_LT((found->position_px - truth).norm(), 0.02);
@@ -163,26 +163,26 @@ TEST(CornerTracker, ReportsACornerThatIsNotThereAsLost) {
   renderer.render(camera, finger, state, options, 0, image);
   const vision::Corner corner = roughStart(*camera.projectPoint(sim::featurePoints(finger, state).object_corner));
   double contrast = 0;
-  const auto locked = vision::trackCorner(vision::asMat(image), corner, search, &contrast);
+  const auto locked = vision::trackCorner(asMat(image), corner, search, &contrast);
   ASSERT_TRUE(locked);
   EXPECT_GT(contrast, search.min_contrast / 2);
 
   // The box moved 10 cm away: the windows see the bare table.
   state.object_centre_m += Eigen::Vector3d(0, 0.10, 0);
   renderer.render(camera, finger, state, options, 1, image);
-  EXPECT_FALSE(vision::trackCorner(vision::asMat(image), *locked, search, &contrast));
+  EXPECT_FALSE(vision::trackCorner(asMat(image), *locked, search, &contrast));
 
   // A flat image, and one where the windows would leave the image.
   const cv::Mat flat(480, 640, CV_8U, cv::Scalar(200));
   EXPECT_FALSE(vision::trackCorner(flat, *locked, search, &contrast));
   vision::Corner at_rim = *locked;
   at_rim.position_px = {2, 2};
-  EXPECT_FALSE(vision::trackCorner(vision::asMat(image), at_rim, search, &contrast));
+  EXPECT_FALSE(vision::trackCorner(asMat(image), at_rim, search, &contrast));
 
   // Back in place: found again from the last good corner.
   state.object_centre_m -= Eigen::Vector3d(0, 0.10, 0);
   renderer.render(camera, finger, state, options, 2, image);
-  const auto again = vision::trackCorner(vision::asMat(image), *locked, search, &contrast);
+  const auto again = vision::trackCorner(asMat(image), *locked, search, &contrast);
   ASSERT_TRUE(again);
   EXPECT_LT((again->position_px - locked->position_px).norm(), 0.3);
 }

@@ -113,7 +113,7 @@ TEST(FingertipCentre, NoiseFreeBiasIsUnderFiveHundredthsOfAPixelAnywhereInTheIma
         if (!truth || truth->x() < 40 || truth->y() < 40 || truth->x() > 600 || truth->y() > 440) continue;
         Image im;
         renderer.render(cam, finger, s, opt, 0, im);
-        const cv::Mat m = vision::asMat(im);
+        const cv::Mat m = asMat(im);
         const auto found = vision::findBlob(m, {0, 0, m.cols, m.rows}, rules);
         ASSERT_TRUE(found) << "pan " << pan << " tilt " << tilt;
         worst = std::max(worst, (found->centre_px - *truth).norm());
@@ -148,7 +148,7 @@ TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
   Image clean;
   renderer.render(cam, finger, s, opt, 0, clean);
   const auto rules = fingertipRules(vision::CentreMethod::RimFit);
-  const cv::Mat m0 = vision::asMat(clean);
+  const cv::Mat m0 = asMat(clean);
   const auto c0 = vision::findBlob(m0, {0, 0, m0.cols, m0.rows}, rules);
   ASSERT_TRUE(c0);
   const cv::Rect window(static_cast<int>(c0->centre_px.x()) - 24, static_cast<int>(c0->centre_px.y()) - 24, 49, 49);
@@ -176,7 +176,7 @@ TEST(FingertipCentre, NoiseStdMatchesFirstOrderPropagation) {
   for (int f = 0; f < frames; ++f) {
     Image noisy;
     renderer.render(cam, finger, s, opt, static_cast<std::uint64_t>(f), noisy);
-    const auto c = vision::findBlob(vision::asMat(noisy), window, rules);
+    const auto c = vision::findBlob(asMat(noisy), window, rules);
     ASSERT_TRUE(c) << "frame " << f;
     sum += c->centre_px, sum_sq += c->centre_px.cwiseProduct(c->centre_px);
   }

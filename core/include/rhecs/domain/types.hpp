@@ -12,8 +12,9 @@
 
 namespace rhecs {
 
-/// An 8-bit image, grey (1 channel) or BGR (3 channels), rows contiguous. Vision plugins wrap
-/// it in a cv::Mat header without copying; core itself does not depend on OpenCV.
+/// An 8-bit image, grey (1 channel) or BGR (3 channels), rows contiguous. Plugins wrap it in a
+/// cv::Mat header without copying, and back, with plugins/common/image_mat.hpp; core itself does
+/// not depend on OpenCV.
 struct Image {
   int width = 0, height = 0, channels = 1;
   std::vector<std::uint8_t> pixels;  ///< height * width * channels bytes, row-major
