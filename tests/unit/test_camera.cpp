@@ -1,8 +1,8 @@
 // The camera sources on data that ships in Debian (opencv-doc's vtest.avi, visp-images-data's
 // mire-2) or that the test makes (an image sequence with a gap, a lossless video written with
 // cv::VideoWriter, GStreamer's videotestsrc), against OpenCV reading the same data itself, or
-// against what was written; and the grabber's pairing, newest-first delivery and stall detection
-// on sources whose time stamps the test sets.
+// against what was written; the grabber's pairing, newest-first delivery and stall detection
+// on sources whose time stamps the test sets; and the Image ↔ cv::Mat conversion the sources use.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "grabber.hpp"
+#include "image_mat.hpp"
 #include "image_sequence.hpp"
 
 namespace fs = std::filesystem;
@@ -405,4 +406,64 @@ TEST(Grabber, SplitsASideBySideStreamIntoTwoViewsWithOneStamp) {
   EXPECT_EQ((*set)[0].stamp_s, (*set)[1].stamp_s);
   EXPECT_FALSE(g.next());
   fs::remove_all(d);
+}
+
+// The Image ↔ cv::Mat conversion (image_mat.hpp), which every OpenCV-using plugin goes through.
+
+namespace {
+
+/// A w×h image of c channels whose bytes all differ along a row, so a shifted copy shows.
+Image patterned(int w, int h, int c) {
+  Image im(w, h, c);
+  for (std::size_t k = 0; k < im.pixels.size(); ++k) im.pixels[k] = static_cast<std::uint8_t>((k * 7 + 3) % 251);
+  return im;
+}
+
+}  // namespace
+
+TEST(ImageMat, RoundTripsGreyAndBgr) {
+  for (int c : {1, 3}) {
+    const Image im = patterned(17, 5, c);
+    const cv::Mat m = asMat(im);
+    EXPECT_EQ(m.type(), c == 3 ? CV_8UC3 : CV_8UC1);
+    const Image back = toImage(m, 2.5);
+    EXPECT_EQ(back.width, 17);
+    EXPECT_EQ(back.height, 5);
+    EXPECT_EQ(back.channels, c);
+    EXPECT_EQ(back.pixels, im.pixels);
+    EXPECT_EQ(back.stamp_s, 2.5);
+  }
+}
+
+TEST(ImageMat, CopiesANonContinuousRoiRowByRow) {
+  for (int c : {1, 3}) {
+    const Image im = patterned(40, 30, c);
+    const cv::Mat roi = asMat(im)(cv::Rect(3, 4, 11, 9));
+    ASSERT_FALSE(roi.isContinuous());
+    const Image out = toImage(roi, 0);
+    const cv::Mat expected = roi.clone();
+    EXPECT_TRUE(samePixels(out, expected));
+    EXPECT_EQ(out.pixels, std::vector<std::uint8_t>(expected.data, expected.data + expected.total() * expected.elemSize()));
+  }
+}
+
+TEST(ImageMat, TheViewsAliasThePixels) {
+  Image im = patterned(8, 6, 3);
+  const cv::Mat view = asMat(im);
+  EXPECT_EQ(view.data, im.pixels.data());
+  im.at(2, 1, 1) = 0xAB;  // seen through the view: no copy
+  EXPECT_EQ(view.at<cv::Vec3b>(1, 2)[1], 0xAB);
+  asMutableMat(im).at<cv::Vec3b>(5, 7)[2] = 0xCD;
+  EXPECT_EQ(im.at(7, 5, 2), 0xCD);
+}
+
+TEST(ImageMat, RefusesWhatAnImageCannotHoldNamingTheType) {
+  for (const cv::Mat& m : {cv::Mat(2, 2, CV_8UC4), cv::Mat(2, 2, CV_16UC1), cv::Mat(2, 2, CV_32FC3)}) {
+    try {
+      toImage(m, 0);
+      ADD_FAILURE() << "no exception for " << cv::typeToString(m.type());
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(cv::typeToString(m.type())), std::string::npos) << e.what();
+    }
+  }
 }
