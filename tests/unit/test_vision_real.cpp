@@ -76,31 +76,47 @@ double median(std::vector<double> v) {
 }  // namespace
 
 #ifdef RHECS_HAVE_VISP
-TEST(RealSequence, FiveDotsOfMire2FollowVpDot2WithoutASwapOrALoss) {
-  // Goal (issue 13): no swap or loss over the whole sequence, and a median distance to vpDot2
-  // ≤ 0.15 px per dot. A swap moves a track by ≥ 16 px (the nearest other blob): every frame
-  // within 1 px of vpDot2's centre rules it out.
-  const std::vector<cv::Mat> frames = mire2();
-  ASSERT_EQ(frames.size(), 501u) << "visp-images-data's mire-2 not found in " << kMire2;
+/// Every dot of `frames` tracked from its click as vpDot2 tracks it (initTracking at the same
+/// click, grey-level precision 0.8): no loss, every frame within 1 px of vpDot2's centre (a swap
+/// moves a track by ≥ 16 px, the nearest other blob), and the median distance ≤ 0.15 px per dot.
+void expectTracksOfVpDot2(const std::vector<cv::Mat>& frames, const char* what) {
   std::vector<const std::uint8_t*> bytes;
   for (const cv::Mat& f : frames) bytes.push_back(f.data);
   const VispDot2Sequence dot2(bytes, frames[0].cols, frames[0].rows);
   const auto tracks = trackAll(frames);
   for (std::size_t d = 0; d < kInitialPx.size(); ++d) {
-    // vpDot2 as a person runs it: initTracking at the same click, grey-level precision 0.8.
     const auto truth = dot2.track(kInitialPx[d].x(), kInitialPx[d].y(), 0.8);
     std::vector<double> error;
     double worst = 0;
     for (std::size_t k = 0; k < frames.size(); ++k) {
-      ASSERT_TRUE(tracks[d][k].allFinite()) << "dot " << d << " lost in frame " << k + 1;
+      ASSERT_TRUE(tracks[d][k].allFinite()) << what << ": dot " << d << " lost in frame " << k + 1;
       const double e = (tracks[d][k] - Eigen::Vector2d(truth[k][0], truth[k][1])).norm();
-      ASSERT_LT(e, 1.0) << "dot " << d << " frame " << k + 1;
+      ASSERT_LT(e, 1.0) << what << ": dot " << d << " frame " << k + 1;
       error.push_back(e), worst = std::max(worst, e);
     }
     const double m = median(error);
-    if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("dot %zu: median %.3f px, worst %.3f px from vpDot2\n", d, m, worst);
-    EXPECT_LE(m, 0.15) << "dot " << d;
+    if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("%s, dot %zu: median %.3f px, worst %.3f px from vpDot2\n", what, d, m, worst);
+    EXPECT_LE(m, 0.15) << what << ": dot " << d;
   }
+}
+
+TEST(RealSequence, FiveDotsOfMire2FollowVpDot2WithoutASwapOrALoss) {
+  // Goal (issue 13): no swap or loss over the whole sequence, and a median distance to vpDot2
+  // ≤ 0.15 px per dot.
+  const std::vector<cv::Mat> frames = mire2();
+  ASSERT_EQ(frames.size(), 501u) << "visp-images-data's mire-2 not found in " << kMire2;
+  expectTracksOfVpDot2(frames, "mire-2");
+}
+
+TEST(RealSequence, DarkDotsOnABrightTargetFollowVpDot2Too) {
+  // visp-images-data has no sequence of dark blobs; mire-2's own pixels inverted (255 − g) are
+  // one, with the same noise, blur and uneven light: the tracker must find the dots darker than
+  // their surround (its window learned below the surround) as vpDot2 does on the same frames.
+  std::vector<cv::Mat> frames = mire2();
+  ASSERT_EQ(frames.size(), 501u) << "visp-images-data's mire-2 not found in " << kMire2;
+  frames.resize(200);
+  for (cv::Mat& f : frames) f = 255 - f;
+  expectTracksOfVpDot2(frames, "mire-2 inverted");
 }
 #endif
 
