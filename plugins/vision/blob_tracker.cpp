@@ -109,6 +109,27 @@ std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Re
   return out;
 }
 
+/// The pixel noise σ of `roi` from horizontal neighbours' differences, as describe() measures a
+/// ring's: a scene of flat surfaces has few edges, which the median ignores. Every second row:
+/// as good an estimate, at half the cost of a whole image.
+double noiseOf(const cv::Mat& grey, const cv::Rect& roi) {
+  thread_local std::vector<std::uint8_t> steps;
+  steps.clear();
+  for (int y = roi.y; y < roi.y + roi.height; y += 2) {
+    const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
+    for (int x = roi.x; x + 1 < roi.x + roi.width; ++x)
+      steps.push_back(static_cast<std::uint8_t>(std::abs(row[x + 1] - row[x])));
+  }
+  return 1.4826 * medianOf(steps) / std::numbers::sqrt2;
+}
+
+/// The box-mean radius that keeps 3 σ of noise within `margin` grey levels (a (2r + 1)² mean
+/// divides σ by 2r + 1), at most `max_radius_px`; 0 where the raw pixels keep it already.
+int smoothingFor(double noise, double margin, int max_radius_px) {
+  const double width = margin > 0 ? 3 * noise / margin : 1e9;
+  return width <= 1 ? 0 : std::min(max_radius_px, static_cast<int>(std::ceil((width - 1) / 2)));
+}
+
 std::string fmt(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.3g", v);
@@ -128,14 +149,8 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Point at(static_cast<int>(std::lround(initial_px.x())), static_cast<int>(std::lround(initial_px.y())));
   if (!frame.contains(at)) return {false, {}, "initial_px lies outside the image", false};
-  cv::Mat patch = grey(around(initial_px, 1, grey)).clone();
-  std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
-  const double seed_level = medianOf(v);
   // A local window's two modes: the blob and its surround, once the window is larger than the
   // blob (a large, unevenly lit blob fills a small window: it is grown until the blob fits).
-  // Where the window holds three surfaces (the ball, the table, the dark finger), the split of
-  // the first two from the third leaves the blob joined to the table: it is split again, Otsu
-  // over the levels on the blob's side of the first split only.
   std::string why = "no blob at initial_px (" + fmt(initial_px.x()) + ", " + fmt(initial_px.y()) + ")";
   for (double half = rules_.window_px;; half *= 2) {
     const cv::Rect roi = around(initial_px, half, grey);
@@ -143,40 +158,90 @@ TrackResult BlobTracker::start(const cv::Mat& grey, const Eigen::Vector2d& initi
     cv::minMaxLoc(grey(roi), &darkest, &brightest);
     if (brightest - darkest < rules_.shape.min_contrast && roi == frame)
       return {false, {}, "no blob at initial_px: the image around it is flat", false};
-    int lo = 0, hi = 255;
-    for (int split = 0; split < 3 && hi - lo > rules_.shape.min_contrast; ++split) {
-      cv::Mat levels, ignored, labels;
-      cv::Mat(grey(roi).clone().reshape(1, 1)).copyTo(levels);
-      std::vector<std::uint8_t> in;
-      for (int k = 0; k < levels.cols; ++k)
-        if (const std::uint8_t g = levels.at<std::uint8_t>(0, k); g >= lo && g <= hi) in.push_back(g);
-      if (in.size() < 2) break;
-      const int t = static_cast<int>(cv::threshold(cv::Mat(1, static_cast<int>(in.size()), CV_8U, in.data()), ignored, 0, 255,
-                                                   cv::THRESH_BINARY | cv::THRESH_OTSU));
-      bright_ = seed_level > t;
-      if (bright_) lo = t + 1;
-      else hi = t;
-      auto comps = components(grey, roi, lo, hi, 0, rules_.open_radius_px, labels);
-      const Candidate* seed = nullptr;  // the component under the 3×3 pixels around initial_px
-      for (int dy = -1; dy <= 1 && !seed; ++dy)
-        for (int dx = -1; dx <= 1 && !seed; ++dx) {
-          const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
-          if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
-            seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
-        }
-      if (!seed) break;
-      Candidate c = *seed;
-      describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
-      if (const std::string fails = failure(c, false); !fails.empty()) {
-        why = "no blob at initial_px: " + fails;
-        continue;  // joined to its surround (or cut by the window): split again
-      }
-      learn(c);
-      last_area_px_ = c.area_px;
-      return begin(grey, c.centroid_px, std::sqrt(c.area_px / std::numbers::pi));
+    std::string fails;
+    if (const auto c = splitAt(grey, roi, at, fails)) {
+      learn(*c);
+      last_area_px_ = c->area_px;
+      return begin(grey, c->centroid_px, std::sqrt(c->area_px / std::numbers::pi));
     }
+    if (!fails.empty()) why = "no blob at initial_px: " + fails;
     if (roi == frame) return {false, {}, why, false};
   }
+}
+
+/// Where the window holds three surfaces (the ball, the table, the dark finger), the split of the
+/// first two from the third leaves the blob joined to the table: it is split again, Otsu over the
+/// levels on the blob's side of the first split only. The blob's side: that of the median of the
+/// 3×3 pixels around `at`.
+std::optional<BlobTracker::Candidate> BlobTracker::splitAt(const cv::Mat& grey, const cv::Rect& roi, const cv::Point& at,
+                                                           std::string& why) {
+  cv::Mat patch = grey(around(Eigen::Vector2d(at.x, at.y), 1, grey)).clone();
+  std::vector<std::uint8_t> v(patch.begin<std::uint8_t>(), patch.end<std::uint8_t>());
+  const double seed_level = medianOf(v);
+  int lo = 0, hi = 255;
+  for (int split = 0; split < 3 && hi - lo > rules_.shape.min_contrast; ++split) {
+    cv::Mat levels, ignored, labels;
+    cv::Mat(grey(roi).clone().reshape(1, 1)).copyTo(levels);
+    std::vector<std::uint8_t> in;
+    for (int k = 0; k < levels.cols; ++k)
+      if (const std::uint8_t g = levels.at<std::uint8_t>(0, k); g >= lo && g <= hi) in.push_back(g);
+    if (in.size() < 2) break;
+    const int t = static_cast<int>(cv::threshold(cv::Mat(1, static_cast<int>(in.size()), CV_8U, in.data()), ignored, 0, 255,
+                                                 cv::THRESH_BINARY | cv::THRESH_OTSU));
+    bright_ = seed_level > t;
+    if (bright_) lo = t + 1;
+    else hi = t;
+    auto comps = components(grey, roi, lo, hi, 0, rules_.open_radius_px, labels);
+    const Candidate* seed = nullptr;  // the component under the 3×3 pixels around `at`
+    for (int dy = -1; dy <= 1 && !seed; ++dy)
+      for (int dx = -1; dx <= 1 && !seed; ++dx) {
+        const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
+        if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
+          seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
+      }
+    if (!seed) break;
+    Candidate c = *seed;
+    describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
+    why = failure(c, false);
+    if (why.empty()) return c;
+    // Joined to its surround (or cut by the window): split again.
+  }
+  return std::nullopt;
+}
+
+TrackResult BlobTracker::startSearch(const cv::Mat& grey, const cv::Rect& roi_in, int intensity_min, int intensity_max) {
+  last_.reset(), previous_.reset(), lost_frames_ = 0, last_area_px_ = 0, seed_levels_.reset();
+  cv::Rect roi = roi_in & cv::Rect(0, 0, grey.cols, grey.rows);
+  if (!rules_.bounds_px.empty()) roi &= rules_.bounds_px;
+  if (roi.empty()) return {false, {}, "the search window lies outside region_px", false};
+  // Where the marker lies, roughly: its levels on a box mean, as smoothed as keeps 3 σ of the
+  // image's noise within half the window (a marker mid-window stays in it; the table's noise,
+  // a quarter of whose raw pixels fall in 215–240 at σ = 24, mostly leaves it).
+  const int smooth =
+      smoothingFor(noiseOf(grey, roi), (intensity_max - intensity_min) / 2.0, rules_.smooth_radius_px);
+  cv::Mat labels;
+  const std::vector<Candidate> found = components(grey, roi, intensity_min, intensity_max, smooth, rules_.open_radius_px, labels);
+  std::optional<Candidate> best;
+  std::string why = "no component of grey levels " + std::to_string(intensity_min) + "–" + std::to_string(intensity_max) +
+                    " passes the shape test with its level in that window";
+  for (const Candidate& k : found) {
+    if (k.area_px < std::min(3, rules_.shape.min_area_px)) continue;  // a noise speck says nothing
+    // The box mean shrinks a marker to its core: the blob itself is split from its surround
+    // around it, as at initial_px, and must pass the shape test with its own level in the window.
+    const double half = 2 * std::sqrt(k.area_px / std::numbers::pi) + rules_.window_px;
+    const cv::Point at(static_cast<int>(std::lround(k.centroid_px.x())), static_cast<int>(std::lround(k.centroid_px.y())));
+    std::string fails;
+    cv::Rect local = around(k.centroid_px, half, grey);
+    if (!rules_.bounds_px.empty()) local &= rules_.bounds_px;
+    const auto c = splitAt(grey, local, at, fails);
+    if (!c || c->level < intensity_min || c->level > intensity_max) continue;
+    if (!best || betterPick(rules_.pick, c->area_px, c->centroid_px, best->area_px, best->centroid_px)) best = c;
+  }
+  if (!best) return {false, {}, why, false};
+  bright_ = best->level > best->surround;
+  learn(*best);
+  last_area_px_ = best->area_px;
+  return begin(grey, best->centroid_px, std::sqrt(best->area_px / std::numbers::pi));
 }
 
 TrackResult BlobTracker::start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max) {
@@ -234,9 +299,7 @@ void BlobTracker::learn(const Candidate& c) {
   // Smoothed as far as it takes to keep the threshold 3 σ from both levels (a (2r + 1)² mean
   // divides σ by 2r + 1), up to smooth_radius_px; not at all where the noise is that far already,
   // so that the raw rim stays sharp for the centre's first guess.
-  const double margin = std::min(std::abs(t - surround), std::abs(level_ - t));
-  const double width = margin > 0 ? 3 * c.noise / margin : 1e9;
-  smooth_px_ = width <= 1 ? 0 : std::min(rules_.smooth_radius_px, static_cast<int>(std::ceil((width - 1) / 2)));
+  smooth_px_ = smoothingFor(c.noise, std::min(std::abs(t - surround), std::abs(level_ - t)), rules_.smooth_radius_px);
   if (rules_.level != Level::Learned) return;
   bright_ = level_ > surround;
   // As wide again beyond the blob's own level, as vpDot2's window around its mean.

@@ -51,6 +51,8 @@ struct BlobTrackerRules {
   /// surround): segmentation on a (2r + 1)² box mean of the image, r as small as keeps 3 σ / (2r + 1)
   /// and at most this (the centre still reads the raw pixels). 0: the raw pixels always.
   int smooth_radius_px = 2;
+  /// startSearch: which of the blobs that pass the shape test is the feature.
+  Pick pick = Pick::Largest;
 };
 
 struct TrackResult {
@@ -72,6 +74,12 @@ class BlobTracker {
   /// Starts from a blob already found with the intensity window [intensity_min, intensity_max]
   /// (e.g. by findBlob's pick rule on the first frame): its window then learned as above.
   TrackResult start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max);
+  /// Starts without a seed, where a seed's start fails (high noise: the window's largest component
+  /// is a patch of table noise): of the components of [intensity_min, intensity_max] within `roi`,
+  /// segmented on a box mean as far as the image's noise σ needs, each one's blob split from its
+  /// surround as at initial_px; those that pass the shape test with their own level in the window,
+  /// the pick rule chooses among. Its window then learned as above.
+  TrackResult startSearch(const cv::Mat& grey, const cv::Rect& roi, int intensity_min, int intensity_max);
   /// The blob in the next frame. Before a start: not found.
   TrackResult track(const cv::Mat& grey);
 
@@ -85,6 +93,7 @@ class BlobTracker {
 
  private:
   TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
+  std::optional<Candidate> splitAt(const cv::Mat& grey, const cv::Rect& roi, const cv::Point& at, std::string& why);
   TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area);
   std::string failure(const Candidate& c, bool check_area) const;
   void learn(const Candidate& c);

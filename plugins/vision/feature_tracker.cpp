@@ -58,6 +58,14 @@ void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find
     } else {
       r.lost_reason = "no component in the detector's window";
     }
+    if (!r.found && !initial_[i]) {
+      // The pick failed the shape test (at high noise it is a patch of table noise, a quarter
+      // of whose pixels fall in the object marker's window at σ = 24): every candidate tried.
+      const auto [lo, hi] = window_of_find_();
+      const TrackResult s = blob_[i]->startSearch(view, searched(i, view), lo, hi);
+      if (s.found) r = s;
+      else if (s.lost_reason != r.lost_reason) r.lost_reason += "; " + s.lost_reason;
+    }
     if (r.found) {
       const auto [lo, hi] = blob_[i]->window();
       char at[48];

@@ -24,6 +24,7 @@ inline BlobTrackerRules blobTrackerRules(const Config& c) {
   r.shape.min_contrast = c.param<double>("min_contrast");
   r.window_px = c.param<int>("window_px");
   r.centre = comp.centre;
+  r.pick = comp.pick;
   r.open_radius_px = comp.open_radius_px;
   return r;
 }

@@ -1,6 +1,7 @@
 // The vision model against analytic truth (synthetic discs) and the renderer's ground truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -309,4 +310,47 @@ TEST(BlobTracker, ReportsWhyItLostTheBlob) {
   const vision::TrackResult none = u.start(cv::Mat(96, 128, CV_8U, cv::Scalar(40)), {60, 48});
   EXPECT_FALSE(none.found);
   EXPECT_NE(none.lost_reason.find("no blob at initial_px"), std::string::npos) << none.lost_reason;
+}
+
+TEST(BlobTracker, FirstDetectionAtHighNoiseFindsTheMarkerNotTableNoise) {
+  // The pick-and-place scene at pixel noise σ = 24, drawn: a 640×480 table at 200, the box's dark
+  // face (40, 48×48 px) and on it the marker, a disc of radius 4.5 px at 230. A quarter of the
+  // table's raw pixels fall in the marker's hand-set window 215–240, and its largest component
+  // there is table noise, which is what the stage's first detection used to start from. The
+  // start without a seed finds the marker (to 1 px, the truth the disc drawn; moments on σ = 24
+  // pixels) and learns its window from it.
+  const Eigen::Vector2d marker(286.3, 256.6);
+  cv::Mat im(480, 640, CV_8U, cv::Scalar(200));
+  im(cv::Rect(262, 232, 48, 48)).setTo(40);
+  const cv::Mat disc = discs({{Eigen::Vector2d(64.3, 48.6), 4.5, 230}}, 40);
+  disc(cv::Rect(48, 32, 32, 32)).copyTo(im(cv::Rect(270, 240, 32, 32)));
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0, 24);
+  for (auto it = im.begin<std::uint8_t>(); it != im.end<std::uint8_t>(); ++it)
+    *it = static_cast<std::uint8_t>(std::clamp(std::lround(*it + noise(rng)), 0L, 255L));
+
+  vision::BlobRules window;
+  window.intensity_min = 215, window.intensity_max = 240;
+  window.component.min_area_px = 20;
+  window.component.centre = vision::CentreMethod::Moments;
+  const cv::Rect all(0, 0, im.cols, im.rows);
+  const auto picked = vision::findBlob(im, all, window);
+  ASSERT_TRUE(picked);
+  EXPECT_GT((picked->centre_px - marker).norm(), 20) << "the scene no longer shows the failure";
+
+  vision::BlobTrackerRules rules;
+  rules.shape.min_area_px = 20;
+  rules.centre = vision::CentreMethod::Moments;
+  vision::BlobTracker from_pick{rules};
+  const vision::TrackResult old = from_pick.start(im, *picked, 215, 240);
+  EXPECT_TRUE(!old.found || (old.blob.centre_px - marker).norm() > 20);
+
+  vision::BlobTracker t{rules};
+  const vision::TrackResult r = t.startSearch(im, all, 215, 240);
+  ASSERT_TRUE(r.found) << r.lost_reason;
+  EXPECT_LT((r.blob.centre_px - marker).norm(), 1.0) << r.blob.centre_px.transpose();
+  EXPECT_LT(t.window().first, 160);  // learned midway between the face (40) and the marker (230)
+  const vision::TrackResult next = t.track(im);
+  ASSERT_TRUE(next.found) << next.lost_reason;
+  EXPECT_LT((next.blob.centre_px - marker).norm(), 1.0);
 }
