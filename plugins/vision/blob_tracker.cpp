@@ -287,8 +287,15 @@ TrackResult BlobTracker::track(const cv::Mat& grey) {
 
 void BlobTracker::learn(const Candidate& c) {
   level_ = seed_levels_ && previous_ ? (2 * level_ + c.level) / 3 : c.level, surround_ = c.surround;
-  if (!seed_levels_) seed_levels_ = {c.level, c.surround};
-  else if (std::abs(level_ - learned_at_) < 3) return;  // hold the window through jitter: it moved the centre's first guess
+  if (!seed_levels_) {
+    seed_levels_ = {c.level, c.surround};
+    // A hand-set window holds the blob while its pixels' noise stays 3 σ inside the window's edge
+    // on the surround's side; beyond that (the ball of 250 against 241–255 at σ = 24, its noisy
+    // pixels clipped at 255) its component comes out ragged, fails the fill test in a quarter of
+    // the frames, and the window is learned instead.
+    const double edge = c.level > c.surround ? c.level - rules_.intensity_min : rules_.intensity_max - c.level;
+    learned_window_ = rules_.level == Level::Learned || (rules_.level == Level::Window && 3 * c.noise > edge);
+  } else if (std::abs(level_ - learned_at_) < 3) return;  // hold the window through jitter: it moved the centre's first guess
   learned_at_ = level_;
   // Illumination scales the blob's and its surround's levels alike: the surround is the seed's,
   // scaled as the blob's own level has, not what happens to lie around it now (the box's marker
@@ -300,7 +307,7 @@ void BlobTracker::learn(const Candidate& c) {
   // divides σ by 2r + 1), up to smooth_radius_px; not at all where the noise is that far already,
   // so that the raw rim stays sharp for the centre's first guess.
   smooth_px_ = smoothingFor(c.noise, std::min(std::abs(t - surround), std::abs(level_ - t)), rules_.smooth_radius_px);
-  if (rules_.level != Level::Learned) return;
+  if (!learned_window_) return;
   bright_ = level_ > surround;
   // As wide again beyond the blob's own level, as vpDot2's window around its mean.
   const double beyond = 2 * level_ - t;

@@ -15,7 +15,8 @@ namespace rhecs::vision {
 
 /// Where the intensity window comes from.
 enum class Level {
-  Window,   ///< the hand-set intensity window (BlobRules' intensity_min … intensity_max)
+  Window,   ///< the hand-set intensity window (BlobRules' intensity_min … intensity_max); learned
+            ///< where at the start 3 σ of the noise reaches past its edge from the blob's level
   Otsu,     ///< Otsu's threshold of the search window, each frame (the two modes of its histogram)
   Learned,  ///< from the blob's own grey levels and its surround's, re-learned on each detection
 };
@@ -103,6 +104,7 @@ class BlobTracker {
   int low_ = 0, high_ = 255;
   bool bright_ = true;                 // the blob is brighter than its surround
   int smooth_px_ = 0;                  // segment a (2r + 1)² mean of the image (the pixels are noisy)
+  bool learned_window_ = false;        // Level::Learned, or a hand-set window the noise overflows
   double level_ = 0, surround_ = 0;    // their medians at the last detection
   std::optional<std::pair<double, double>> seed_levels_;  // the blob's and surround's at the start
   double learned_at_ = 0;              // the blob's level when the window was last learned

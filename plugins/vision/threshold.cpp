@@ -21,7 +21,8 @@ class Threshold : public Stage {
         .lessOrEqual("intensity_min", "intensity_max")
         .param("level", std::string("learned"),
                "learned: from the blob's own grey levels and its surround's, at threshold_fraction between them, "
-               "re-learned on every detection (illumination drift); window: intensity_min … intensity_max throughout; "
+               "re-learned on every detection (illumination drift); window: intensity_min … intensity_max throughout (learned where at the start 3 σ of the pixel noise "
+               "reaches past the window's edge from the blob's level: a ragged component otherwise); "
                "otsu: Otsu's threshold of the search window each frame")
         .choices({"learned", "window", "otsu"})
         .param("threshold_fraction", 0.5, "level: learned — where the threshold lies from the surround's median (0) to "

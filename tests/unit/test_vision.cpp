@@ -354,3 +354,34 @@ TEST(BlobTracker, FirstDetectionAtHighNoiseFindsTheMarkerNotTableNoise) {
   ASSERT_TRUE(next.found) << next.lost_reason;
   EXPECT_LT((next.blob.centre_px - marker).norm(), 1.0);
 }
+
+TEST(BlobTracker, AHandSetWindowTheNoiseOverflowsIsLearnedInstead) {
+  // The fingertip's ball (250, radius 5 px) on the table (200) in its hand-set window 241–255: at
+  // σ = 2 the window is kept; at σ = 24 the noisy pixels, clipped at 255, average ~243 and the
+  // window's component is ragged, so the window is learned from the ball and its surround, and
+  // the ball is found in every one of 30 frames of fresh noise, to 1 px (the drawn disc).
+  const Eigen::Vector2d ball(60.4, 47.7);
+  const cv::Mat clean = discs({{ball, 5.0, 250}}, 200);
+  vision::BlobTrackerRules rules;
+  rules.level = vision::Level::Window;
+  rules.intensity_min = 241, rules.intensity_max = 255;
+  rules.shape.min_area_px = 20;
+  std::mt19937 rng(11);
+  for (const double sigma : {2.0, 24.0}) {
+    std::normal_distribution<double> noise(0, sigma);
+    auto noisy = [&] {
+      cv::Mat im = clean.clone();
+      for (auto it = im.begin<std::uint8_t>(); it != im.end<std::uint8_t>(); ++it)
+        *it = static_cast<std::uint8_t>(std::clamp(std::lround(*it + noise(rng)), 0L, 255L));
+      return im;
+    };
+    vision::BlobTracker t{rules};
+    for (int k = 0; k < 30; ++k) {
+      const vision::TrackResult r = k == 0 ? t.start(noisy(), {60, 48}) : t.track(noisy());
+      ASSERT_TRUE(r.found) << "σ " << sigma << ", frame " << k << ": " << r.lost_reason;
+      EXPECT_LT((r.blob.centre_px - ball).norm(), 1.0) << "σ " << sigma << ", frame " << k;
+    }
+    if (sigma < 10) EXPECT_EQ(t.window().first, 241);
+    else EXPECT_LT(t.window().first, 241);
+  }
+}
