@@ -15,7 +15,8 @@ namespace rhecs::vision {
 
 /// Where the intensity window comes from.
 enum class Level {
-  Window,   ///< the hand-set intensity window (BlobRules' intensity_min … intensity_max)
+  Window,   ///< the hand-set intensity window (BlobRules' intensity_min … intensity_max); learned
+            ///< where at the start 3 σ of the noise reaches past its edge from the blob's level
   Otsu,     ///< Otsu's threshold of the search window, each frame (the two modes of its histogram)
   Learned,  ///< from the blob's own grey levels and its surround's, re-learned on each detection
 };
@@ -51,6 +52,8 @@ struct BlobTrackerRules {
   /// surround): segmentation on a (2r + 1)² box mean of the image, r as small as keeps 3 σ / (2r + 1)
   /// and at most this (the centre still reads the raw pixels). 0: the raw pixels always.
   int smooth_radius_px = 2;
+  /// startSearch: which of the blobs that pass the shape test is the feature.
+  Pick pick = Pick::Largest;
 };
 
 struct TrackResult {
@@ -72,6 +75,12 @@ class BlobTracker {
   /// Starts from a blob already found with the intensity window [intensity_min, intensity_max]
   /// (e.g. by findBlob's pick rule on the first frame): its window then learned as above.
   TrackResult start(const cv::Mat& grey, const Blob& seed, int intensity_min, int intensity_max);
+  /// Starts without a seed, where a seed's start fails (high noise: the window's largest component
+  /// is a patch of table noise): of the components of [intensity_min, intensity_max] within `roi`,
+  /// segmented on a box mean as far as the image's noise σ needs, each one's blob split from its
+  /// surround as at initial_px; those that pass the shape test with their own level in the window,
+  /// the pick rule chooses among. Its window then learned as above.
+  TrackResult startSearch(const cv::Mat& grey, const cv::Rect& roi, int intensity_min, int intensity_max);
   /// The blob in the next frame. Before a start: not found.
   TrackResult track(const cv::Mat& grey);
 
@@ -85,6 +94,7 @@ class BlobTracker {
 
  private:
   TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
+  std::optional<Candidate> splitAt(const cv::Mat& grey, const cv::Rect& roi, const cv::Point& at, std::string& why);
   TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area);
   std::string failure(const Candidate& c, bool check_area) const;
   void learn(const Candidate& c);
@@ -94,6 +104,7 @@ class BlobTracker {
   int low_ = 0, high_ = 255;
   bool bright_ = true;                 // the blob is brighter than its surround
   int smooth_px_ = 0;                  // segment a (2r + 1)² mean of the image (the pixels are noisy)
+  bool learned_window_ = false;        // Level::Learned, or a hand-set window the noise overflows
   double level_ = 0, surround_ = 0;    // their medians at the last detection
   std::optional<std::pair<double, double>> seed_levels_;  // the blob's and surround's at the start
   double learned_at_ = 0;              // the blob's level when the window was last learned

@@ -298,12 +298,15 @@ TEST(PickPlaceOverSeeds, TenMilliradiansOfBacklashNoLongerKeepTheServoFromArrivi
 
 TEST(PickPlaceOverSeeds, TwentyMilliradiansOfBacklashNoLongerKeepTheServoFromArriving) { expectPickAndPlaceWithBacklash(0.02); }
 
-TEST(PickPlaceOverSeeds, SucceedsOnTenSeedsAtPixelNoiseSixteen) {
-  // Camera noise σ = 16 grey levels (the default is 2): the detectors learn their windows,
-  // segment a box mean of the image and follow their blobs by shape. Before issue 13 the
-  // fingertip was lost in the approach (55 px image error). Measured over seeds 1-10: grasp
-  // median 0.22 mm (worst 0.65), box on the pad within 2.6 mm (pipelines/batch/noise.yaml).
-  const auto runs = runSeeds({"stages.cameras.params.noise_sigma=16"}, 10);
+namespace {
+/// Camera noise σ grey levels (the default is 2): the detectors learn their windows, segment a
+/// box mean of the image, start by shape and follow their blobs. Before issue 13 the fingertip was
+/// lost in the approach at σ = 16 (55 px image error), and at σ = 24 the box marker's first
+/// detection took a patch of table noise. Measured over seeds 1-10: grasp median 0.20 mm (worst
+/// 0.49) at σ = 16, 0.23 mm (worst 0.57) at σ = 24; box on the pad within 2.9 and 3.6 mm
+/// (pipelines/batch/noise.yaml).
+void expectPickAndPlaceAtNoise(double sigma) {
+  const auto runs = runSeeds({"stages.cameras.params.noise_sigma=" + std::to_string(sigma)}, 10);
   std::vector<double> grasp_mm;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const auto& m = runs[i];
@@ -317,6 +320,11 @@ TEST(PickPlaceOverSeeds, SucceedsOnTenSeedsAtPixelNoiseSixteen) {
   }
   EXPECT_LT(median(grasp_mm), 0.5);  // the 0.5 mm goal of the first test, on the median
 }
+}  // namespace
+
+TEST(PickPlaceOverSeeds, SucceedsOnTenSeedsAtPixelNoiseSixteen) { expectPickAndPlaceAtNoise(16); }
+
+TEST(PickPlaceOverSeeds, SucceedsOnTenSeedsAtPixelNoiseTwentyFour) { expectPickAndPlaceAtNoise(24); }
 
 TEST(PickPlace, APhaseThatTimesOutSaysWhetherTheTipWasStuckOrHunting) {
   // The message carries the servo's figures of its error over the last 120 frames (2 s); the
