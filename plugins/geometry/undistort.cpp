@@ -1,5 +1,6 @@
-// geometry.undistort: distorted pixels → undistorted sensor coordinates, Tsai's model
-// (paper eqs. 5–7), through the rig the pipeline believes.
+// geometry.undistort: distorted pixels → undistorted sensor coordinates through the rig the
+// pipeline believes, by whichever lens model its file holds: Tsai's (paper eqs. 5–7, closed form)
+// or OpenCV's (k1 k2 p1 p2 k3, inverted by Newton's method).
 #include "rhecs/domain/beliefs.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
@@ -9,7 +10,8 @@ namespace rhecs::geometry {
 class Undistort : public Stage {
  public:
   static StageContract contract() {
-    return StageContract("geometry.undistort", "Pixels → undistorted sensor coordinates (Tsai radial model, eqs. 5–7).")
+    return StageContract("geometry.undistort", "Pixels → undistorted sensor coordinates by the believed rig's lens model: Tsai's radial q (eqs. 5–7) or "
+                         "OpenCV's k1 k2 p1 p2 k3, as its calibration file holds.")
         .input<PixelFeatures>("features", "detected features, distorted pixels")
         .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig (its intrinsics are used)")
@@ -23,11 +25,21 @@ class Undistort : public Stage {
     out.points = in.points;
     for (StereoPoint& p : out.points)
       for (int i = 0; i < 2; ++i)
-        if (p.valid[i]) p.at[i] = undistortSensor(rig_.camera[i].pixelToSensor(p.at[i]), rig_.camera[i].intrinsics().kappa_per_m2);
+        if (p.valid[i]) undistortOne(f, p, i);
     f.out("features", std::move(out));
   }
 
  private:
+  void undistortOne(const Frame& f, StereoPoint& p, int i) const {
+    const auto u = rig_.camera[i].undistortPixel(p.at[i]);
+    if (!u) {  // an OpenCV lens beyond the image its file was checked over: no undistorted point
+      f.log().warn(p.name + " in camera " + std::to_string(i + 1) + " lies where the rig's lens model does not invert; dropped");
+      p.valid[i] = false;
+      return;
+    }
+    p.at[i] = *u;
+  }
+
   StereoRig rig_;
 };
 

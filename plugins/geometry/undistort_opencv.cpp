@@ -1,5 +1,6 @@
 // geometry.undistort_opencv: the OpenCV lens model (k1 k2 p1 p2 k3 on normalised coordinates)
-// through cv::undistortPoints, as an alternative to Tsai's model.
+// through cv::undistortPoints: the rig file's own coefficients where it holds that model, else
+// the series of its Tsai q (an approximation), or coefficients given explicitly.
 #include <opencv2/calib3d.hpp>
 
 #include "rhecs/domain/beliefs.hpp"
@@ -17,19 +18,25 @@ class UndistortOpenCv : public Stage {
         .input<PixelFeatures>("features", "detected features, distorted pixels")
         .output<SensorFeatures>("features", "the same features, undistorted sensor coordinates (m)").namesFrom()
         .resource("rig", "stereo_rig", "the believed rig (its intrinsics give the camera matrices)")
-        .param("coefficients", std::string("tsai_series"),
-               "tsai_series: k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶ from the rig's q; explicit: dist1, dist2")
-        .choices({"tsai_series", "explicit"})
+        .param("coefficients", std::string("rig"),
+               "rig: the rig file's own (lens: opencv), else the tsai_series of its q; tsai_series: k1 = −q f², "
+               "k2 = 3 q² f⁴, k3 = −12 q³ f⁶ from the rig's q; explicit: dist1, dist2")
+        .choices({"rig", "tsai_series", "explicit"})
         .param("dist1", std::vector<double>{0, 0, 0, 0, 0}, "camera 1: k1 k2 p1 p2 k3").size(5)
         .param("dist2", std::vector<double>{0, 0, 0, 0, 0}, "camera 2: k1 k2 p1 p2 k3").size(5)
         .stateless();
   }
   explicit UndistortOpenCv(const Config& c) : rig_(c.resource<StereoRigBelief>("rig")->believedRig()) {
-    const bool series = c.param<std::string>("coefficients") == "tsai_series";
+    const std::string from = c.param<std::string>("coefficients");
     for (int i = 0; i < 2; ++i) {
       const TsaiIntrinsics& k = rig_.camera[i].intrinsics();
       K_[i] = cv::Matx33d(k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1);
-      if (series) {
+      if (from == "rig" && k.lens == LensModel::OpenCv) {
+        dist_[i] = {k.opencv.k1, k.opencv.k2, k.opencv.p1, k.opencv.p2, k.opencv.k3};
+      } else if (from != "explicit") {
+        if (k.lens == LensModel::OpenCv)
+          throw ConfigError("coefficients: tsai_series: camera " + std::to_string(i + 1) +
+                            " of the rig holds OpenCV's lens model, not a Tsai q to take the series of (coefficients: rig)");
         const double q = k.kappa_per_m2, f2 = k.focal_m * k.focal_m;
         dist_[i] = {-q * f2, 3 * q * q * f2 * f2, 0, 0, -12 * q * q * q * f2 * f2 * f2};
       } else {

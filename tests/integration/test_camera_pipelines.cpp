@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "rhecs/domain/stereo_rig.hpp"
 #include "pipeline_helpers.hpp"
 #include "probe.hpp"
 
@@ -180,6 +181,59 @@ TEST(StereoTrack, TriangulatesTwoRecordedCamerasThroughTheCalibrationFileToTheSi
     EXPECT_LT(std::sqrt(sum2 / static_cast<double>(e.size())), 0.5) << feature;
     EXPECT_LT(*std::max_element(e.begin(), e.end()), 2.0) << feature;
   }
+  fs::remove_all(d);
+}
+
+namespace {
+/// stereo_track over the recording in `d`/rec through `rig_file`, undistorted by `undistort`
+/// (a stage type): the triangulated points by (frame, feature).
+std::map<std::pair<int, std::string>, Eigen::Vector3d> stereoTrackPoints(const fs::path& d, const std::string& rig_file,
+                                                                          const std::string& undistort) {
+  const RunResult r = test::runPipelineFile(
+      "stereo_track.yaml", {"stages.cameras.params.left=\"" + (d / "rec/left/%06d.png").string() + "\"",
+                            "stages.cameras.params.right=\"" + (d / "rec/right/%06d.png").string() + "\"",
+                            "stages.log.params.csv=" + (d / "features.csv").string(), "resources.rig.params.file=" + rig_file,
+                            "stages.undistort.type=" + undistort});
+  EXPECT_EQ(r.status, RunStatus::Completed) << r.error;
+  std::map<std::pair<int, std::string>, Eigen::Vector3d> points;
+  for (const auto& row : readCsv(d / "features.csv"))
+    if (row[14] == "1") points[{std::stoi(row[0]), row[2]}] = {std::stod(row[11]), std::stod(row[12]), std::stod(row[13])};
+  return points;
+}
+}  // namespace
+
+TEST(StereoTrack, ARigFileWithOpenCvsLensModelGivesTheSamePointsAsTsais) {
+  // The simulated rig's lens is Tsai's q = 1200; described instead by OpenCV's model with the
+  // series of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶: within 1e-4 px of Tsai's over the
+  // image), the same detections triangulate to the same points within what 1e-4 px moves a point
+  // at 1 m (< 1 µm), through geometry.undistort (Newton) and through geometry.undistort_opencv
+  // (cv::undistortPoints on the file's coefficients) alike.
+  const fs::path d = freshDir("stereo_track_lens");
+  const RunResult rec = test::runPipelineFile("sim_view.yaml", {"stages.record.params.directory=" + (d / "rec").string()});
+  ASSERT_EQ(rec.status, RunStatus::Completed) << rec.error;
+  StereoRig series = DefaultRig::rig();
+  for (int i = 0; i < 2; ++i) {
+    TsaiIntrinsics k = series.camera[i].intrinsics();
+    const double q = k.kappa_per_m2, f2 = k.focal_m * k.focal_m;
+    k.lens = LensModel::OpenCv, k.kappa_per_m2 = 0;
+    k.opencv = {-q * f2, 3 * q * q * f2 * f2, 0, 0, -12 * q * q * q * f2 * f2 * f2};
+    series.camera[i] = CameraModel(k, series.camera[i].pose());
+  }
+  saveStereoRig(series, (d / "opencv_rig.yaml").string());
+  const auto tsai = stereoTrackPoints(d, RHECS_SOURCE_DIR "/pipelines/calibration/default_rig.yaml", "geometry.undistort");
+  const auto newton = stereoTrackPoints(d, (d / "opencv_rig.yaml").string(), "geometry.undistort");
+  const auto opencv = stereoTrackPoints(d, (d / "opencv_rig.yaml").string(), "geometry.undistort_opencv");
+  ASSERT_GE(tsai.size(), 60u);
+  ASSERT_EQ(newton.size(), tsai.size());
+  ASSERT_EQ(opencv.size(), tsai.size());
+  double worst_newton_m = 0, worst_opencv_m = 0;
+  for (const auto& [key, p] : tsai) {
+    worst_newton_m = std::max(worst_newton_m, (newton.at(key) - p).norm());
+    worst_opencv_m = std::max(worst_opencv_m, (opencv.at(key) - p).norm());
+  }
+  EXPECT_LT(worst_newton_m, 1e-6);
+  EXPECT_LT(worst_opencv_m, 1e-6);
+  EXPECT_GT(worst_newton_m, 0.0);  // the models do differ: the file's lens was honoured
   fs::remove_all(d);
 }
 

@@ -8,6 +8,7 @@
 #include "numeric.hpp"
 #include "rhecs/domain/camera_model.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
+#include "rhecs/domain/triangulation.hpp"
 
 using namespace rhecs;
 
@@ -204,4 +205,98 @@ TEST(DefaultRig, GeometryIsThePapers) {
   ASSERT_TRUE(g && g2);
   EXPECT_GT((*g2)[0], (*g)[0]);
   EXPECT_GT((*g2)[2], (*g)[2]);
+}
+
+namespace {
+/// The camera with OpenCV's lens: coefficients of the order a calibrateCamera gives a real
+/// webcam (opencv-doc's left01..14: k1 ≈ −0.28, k2 ≈ 0.07), tangential terms not zero.
+CameraModel openCvCamera() {
+  TsaiIntrinsics k = defaultCamera().intrinsics();
+  k.lens = LensModel::OpenCv;
+  k.kappa_per_m2 = 0;
+  k.opencv = {-0.28, 0.07, 0.0012, -0.0008, 0.01};
+  return CameraModel(k, defaultCamera().pose());
+}
+}  // namespace
+
+TEST(CameraModel, AnOpenCvLensProjectsAsCvProjectPoints) {
+  const CameraModel cam = openCvCamera();
+  const TsaiIntrinsics& k = cam.intrinsics();
+  cv::Matx33d K(k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1);
+  const std::vector<double> dist = {k.opencv.k1, k.opencv.k2, k.opencv.p1, k.opencv.p2, k.opencv.k3};
+  const auto [rvec, tvec] = openCvPose(cam);
+  std::vector<cv::Point3d> world;
+  for (int i = 0; i < 500; ++i) {
+    const Eigen::Vector3d p = pointInView(cam);
+    world.emplace_back(p.x(), p.y(), p.z());
+  }
+  std::vector<cv::Point2d> theirs;
+  cv::projectPoints(world, rvec, tvec, K, dist, theirs);
+  for (std::size_t i = 0; i < world.size(); ++i) {
+    const Eigen::Vector2d ours = *cam.projectPoint({world[i].x, world[i].y, world[i].z});
+    EXPECT_NEAR(ours.x(), theirs[i].x, 1e-9);
+    EXPECT_NEAR(ours.y(), theirs[i].y, 1e-9);
+  }
+}
+
+TEST(CameraModel, AnOpenCvLensUndistortsAsCvUndistortPointsAndRoundTrips) {
+  const CameraModel cam = openCvCamera();
+  const TsaiIntrinsics& k = cam.intrinsics();
+  cv::Matx33d K(k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1);
+  const std::vector<double> dist = {k.opencv.k1, k.opencv.k2, k.opencv.p1, k.opencv.p2, k.opencv.k3};
+  std::vector<cv::Point2d> pixels, normalised;
+  for (double v = 0; v <= 480; v += 8)
+    for (double u = 0; u <= 640; u += 8) pixels.emplace_back(u, v);
+  // OpenCV's iteration run to convergence (its default stops after 5 steps).
+  cv::undistortPoints(pixels, normalised, K, dist, cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 1000, 1e-15));
+  double worst_px = 0;
+  for (std::size_t i = 0; i < pixels.size(); ++i) {
+    const Eigen::Vector2d px(pixels[i].x, pixels[i].y);
+    const auto xu = cam.undistortPixel(px);
+    ASSERT_TRUE(xu.has_value()) << px.transpose();
+    EXPECT_LT((*xu / k.focal_m - Eigen::Vector2d(normalised[i].x, normalised[i].y)).norm(), 1e-9) << px.transpose();
+    worst_px = std::max(worst_px, (cam.sensorToPixel(*cam.distort(*xu)) - px).norm());
+  }
+  EXPECT_LT(worst_px, 1e-9);
+}
+
+TEST(CameraModel, AnOpenCvLensImageJacobianMatchesCentralDifferences) {
+  const CameraModel cam = openCvCamera();
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d p = pointInView(cam);
+    const auto numeric = test::centralDifferences<2>([&](const Eigen::Vector3d& x) { return *cam.projectPoint(x); }, p);
+    EXPECT_LT((cam.imageJacobian(p) - numeric).norm() / numeric.norm(), 1e-6);
+  }
+}
+
+TEST(CameraModel, TheSameSceneThroughEitherLensModelGivesTheSamePoints) {
+  // The true rig is Tsai's (q = 1200); the same rig described by OpenCV's model with the series
+  // of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶; its truncation < 1e-4 px at the corners).
+  // Triangulated through either description, the points are the same to what that difference
+  // makes at 1 m: 1e-4 px ≈ 0.1 µm laterally, 0.3 µm in depth.
+  const StereoRig tsai = DefaultRig::rig();
+  StereoRig series = tsai;
+  for (int i = 0; i < 2; ++i) {
+    TsaiIntrinsics k = tsai.camera[i].intrinsics();
+    const double q = k.kappa_per_m2, f2 = k.focal_m * k.focal_m;
+    k.lens = LensModel::OpenCv;
+    k.kappa_per_m2 = 0;
+    k.opencv = {-q * f2, 3 * q * q * f2 * f2, 0, 0, -12 * q * q * q * f2 * f2 * f2};
+    series.camera[i] = CameraModel(k, tsai.camera[i].pose());
+  }
+  double worst_tsai_m = 0, worst_series_m = 0;
+  for (int n = 0; n < 500; ++n) {
+    const Eigen::Vector3d p = DefaultRig::workspaceCentre() + Eigen::Vector3d(uniform(-0.1, 0.1), uniform(-0.1, 0.1), uniform(-0.05, 0.1));
+    const auto seen = tsai.observe(p);
+    ASSERT_TRUE(seen.has_value());
+    auto through = [&](const StereoRig& rig) {
+      return *triangulateMidpoint(rig.camera[0].backProject(seen->head<2>()), rig.camera[1].backProject(seen->tail<2>())).point_m;
+    };
+    worst_tsai_m = std::max(worst_tsai_m, (through(tsai) - p).norm());
+    worst_series_m = std::max(worst_series_m, (through(series) - p).norm());
+  }
+  EXPECT_LT(worst_tsai_m, 1e-9);
+  EXPECT_LT(worst_series_m, 1e-6);
+  EXPECT_GT(worst_series_m, worst_tsai_m);  // the series is an approximation, and shows
 }

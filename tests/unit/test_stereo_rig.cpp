@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <sstream>
+
 #include <filesystem>
 #include <random>
 
@@ -73,4 +75,62 @@ TEST(StereoRig, BadCalibrationFilesNameFileLineAndKey) {
   std::string missing = good;
   missing.erase(missing.find("    kappa_per_m2"), missing.find("\n", missing.find("    kappa_per_m2")) - missing.find("    kappa_per_m2") + 1);
   expectError(missing, "cameras[0].kappa_per_m2: missing");
+}
+
+namespace {
+StereoRig withOpenCvLens(OpenCvDistortion d) {
+  StereoRig rig = DefaultRig::rig();
+  for (int i = 0; i < 2; ++i) {
+    TsaiIntrinsics k = rig.camera[i].intrinsics();
+    k.lens = LensModel::OpenCv, k.kappa_per_m2 = 0, k.opencv = d;
+    rig.camera[i] = CameraModel(k, rig.camera[i].pose());
+  }
+  return rig;
+}
+}  // namespace
+
+TEST(StereoRig, AnOpenCvLensRoundTripsThroughTheFile) {
+  const StereoRig rig = withOpenCvLens({-0.28, 0.07, 0.0012, -0.0008, 0.01});
+  const StereoRig back = stereoRigFromYaml(stereoRigToYaml(rig), "rig.yaml");
+  for (int i = 0; i < 2; ++i) {
+    const TsaiIntrinsics& k = back.camera[i].intrinsics();
+    ASSERT_EQ(k.lens, LensModel::OpenCv);
+    EXPECT_DOUBLE_EQ(k.opencv.k1, -0.28);
+    EXPECT_DOUBLE_EQ(k.opencv.p2, -0.0008);
+    EXPECT_DOUBLE_EQ(k.opencv.k3, 0.01);
+    const Eigen::Vector3d p = DefaultRig::workspaceCentre() + Eigen::Vector3d(0.03, 0.04, -0.02);
+    EXPECT_LT((*back.camera[i].projectPoint(p) - *rig.camera[i].projectPoint(p)).norm(), 1e-9);
+  }
+  // Four coefficients (OpenCV's shortest vector) are k1 k2 p1 p2, k3 = 0.
+  std::string four;
+  std::istringstream lines(stereoRigToYaml(rig));
+  for (std::string line; std::getline(lines, line);) {
+    const auto at = line.find(", 0.01]");
+    four.append(at == std::string::npos ? line : line.substr(0, at)).append(at == std::string::npos ? "\n" : "]\n");
+  }
+  EXPECT_EQ(stereoRigFromYaml(four, "rig.yaml").camera[1].intrinsics().opencv.k3, 0.0);
+}
+
+TEST(StereoRig, ALensModelIsOneOrTheOtherAndMustInvertWithinTheImage) {
+  auto expectError = [](const std::string& text, const std::string& fragment) {
+    try {
+      stereoRigFromYaml(text, "rig.yaml");
+      ADD_FAILURE() << "no error for: " << fragment;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  const std::string opencv = stereoRigToYaml(withOpenCvLens({-0.28, 0.07, 0, 0, 0}));
+  std::string bad = opencv;
+  bad.replace(bad.find("lens: opencv"), 12, "lens: fisheye");
+  expectError(bad, "rig.yaml:8:11: cameras[0].lens: 'fisheye' is not a lens model: tsai or opencv");
+  bad = opencv;
+  bad.insert(bad.find("    lens: opencv"), "    kappa_per_m2: 1200\n");
+  expectError(bad, "cameras[0].kappa_per_m2: is Tsai's; a 'lens: opencv' camera has distortion only");
+  std::string tsai = stereoRigToYaml(DefaultRig::rig());
+  tsai.insert(tsai.find("    lens: tsai"), "    distortion: [0, 0, 0, 0]\n");
+  expectError(tsai, "cameras[0].distortion: is OpenCV's; a 'lens: tsai' camera has kappa_per_m2 only");
+  // k1 = −1.5: r_d = r (1 − 1.5 r²) peaks at r = 0.47, inside the image's corners (r ≈ 0.37 along
+  // x at the border is fine, the corners at 0.375 ... the fold is where dr_d/dr = 0 is passed).
+  expectError(stereoRigToYaml(withOpenCvLens({-6.0, 0, 0, 0, 0})), "the lens polynomial folds over within the image");
 }

@@ -67,6 +67,49 @@ std::optional<Eigen::Vector2d> distortSensor(const Eigen::Vector2d& u, double q)
   return u * (r / ru);
 }
 
+Eigen::Vector2d distortNormalised(const Eigen::Vector2d& x, const OpenCvDistortion& d) {
+  const double r2 = x.squaredNorm(), radial = 1 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3)), xy = x.x() * x.y();
+  return {x.x() * radial + 2 * d.p1 * xy + d.p2 * (r2 + 2 * x.x() * x.x()),
+          x.y() * radial + d.p1 * (r2 + 2 * x.y() * x.y()) + 2 * d.p2 * xy};
+}
+
+Eigen::Matrix2d distortNormalisedJacobian(const Eigen::Vector2d& x, const OpenCvDistortion& d) {
+  const double r2 = x.squaredNorm(), radial = 1 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
+  const double dradial_dr2 = d.k1 + r2 * (2 * d.k2 + 3 * r2 * d.k3);  // ∂radial/∂(r²); ∂(r²)/∂x = 2x
+  Eigen::Matrix2d J = radial * Eigen::Matrix2d::Identity() + 2 * dradial_dr2 * x * x.transpose();
+  J(0, 0) += 2 * d.p1 * x.y() + 6 * d.p2 * x.x(), J(0, 1) += 2 * d.p1 * x.x() + 2 * d.p2 * x.y();
+  J(1, 0) += 2 * d.p1 * x.x() + 2 * d.p2 * x.y(), J(1, 1) += 6 * d.p1 * x.y() + 2 * d.p2 * x.x();
+  return J;
+}
+
+std::optional<Eigen::Vector2d> undistortNormalised(const Eigen::Vector2d& distorted, const OpenCvDistortion& d) {
+  // Newton on D(x) = x_d: quadratic from the first step for any lens that does not fold over
+  // within the image (cv::undistortPoints' fixed-point iteration is linear, and stops after a
+  // count; this converges to rounding).
+  Eigen::Vector2d x = distorted;
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector2d residual = distortNormalised(x, d) - distorted;
+    if (residual.norm() <= 1e-15 * (1 + distorted.norm())) return x;
+    const Eigen::Matrix2d J = distortNormalisedJacobian(x, d);
+    if (std::abs(J.determinant()) < 1e-12) return std::nullopt;
+    x -= J.inverse() * residual;
+    if (!x.allFinite()) return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+std::optional<Eigen::Vector2d> CameraModel::distort(const Eigen::Vector2d& u) const {
+  if (k_.lens == LensModel::Tsai) return distortSensor(u, k_.kappa_per_m2);
+  return k_.focal_m * distortNormalised(u / k_.focal_m, k_.opencv);
+}
+
+std::optional<Eigen::Vector2d> CameraModel::undistort(const Eigen::Vector2d& d) const {
+  if (k_.lens == LensModel::Tsai) return undistortSensor(d, k_.kappa_per_m2);
+  const auto x = undistortNormalised(d / k_.focal_m, k_.opencv);
+  if (!x) return std::nullopt;
+  return k_.focal_m * *x;
+}
+
 Eigen::Vector2d CameraModel::sensorToPixel(const Eigen::Vector2d& d) const {
   return {k_.scale_x * d.x() / k_.pitch_x_m + k_.centre_x_px, d.y() / k_.pitch_y_m + k_.centre_y_px};
 }
@@ -84,7 +127,7 @@ std::optional<Eigen::Vector2d> CameraModel::projectUndistorted(const Eigen::Vect
 std::optional<Eigen::Vector2d> CameraModel::projectPoint(const Eigen::Vector3d& world) const {
   auto u = projectUndistorted(world);
   if (!u) return std::nullopt;
-  auto d = distortSensor(*u, k_.kappa_per_m2);
+  auto d = distort(*u);
   if (!d) return std::nullopt;
   return sensorToPixel(*d);
 }
@@ -95,7 +138,10 @@ Ray CameraModel::rayThroughSensor(const Eigen::Vector2d& u) const {
 }
 
 Ray CameraModel::backProject(const Eigen::Vector2d& pixel) const {
-  return rayThroughSensor(undistortSensor(pixelToSensor(pixel), k_.kappa_per_m2));
+  // Inside the image the lens model inverts (loadStereoRig checks an OpenCV model over its
+  // image); beyond, where Newton may fail, the ray through the distorted point.
+  const Eigen::Vector2d d = pixelToSensor(pixel);
+  return rayThroughSensor(undistort(d).value_or(d));
 }
 
 Eigen::Matrix<double, 2, 3> CameraModel::imageJacobian(const Eigen::Vector3d& world) const {
@@ -104,12 +150,17 @@ Eigen::Matrix<double, 2, 3> CameraModel::imageJacobian(const Eigen::Vector3d& wo
   Eigen::Matrix<double, 2, 3> d_project;  // ∂(Xu, Yu)/∂x_c
   d_project << f * iz, 0, -f * c.x() * iz * iz, 0, f * iz, -f * c.y() * iz * iz;
   const Eigen::Vector2d xu(f * c.x() * iz, f * c.y() * iz);
-  const Eigen::Vector2d xd = distortSensor(xu, k_.kappa_per_m2).value_or(xu);
-  // ∂Xu/∂Xd of eqs. 5–6, inverted: the distortion is the inverse map.
-  const double q = k_.kappa_per_m2;
-  const Eigen::Matrix2d d_undistort = (1 + q * xd.squaredNorm()) * Eigen::Matrix2d::Identity() + 2 * q * xd * xd.transpose();
+  Eigen::Matrix2d d_distort;  // ∂Xd/∂Xu
+  if (k_.lens == LensModel::OpenCv) {
+    d_distort = distortNormalisedJacobian(xu / f, k_.opencv);  // Xd = f D(Xu / f)
+  } else {
+    const Eigen::Vector2d xd = distortSensor(xu, k_.kappa_per_m2).value_or(xu);
+    // ∂Xu/∂Xd of eqs. 5–6, inverted: the distortion is the inverse map.
+    const double q = k_.kappa_per_m2;
+    d_distort = ((1 + q * xd.squaredNorm()) * Eigen::Matrix2d::Identity() + 2 * q * xd * xd.transpose()).inverse();
+  }
   const Eigen::DiagonalMatrix<double, 2> d_pixel(k_.scale_x / k_.pitch_x_m, 1.0 / k_.pitch_y_m);
-  return d_pixel * d_undistort.inverse() * d_project * pose_.R.transpose();
+  return d_pixel * d_distort * d_project * pose_.R.transpose();
 }
 
 Eigen::Matrix3d cameraAxesInHead() {

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "rhecs/engine/output_file.hpp"
 #include "rhecs/text_file.hpp"
 #include "yaml_errors.hpp"
 
@@ -46,6 +47,46 @@ struct Reader {
   }
 };
 
+/// The lens: `lens: tsai` (the default, for files older than the key) with `kappa_per_m2`, or
+/// `lens: opencv` with `distortion: [k1, k2, p1, p2, k3]`; one or the other, never both.
+void readLens(const Reader& r, const YAML::Node& c, const std::string& path, TsaiIntrinsics& k) {
+  if (c["lens"] && !c["lens"].IsScalar()) r.fail(c["lens"], path + "lens", "expected tsai or opencv");
+  const std::string lens = c["lens"] ? c["lens"].Scalar() : std::string("tsai");
+  if (lens == "tsai") {
+    if (c["distortion"]) r.fail(c["distortion"], path + "distortion", "is OpenCV's; a 'lens: tsai' camera has kappa_per_m2 only");
+    k.lens = LensModel::Tsai;
+    k.kappa_per_m2 = r.number(c, "kappa_per_m2", path);
+  } else if (lens == "opencv") {
+    if (c["kappa_per_m2"]) r.fail(c["kappa_per_m2"], path + "kappa_per_m2", "is Tsai's; a 'lens: opencv' camera has distortion only");
+    const YAML::Node d = r.child(c, "distortion", path);
+    if (!d.IsSequence() || (d.size() != 4 && d.size() != 5))
+      r.fail(d, path + "distortion", "expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
+    double v[5] = {0, 0, 0, 0, 0};
+    for (std::size_t j = 0; j < d.size(); ++j) v[j] = detail::readNumber(r.file, d[j], path + "distortion");
+    k.lens = LensModel::OpenCv;
+    k.opencv = {v[0], v[1], v[2], v[3], v[4]};
+  } else {
+    r.fail(c["lens"], path + "lens", "'" + lens + "' is not a lens model: tsai or opencv");
+  }
+}
+
+/// Where an OpenCV lens folds over within the image, undistortion has no unique answer there:
+/// a calibration extrapolated past its views. Checked along the border (the polynomial's worst).
+void checkInvertible(const Reader& r, const YAML::Node& c, const std::string& path, const CameraModel& cam) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  if (k.lens != LensModel::OpenCv) return;
+  for (int i = 0; i <= 64; ++i)
+    for (const Eigen::Vector2d& px : {Eigen::Vector2d(k.width_px * i / 64.0, 0), Eigen::Vector2d(k.width_px * i / 64.0, k.height_px),
+                                     Eigen::Vector2d(0, k.height_px * i / 64.0), Eigen::Vector2d(k.width_px, k.height_px * i / 64.0)}) {
+      const auto u = cam.undistortPixel(px);
+      const auto back = u ? cam.distort(*u) : std::nullopt;
+      if (!back || (cam.sensorToPixel(*back) - px).norm() > 1e-6)
+        r.fail(c["distortion"], path + "distortion",
+               "does not invert at pixel (" + std::to_string(px.x()) + ", " + std::to_string(px.y()) +
+                   "): the lens polynomial folds over within the image");
+    }
+}
+
 }  // namespace
 
 StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_name) {
@@ -67,7 +108,7 @@ StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_
     k.pitch_y_m = pitch.y();
     k.centre_x_px = centre.x();
     k.centre_y_px = centre.y();
-    k.kappa_per_m2 = r.number(c, "kappa_per_m2", path);
+    readLens(r, c, path, k);
     k.width_px = static_cast<int>(size.x());
     k.height_px = static_cast<int>(size.y());
     if (k.focal_m <= 0) r.fail(c["focal_m"], path + "focal_m", "must be > 0");
@@ -78,6 +119,7 @@ StereoRig stereoRigFromYaml(const std::string& text, const std::string& display_
     pose.R = paperRotation(angles.x(), angles.y(), angles.z());
     pose.T = r.vec<3>(c, "translation_m", path);
     rig.camera[i] = CameraModel(k, pose);
+    checkInvertible(r, c, path, rig.camera[i]);
   }
   return rig;
 }
@@ -88,10 +130,24 @@ StereoRig loadStereoRig(const std::string& path) {
   return stereoRigFromYaml(file.text, path);
 }
 
+namespace {
+std::string lensYaml(const TsaiIntrinsics& k) {
+  std::ostringstream o;
+  o << std::setprecision(17);
+  if (k.lens == LensModel::Tsai) {
+    o << "    lens: tsai\n    kappa_per_m2: " << k.kappa_per_m2 << "\n";
+  } else {
+    const OpenCvDistortion& d = k.opencv;
+    o << "    lens: opencv\n    distortion: [" << d.k1 << ", " << d.k2 << ", " << d.p1 << ", " << d.p2 << ", " << d.k3 << "]\n";
+  }
+  return o.str();
+}
+}  // namespace
+
 std::string stereoRigToYaml(const StereoRig& rig) {
   std::ostringstream o;
   o << std::setprecision(17);
-  o << "# rhecs stereo rig calibration (Tsai model; see core/include/rhecs/domain/stereo_rig.hpp)\ncameras:\n";
+  o << "# rhecs stereo rig calibration (see core/include/rhecs/domain/stereo_rig.hpp)\ncameras:\n";
   const char* names[2] = {"left", "right"};
   for (int i = 0; i < 2; ++i) {
     const TsaiIntrinsics& k = rig.camera[i].intrinsics();
@@ -102,7 +158,7 @@ std::string stereoRigToYaml(const StereoRig& rig) {
       << "    scale_x: " << k.scale_x << "\n"
       << "    pitch_m: [" << k.pitch_x_m << ", " << k.pitch_y_m << "]\n"
       << "    centre_px: [" << k.centre_x_px << ", " << k.centre_y_px << "]\n"
-      << "    kappa_per_m2: " << k.kappa_per_m2 << "\n"
+      << lensYaml(k)
       << "    size_px: [" << k.width_px << ", " << k.height_px << "]\n"
       << "    rotation_xyz_rad: [" << a.x() << ", " << a.y() << ", " << a.z() << "]\n"
       << "    translation_m: [" << p.T.x() << ", " << p.T.y() << ", " << p.T.z() << "]\n";
@@ -111,9 +167,8 @@ std::string stereoRigToYaml(const StereoRig& rig) {
 }
 
 void saveStereoRig(const StereoRig& rig, const std::string& path) {
-  std::ofstream out(path);
-  out << stereoRigToYaml(rig);
-  if (!out) throw std::runtime_error(path + ": cannot write the calibration file");
+  // Whole or not at all: a calibration file half written by a stop would be read as another rig.
+  writeFileAtomically(path, stereoRigToYaml(rig));
 }
 
 }  // namespace rhecs

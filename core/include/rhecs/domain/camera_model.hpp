@@ -8,13 +8,30 @@
 //  * camera frame: z along the optical axis (forward), x right in the image, y down.
 //  * sensor plane: undistorted Xu = f xc/zc, Yu = f yc/zc (metres); Tsai radial distortion
 //    Xu = Xd (1 + q ρ²), ρ² = Xd² + Yd² (eqs. 5–7); pixels u = sx Xd/dx + cx, v = Yd/dy + cy.
+//  * or, instead of Tsai's q, OpenCV's lens model (k1 k2 p1 p2 k3) on normalised coordinates
+//    x = Xu / f: Xd = f · D(Xu / f) (cv::projectPoints' distortion), the same pixel mapping.
+//    A camera follows one model or the other, never a mix.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <optional>
 
 namespace rhecs {
 
-/// Tsai's intrinsic parameters. Defaults: 640×480, 8 mm lens on a 1/3" CCD (domain/README.md §2.6).
+/// Which lens distortion a camera follows.
+enum class LensModel {
+  Tsai,    ///< one radial term q on the sensor plane (paper eqs. 5–7)
+  OpenCv,  ///< OpenCV's k1 k2 p1 p2 k3 on normalised coordinates (calibrateCamera's default model)
+};
+
+/// OpenCV's distortion coefficients, in OpenCV's order; for x = (x, y) normalised, r² = x² + y²:
+/// x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2 x²), y_d likewise with p1 ↔ p2.
+struct OpenCvDistortion {
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
+};
+
+/// The camera's intrinsic parameters: Tsai's (focal length, scale factor, pitch, centre) and its
+/// lens, Tsai's q or OpenCV's coefficients. Defaults: 640×480, 8 mm lens on a 1/3" CCD
+/// (domain/README.md §2.6).
 struct TsaiIntrinsics {
   double focal_m = 0.008;           ///< f, effective focal length
   double scale_x = 1.0;             ///< sx, horizontal scale factor
@@ -22,7 +39,9 @@ struct TsaiIntrinsics {
   double pitch_y_m = 7.5e-6;        ///< dy
   double centre_x_px = 320.0;       ///< cx, image centre
   double centre_y_px = 240.0;       ///< cy
-  double kappa_per_m2 = 0.0;        ///< q, radial distortion coefficient (1/m² of sensor)
+  double kappa_per_m2 = 0.0;        ///< q, radial distortion coefficient (1/m² of sensor); LensModel::Tsai
+  LensModel lens = LensModel::Tsai;
+  OpenCvDistortion opencv;          ///< LensModel::OpenCv
   int width_px = 640;
   int height_px = 480;
 
@@ -56,6 +75,14 @@ Eigen::Vector2d undistortSensor(const Eigen::Vector2d& distorted_m, double kappa
 /// cubic q r³ + r − ru = 0). nullopt where no distorted point maps there (q < 0, far out).
 std::optional<Eigen::Vector2d> distortSensor(const Eigen::Vector2d& undistorted_m, double kappa_per_m2);
 
+/// OpenCV's distortion of a normalised point (x = Xu / f), as cv::projectPoints applies it.
+Eigen::Vector2d distortNormalised(const Eigen::Vector2d& x, const OpenCvDistortion& d);
+/// ∂ distortNormalised / ∂x, analytic.
+Eigen::Matrix2d distortNormalisedJacobian(const Eigen::Vector2d& x, const OpenCvDistortion& d);
+/// Its inverse by Newton's method from x = x_d; nullopt where it does not converge (beyond where
+/// the polynomial folds over: a calibration holds only over the image it was made from).
+std::optional<Eigen::Vector2d> undistortNormalised(const Eigen::Vector2d& distorted, const OpenCvDistortion& d);
+
 struct Ray {
   Eigen::Vector3d origin;     ///< the optical centre, world
   Eigen::Vector3d direction;  ///< unit, world
@@ -73,6 +100,14 @@ class CameraModel {
   Eigen::Vector3d toCamera(const Eigen::Vector3d& world) const { return pose_.R.transpose() * world + pose_.T; }
   Eigen::Vector2d sensorToPixel(const Eigen::Vector2d& distorted_m) const;
   Eigen::Vector2d pixelToSensor(const Eigen::Vector2d& pixel) const;
+  /// Undistorted → distorted sensor point (metres) by the camera's lens model; nullopt where the
+  /// model has no inverse there.
+  std::optional<Eigen::Vector2d> distort(const Eigen::Vector2d& undistorted_m) const;
+  /// Distorted → undistorted sensor point (metres). Tsai: closed form (eqs. 5–6). OpenCV: Newton;
+  /// nullopt where it fails, which loading a calibration file rules out inside the image.
+  std::optional<Eigen::Vector2d> undistort(const Eigen::Vector2d& distorted_m) const;
+  /// A distorted pixel's undistorted sensor point (what geometry.undistort emits).
+  std::optional<Eigen::Vector2d> undistortPixel(const Eigen::Vector2d& pixel) const { return undistort(pixelToSensor(pixel)); }
 
   /// World point → distorted pixel. nullopt behind the camera (zc ≤ 0) or where distortion has no inverse.
   std::optional<Eigen::Vector2d> projectPoint(const Eigen::Vector3d& world) const;

@@ -24,13 +24,16 @@ struct StereoRig {
 ///       scale_x: 1.0             # sx
 ///       pitch_m: [7.5e-6, 7.5e-6]  # dx, dy
 ///       centre_px: [320, 240]    # cx, cy
-///       kappa_per_m2: 1200       # q, Tsai radial coefficient
+///       lens: tsai               # or opencv (default tsai)
+///       kappa_per_m2: 1200       # q, Tsai radial coefficient (lens: tsai)
+///       distortion: [k1, k2, p1, p2, k3]  # OpenCV's coefficients (lens: opencv), on x = Xu / f
 ///       size_px: [640, 480]
 ///       rotation_xyz_rad: [θx, θy, θz]   # paper eq. 4: R = Rx·Ry·Rz
 ///       translation_m: [Tx, Ty, Tz]      # x_c = Rᵀ x_w + T
 ///     - name: right
 ///       ...
-/// Throws std::runtime_error naming the file, line and key on any problem.
+/// Throws std::runtime_error naming the file, line and key on any problem (an OpenCV lens that
+/// does not invert within its image, too). saveStereoRig writes whole or not at all.
 StereoRig loadStereoRig(const std::string& path);
 void saveStereoRig(const StereoRig& rig, const std::string& path);
 std::string stereoRigToYaml(const StereoRig& rig);
