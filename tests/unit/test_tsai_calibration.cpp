@@ -132,6 +132,23 @@ TEST(TsaiCalibration, RecoversANoiseFreeCameraFromAWrongCentreGuess) {
   }
 }
 
+TEST(TsaiCalibration, WithTheCentreFixedAtTheTruthTheRestIsRecoveredAndTheCentreKept) {
+  std::mt19937_64 rng(7);
+  const TsaiIntrinsics truth = truthIntrinsics();
+  std::vector<TsaiView> views;
+  for (const auto& pose : truthPoses()) views.push_back(render(CameraModel(truth, pose), 0.0, rng));
+  TsaiCalibrationOptions o = knownFrom(truth);
+  o.known.centre_x_px = truth.centre_x_px, o.known.centre_y_px = truth.centre_y_px;
+  o.refine_centre = false;
+  const TsaiCalibration c = calibrateTsai(views, o);
+  EXPECT_EQ(c.intrinsics.centre_x_px, truth.centre_x_px);
+  EXPECT_EQ(c.intrinsics.centre_y_px, truth.centre_y_px);
+  EXPECT_EQ(c.centre_x_std_px, 0.0);
+  EXPECT_NEAR(c.intrinsics.focal_m / truth.focal_m, 1.0, 1e-6);
+  EXPECT_NEAR(c.intrinsics.kappa_per_m2 / truth.kappa_per_m2, 1.0, 1e-6);
+  EXPECT_LT(c.rms_px, 1e-6);
+}
+
 TEST(TsaiCalibration, WithTenthPixelNoiseTheErrorsAreWithinTolerance) {
   // σ = 0.1 px per coordinate. The expected RMS of the 2-D residual (OpenCV's definition,
   // per point) at the optimum is σ sqrt((2N − P)/N): N points, P = 4 + 6 views parameters.
@@ -276,6 +293,14 @@ TEST(TsaiCalibration, OnOpenCvsChessboardViewsReprojectsAsWellAsCalibrateCamera)
                 k.kappa_per_m2 * (std::pow(0.5 * size.width * 1e-5, 2) + std::pow(0.5 * size.height * 1e-5, 2)),
                 k.centre_x_px, k.centre_y_px, c.iterations, opencv_rms_px, K.at<double>(1, 1), dist.at<double>(0),
                 K.at<double>(0, 2), K.at<double>(1, 2));
+  if (verbose()) {
+    for (size_t v = 0; v < views.size(); ++v) {
+      const TsaiViewEstimate e = tsaiSingleView(views[v], o);
+      std::printf("  view %zu: stage 2 %s, tilt %.1f°, f %.1f px; final rms %.4f px\n", v,
+                  e.focal_separable ? "separable" : "singular", e.tilt_rad * 180 / kPi, e.focal_m / 1e-5,
+                  c.view_rms_px[v]);
+    }
+  }
   EXPECT_LE(c.rms_px, 1.10 * opencv_rms_px);
   // Independent checks of the model's meaning: the same focal length and centre as OpenCV's to a
   // few per cent / pixels (the distortion models differ: Tsai's maps distorted to undistorted).
