@@ -241,6 +241,9 @@ void checkKnown(const TsaiIntrinsics& k) {
   if (!(k.pitch_x_m > 0) || !(k.pitch_y_m > 0) || !(k.scale_x > 0) || k.width_px <= 0 || k.height_px <= 0 ||
       !std::isfinite(k.centre_x_px) || !std::isfinite(k.centre_y_px))
     fail(TsaiErrorCode::InvalidInput, "the known intrinsics need positive pitch, sx and image size and a finite centre");
+  // The method estimates Tsai's q, and projects with it: a camera described by OpenCV's lens
+  // would be fitted with coefficients the method never touches.
+  if (k.lens != LensModel::Tsai) fail(TsaiErrorCode::InvalidInput, "Tsai's method fits Tsai's lens (q): the known intrinsics' lens must be LensModel::Tsai");
 }
 
 }  // namespace

@@ -53,7 +53,7 @@ struct TsaiView {
 struct TsaiCalibrationOptions {
   /// What is known beforehand: pitch_x_m, pitch_y_m, scale_x (1 for a coplanar target: Tsai's
   /// coplanar method cannot estimate sx), width_px, height_px, and the centre guess centre_x_px,
-  /// centre_y_px (normally the image centre). focal_m and kappa_per_m2 are ignored.
+  /// centre_y_px (normally the image centre), lens Tsai's. focal_m and kappa_per_m2 are ignored.
   TsaiIntrinsics known;
   bool refine_centre = true;   ///< free cx, cy in the outer LM (domain/README.md §8.1)
   int max_iterations = 200;    ///< of the outer LM
