@@ -54,16 +54,20 @@ TEST(StereoRig, TheShippedCalibrationOfTheSimulatedRigIsDefaultRig) {
   }
 }
 
+namespace {
+/// Reading `text` as rig.yaml fails with a message holding `fragment`.
+void expectError(const std::string& text, const std::string& fragment) {
+  try {
+    stereoRigFromYaml(text, "rig.yaml");
+    ADD_FAILURE() << "no error for: " << fragment;
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+}  // namespace
+
 TEST(StereoRig, BadCalibrationFilesNameFileLineAndKey) {
   std::string good = stereoRigToYaml(DefaultRig::rig());
-  auto expectError = [](const std::string& text, const std::string& fragment) {
-    try {
-      stereoRigFromYaml(text, "rig.yaml");
-      ADD_FAILURE() << "no error for: " << fragment;
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-    }
-  };
   std::string bad = good;
   bad.replace(bad.find("focal_m: 0.008"), 14, "focal_m: abc");
   expectError(bad, "rig.yaml:4:14: cameras[0].focal_m: expected a number");
@@ -112,14 +116,6 @@ TEST(StereoRig, AnOpenCvLensRoundTripsThroughTheFile) {
 }
 
 TEST(StereoRig, ALensModelIsOneOrTheOtherAndMustInvertWithinTheImage) {
-  auto expectError = [](const std::string& text, const std::string& fragment) {
-    try {
-      stereoRigFromYaml(text, "rig.yaml");
-      ADD_FAILURE() << "no error for: " << fragment;
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-    }
-  };
   const std::string opencv = stereoRigToYaml(withOpenCvLens({-0.28, 0.07, 0, 0, 0}));
   std::string bad = opencv;
   bad.replace(bad.find("lens: opencv"), 12, "lens: fisheye");
