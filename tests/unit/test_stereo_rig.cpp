@@ -126,7 +126,7 @@ TEST(StereoRig, ALensModelIsOneOrTheOtherAndMustInvertWithinTheImage) {
   std::string tsai = stereoRigToYaml(DefaultRig::rig());
   tsai.insert(tsai.find("    lens: tsai"), "    distortion: [0, 0, 0, 0]\n");
   expectError(tsai, "cameras[0].distortion: is OpenCV's; a 'lens: tsai' camera has kappa_per_m2 only");
-  // k1 = −1.5: r_d = r (1 − 1.5 r²) peaks at r = 0.47, inside the image's corners (r ≈ 0.37 along
-  // x at the border is fine, the corners at 0.375 ... the fold is where dr_d/dr = 0 is passed).
+  // k1 = −6: r_d = r (1 − 6 r²) turns back (dr_d/dr = 1 − 18 r² = 0) at r = 0.236, short of the
+  // image's border (normalised r = 0.30 at the side edges, 0.375 at the corners of 640×480, f = 1067 px).
   expectError(stereoRigToYaml(withOpenCvLens({-6.0, 0, 0, 0, 0})), "the lens polynomial folds over within the image");
 }
