@@ -204,8 +204,8 @@ std::map<std::pair<int, std::string>, Eigen::Vector3d> stereoTrackPoints(const f
 
 TEST(StereoTrack, ARigFileWithOpenCvsLensModelGivesTheSamePointsAsTsais) {
   // The simulated rig's lens is Tsai's q = 1200; described instead by OpenCV's model with the
-  // series of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶: within 1e-4 px of Tsai's over the
-  // image), the same detections triangulate to the same points within what 1e-4 px moves a point
+  // series of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶: within 3e-4 px of Tsai's over the
+  // image), the same detections triangulate to the same points within what 3e-4 px moves a point
   // at 1 m (< 1 µm), through geometry.undistort (Newton) and through geometry.undistort_opencv
   // (cv::undistortPoints on the file's coefficients) alike.
   const fs::path d = freshDir("stereo_track_lens");

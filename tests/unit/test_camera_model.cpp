@@ -272,9 +272,9 @@ TEST(CameraModel, AnOpenCvLensImageJacobianMatchesCentralDifferences) {
 
 TEST(CameraModel, TheSameSceneThroughEitherLensModelGivesTheSamePoints) {
   // The true rig is Tsai's (q = 1200); the same rig described by OpenCV's model with the series
-  // of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶; its truncation < 1e-4 px at the corners).
+  // of q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶; its truncation ≤ 3e-4 px, at the corners).
   // Triangulated through either description, the points are the same to what that difference
-  // makes at 1 m: 1e-4 px ≈ 0.1 µm laterally, 0.3 µm in depth.
+  // makes at 1 m: 3e-4 px ≈ 0.3 µm laterally, 1 µm in depth.
   const StereoRig tsai = DefaultRig::rig();
   StereoRig series = tsai;
   for (int i = 0; i < 2; ++i) {
