@@ -54,6 +54,12 @@ target_link_libraries(test_domain PRIVATE rhecs_geometry_model opencv_calib3d op
 # calibrateCamera on the same corners; the test is skipped where the images are not installed.
 target_compile_definitions(test_domain PRIVATE RHECS_OPENCV_SAMPLES="/usr/share/doc/opencv-doc/examples/data")
 
+# Issue 14: `rhecs calibrate` on opencv-doc's chessboard pairs, against OpenCV's stereo_calib
+# sample procedure and the board's square size; skipped where the images are not installed.
+rhecs_test(test_calibrate integration/test_calibrate.cpp)
+target_link_libraries(test_calibrate PRIVATE rhecs_calibrate opencv_calib3d opencv_imgproc opencv_imgcodecs)
+target_compile_definitions(test_calibrate PRIVATE RHECS_OPENCV_SAMPLES="/usr/share/doc/opencv-doc/examples/data")
+
 # A plugin built out of tree against the installed package, run by the installed tool.
 add_test(NAME out_of_tree_plugin
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "batch_command.hpp"
+#include "calibrate_command.hpp"
 #include "cli.hpp"
 #include "describe.hpp"
 #include "rhecs/engine/engine.hpp"
@@ -150,6 +151,7 @@ struct Commands {
   PipelineOptions pipeline;
   LogOptions log;
   BatchArgs batch;
+  CalibrateArgs calibrate;
   bool verbose = false;
   std::string type;
 };
@@ -225,7 +227,7 @@ int usageError(const CLI::App& app, const std::string& message) {
 }
 
 /// Runs the command that was given; all options are parsed and checked by then.
-int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch) {
+int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch, const CalibrateCommands& calibrate) {
   auto given = [&](const char* name) { return app.got_subcommand(name); };
   auto need = [&](const std::string& value, const char* what) { return value.empty() ? usageError(app, what) : kOk; };
   if (given("run") || given("validate") || given("graph"))
@@ -237,6 +239,10 @@ int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch)
   if (given("describe")) return need(c.type, "describe takes one TYPE") ? kBadInput : cmdDescribe(c.plugin_dirs, c.type);
   if (batch.merge->parsed()) return cmdBatchMerge(c.batch);
   if (given("batch")) return need(c.batch.file, "a batch FILE is needed") ? kBadInput : cmdBatch(c.plugin_dirs, c.batch, c.log);
+  if (calibrate.camera->parsed())
+    return c.calibrate.images.empty() ? usageError(app, "calibrate camera needs IMAGES") : cmdCalibrateCamera(c.calibrate);
+  if (calibrate.stereo->parsed()) return cmdCalibrateStereo(c.calibrate);
+  if (given("calibrate")) return usageError(app, "calibrate needs a command: camera or stereo");
   if (given("help")) return std::cout << app.help(), kOk;
   return usageError(app, "a command is needed");
 }
@@ -255,7 +261,7 @@ int main(int argc, char** argv) {
   app.fallthrough();  // --plugin-path after the command too
   app.require_subcommand(0, 1);
   help->usage(&app, "rhecs [--plugin-path DIR]... <command> [args]");
-  app.footer(R"(Runs, checks, inspects and draws pipelines, and runs batches of them.
+  app.footer(R"(Runs, checks, inspects and draws pipelines, runs batches of them, and calibrates cameras.
 
 exit status: 0 ok, 1 the run (or its task) failed, 2 bad usage or an invalid pipeline,
 128 + the signal when interrupted: 130 Ctrl-C (SIGINT), 143 SIGTERM
@@ -271,6 +277,7 @@ exit status: 0 ok, 1 the run (or its task) failed, 2 bad usage or an invalid pip
   addDescribe(app, *help, c);
   addGraph(app, *help, c);
   const BatchCommands batch = addBatch(app, *help, c.batch, c.log);
+  const CalibrateCommands calibrate = addCalibrate(app, *help, c.calibrate);
   app.add_subcommand("help", "")->group("");  // `rhecs help`: the same as --help, not listed
   try {
     app.parse(argc, argv);
@@ -287,7 +294,7 @@ exit status: 0 ok, 1 the run (or its task) failed, 2 bad usage or an invalid pip
     return usageError(app, e.what());
   }
   try {
-    return dispatch(app, c, batch);
+    return dispatch(app, c, batch, calibrate);
   } catch (const std::exception& e) {
     std::cerr << "rhecs: internal error: " << e.what() << "\n";
     return kRunFailed;

@@ -1,0 +1,132 @@
+#include "calibrate_command.hpp"
+
+#include <cstdio>
+#include <iostream>
+
+#include "calibrate/calibrate.hpp"
+
+namespace rhecs::app {
+
+namespace {
+
+void addPatternOptions(CLI::App* cmd, CalibrateArgs& a) {
+  cmd->add_option("--pattern", a.pattern, "chessboard (default), circles or acircles (asymmetric)")
+      ->option_text("KIND")
+      ->check(CLI::IsMember({"chessboard", "circles", "acircles"}));
+  cmd->add_option("--size", a.size, "inner corners (chessboard) or circles: per row x rows, e.g. 9x6")
+      ->option_text("WxH")
+      ->required();
+  cmd->add_option("--square", a.square_m, "the square's side (circles: their spacing), metres")
+      ->option_text("M")
+      ->required()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--pitch-um", a.pitch_um, "nominal pixel pitch written to the file (default 7.5;\nonly f/pitch is measured)")
+      ->option_text("UM")
+      ->check(CLI::PositiveNumber);
+}
+
+const char* kPatternText = R"(Chessboards are found by findChessboardCornersSB, else findChessboardCorners + cornerSubPix;
+circle grids by findCirclesGrid. The lens is OpenCV's k1 k2 p1 p2 k3. Prints each view's
+reprojection RMS (px; '(outlier)' above 3x the median), the views not used and why, the RMS and
+the fraction of the image the views cover. A picture of that coverage (every point, a colour per
+view, each view's hull; black where nothing constrains the lens) is written next to --output.
+The pixel pitch cannot be measured from images: the file takes --pitch-um and focal_m = fy x
+pitch, scale_x = fx / fy. Exit status 0 when calibrated, 1 when not (fewer than 3 usable views
+or pairs, an unreadable image: the reason is the last line), 2 bad usage.
+)";
+
+}  // namespace
+
+CalibrateCommands addCalibrate(CLI::App& app, Help& help, CalibrateArgs& a) {
+  CalibrateCommands c;
+  c.calibrate = addCommand(app, "calibrate", "calibrate a camera or a stereo rig from pattern images");
+  help.usage(c.calibrate, "rhecs calibrate camera|stereo ...");
+  c.calibrate->footer("Calibrates from images of a chessboard or circle grid ('rhecs calibrate COMMAND --help').\n");
+  c.calibrate->require_subcommand(0, 1);
+  c.camera = addCommand(*c.calibrate, "camera", "one camera: intrinsics and lens");
+  help.usage(c.camera, "rhecs calibrate camera IMAGES... --size WxH --square M [--pattern KIND] [--pitch-um UM] [--output CAMERA.yaml]");
+  c.camera->footer(std::string(kPatternText) + R"(
+--output writes a single-camera file: 'camera:' with a rig file's keys (no pose), then OpenCV's
+camera_matrix and distortion_coefficients; and CAMERA.coverage.png. Without it nothing is written.
+)");
+  c.camera->add_option("IMAGES", a.images, "the views of the pattern")->option_text("IMAGES...");
+  addPatternOptions(c.camera, a);
+  c.camera->add_option("--output", a.output, "the camera file to write")->option_text("CAMERA.yaml");
+  c.stereo = addCommand(*c.calibrate, "stereo", "a stereo rig: both cameras and their relative pose");
+  help.usage(c.stereo, "rhecs calibrate stereo --left IMAGES... --right IMAGES... --size WxH --square M [--pattern KIND] [--pitch-um UM] --output RIG.yaml");
+  c.stereo->footer(std::string(kPatternText) + R"(
+Each camera is calibrated on its own views, then stereoCalibrate refines both and their relative
+pose on the pairs (the i-th left with the i-th right) where both see the pattern. Also prints the
+stereo RMS, the baseline and each pair's RMS. Writes the rig file RIG.yaml (world frame = the left
+camera's; lens: opencv) and RIG.left.coverage.png, RIG.right.coverage.png.
+)");
+  c.stereo->add_option("--left", a.left, "the left camera's views")->option_text("IMAGES...")->required();
+  c.stereo->add_option("--right", a.right, "the right camera's, in the same order")->option_text("IMAGES...")->required();
+  addPatternOptions(c.stereo, a);
+  c.stereo->add_option("--output", a.output, "the rig file to write")->option_text("RIG.yaml")->required();
+  return c;
+}
+
+namespace {
+
+void printCamera(const char* name, const calib::CameraCalibration& c, const char* rms_note = "") {
+  std::printf("%s camera: %dx%d px, %zu views\n", name, c.size_px.width, c.size_px.height, c.views.size());
+  for (const calib::ViewError& v : c.views) std::printf("  %-50s %8.4f px%s\n", v.path.c_str(), v.rms_px, v.outlier ? "  (outlier)" : "");
+  for (const std::string& r : c.rejected) std::printf("  rejected %s\n", r.c_str());
+  const cv::Mat& K = c.camera_matrix;
+  const cv::Mat& D = c.distortion;
+  std::printf("  fx %.3f fy %.3f px, centre (%.3f, %.3f) px, k1 %.6g k2 %.6g p1 %.6g p2 %.6g k3 %.6g\n", K.at<double>(0, 0),
+              K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2), D.at<double>(0), D.at<double>(1), D.at<double>(2),
+              D.at<double>(3), D.at<double>(4));
+  std::printf("  RMS %.4f px%s, coverage %.1f %% of the image\n", c.rms_px, rms_note, 100 * c.coverage);
+}
+
+calib::Board board(const CalibrateArgs& a) {
+  return calib::Board{calib::parsePattern(a.pattern), calib::parseSize(a.size), a.square_m};
+}
+
+}  // namespace
+
+int cmdCalibrateCamera(const CalibrateArgs& a) {
+  try {
+    const calib::Board b = board(a);
+    const calib::CameraCalibration c = calib::calibrateCamera(calib::detectPatterns(a.images, b), b);
+    printCamera("the", c);
+    if (!a.output.empty()) {
+      calib::saveCameraFile(a.output, c, a.pitch_um * 1e-6);
+      const std::string png = calib::coveragePath(a.output, "");
+      calib::writeCoveragePicture(png, c);
+      std::printf("wrote %s, %s\n", a.output.c_str(), png.c_str());
+    }
+    return kOk;
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    std::cerr << "rhecs: calibration failed: " << e.what() << "\n";
+    return kRunFailed;
+  }
+}
+
+int cmdCalibrateStereo(const CalibrateArgs& a) {
+  try {
+    const calib::Board b = board(a);
+    const calib::ImageSet left = calib::detectPatterns(a.left, b), right = calib::detectPatterns(a.right, b);
+    const calib::StereoCalibration s = calib::calibrateStereo(left, right, b);
+    printCamera("left", s.camera[0], " (alone; the lens above is the joint solve's)");
+    printCamera("right", s.camera[1], " (alone; the lens above is the joint solve's)");
+    std::printf("stereo: %zu pairs\n", s.pairs.size());
+    for (const calib::ViewError& v : s.pairs) std::printf("  %-50s %8.4f px%s\n", v.path.c_str(), v.rms_px, v.outlier ? "  (outlier)" : "");
+    for (const std::string& r : s.rejected) std::printf("  rejected %s\n", r.c_str());
+    std::printf("  stereo RMS %.4f px, baseline %.6f m\n", s.rms_px, s.baseline_m);
+    saveStereoRig(calib::toRig(s, a.pitch_um * 1e-6), a.output);
+    const std::string png[2] = {calib::coveragePath(a.output, "left"), calib::coveragePath(a.output, "right")};
+    for (int i = 0; i < 2; ++i) calib::writeCoveragePicture(png[i], s.camera[i]);
+    std::printf("wrote %s, %s, %s\n", a.output.c_str(), png[0].c_str(), png[1].c_str());
+    return kOk;
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    std::cerr << "rhecs: calibration failed: " << e.what() << "\n";
+    return kRunFailed;
+  }
+}
+
+}  // namespace rhecs::app
