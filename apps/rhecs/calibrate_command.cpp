@@ -25,14 +25,16 @@ void addPatternOptions(CLI::App* cmd, CalibrateArgs& a) {
       ->check(CLI::PositiveNumber);
 }
 
-const char* kPatternText = R"(Chessboards are found by findChessboardCornersSB, else findChessboardCorners + cornerSubPix;
+const char* kPatternText = R"(Chessboards are found by findChessboardCorners + cornerSubPix, else findChessboardCornersSB;
 circle grids by findCirclesGrid. The lens is OpenCV's k1 k2 p1 p2 k3. Prints each view's
-reprojection RMS (px; '(outlier)' above 3x the median), the views not used and why, the RMS and
-the fraction of the image the views cover. A picture of that coverage (every point, a colour per
-view, each view's hull; black where nothing constrains the lens) is written next to --output.
-The pixel pitch cannot be measured from images: the file takes --pitch-um and focal_m = fy x
-pitch, scale_x = fx / fy. Exit status 0 when calibrated, 1 when not (fewer than 3 usable views
-or pairs, an unreadable image: the reason is the last line), 2 bad usage.
+reprojection RMS (px), the views not used and why (pattern not found; an outlier: RMS above 3x
+the median, left out once and the camera solved again; '(outlier)' marks one above 3x the new
+median, kept), the RMS and the fraction of the image the views cover. A picture of that coverage
+(every point, a colour per view, each view's hull; black where nothing constrains the lens) is
+written next to --output. The pixel pitch cannot be measured from images: the file takes
+--pitch-um, focal_m = fy x pitch and scale_x = fx / fy. Exit status 0 when calibrated, 1 when
+not (fewer than 3 usable views or pairs, an unreadable image: the reason is the last line),
+2 bad usage.
 )";
 
 }  // namespace
@@ -56,7 +58,7 @@ camera_matrix and distortion_coefficients; and CAMERA.coverage.png. Without it n
   help.usage(c.stereo, "rhecs calibrate stereo --left IMAGES... --right IMAGES... --size WxH --square M [--pattern KIND] [--pitch-um UM] --output RIG.yaml");
   c.stereo->footer(std::string(kPatternText) + R"(
 Each camera is calibrated on its own views, then stereoCalibrate refines both and their relative
-pose on the pairs (the i-th left with the i-th right) where both see the pattern. Also prints the
+pose on the pairs (the i-th left with the i-th right) both cameras kept. Also prints the
 stereo RMS, the baseline and each pair's RMS. Writes the rig file RIG.yaml (world frame = the left
 camera's; lens: opencv) and RIG.left.coverage.png, RIG.right.coverage.png.
 )");
