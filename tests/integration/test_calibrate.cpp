@@ -141,6 +141,27 @@ double number(const std::string& text, const std::string& pattern) {
   return std::stod(m[1].str());
 }
 
+/// Triangulates a pair's corners through the rig (backProject, then the rays' midpoint) and
+/// returns the mean distance between neighbouring corners, along rows and columns.
+double meanNeighbourDistance_m(const rhecs::StereoRig& rig, const std::vector<cv::Point2f>& left, const std::vector<cv::Point2f>& right) {
+  std::vector<Eigen::Vector3d> world;
+  for (std::size_t i = 0; i < left.size(); ++i) {
+    const rhecs::Triangulated t =
+        rhecs::triangulateMidpoint(rig.camera[0].backProject({left[i].x, left[i].y}), rig.camera[1].backProject({right[i].x, right[i].y}));
+    EXPECT_TRUE(t.ok()) << t.reason;
+    world.push_back(t.ok() ? *t.point_m : Eigen::Vector3d::Zero());
+  }
+  const auto at = [&](int col, int row) { return world[static_cast<std::size_t>(row * kBoard.width + col)]; };
+  double sum_m = 0;
+  int n = 0;
+  for (int row = 0; row < kBoard.height; ++row)
+    for (int col = 0; col < kBoard.width; ++col) {
+      if (col + 1 < kBoard.width) sum_m += (at(col + 1, row) - at(col, row)).norm(), ++n;
+      if (row + 1 < kBoard.height) sum_m += (at(col, row + 1) - at(col, row)).norm(), ++n;
+    }
+  return sum_m / n;
+}
+
 bool verbose() { return std::getenv("RHECS_TEST_VERBOSE") != nullptr; }
 
 class CalibrateSamples : public ::testing::Test {
@@ -190,23 +211,7 @@ TEST_F(CalibrateSamples, StereoRmsNoWorseThanOpenCvsSampleAndTheRigGivesTheSquar
   const rhecs::StereoRig rig = rhecs::loadStereoRig(rig_file.string());
   ASSERT_GE(used.object.size(), 10u);  // no more than the odd bad pair left out
   for (std::size_t v = 0; v < sample.object.size(); ++v) {
-    std::vector<Eigen::Vector3d> world;
-    for (std::size_t i = 0; i < sample.image[0][v].size(); ++i) {
-      const cv::Point2f a = sample.image[0][v][i], b = sample.image[1][v][i];
-      const rhecs::Triangulated t =
-          rhecs::triangulateMidpoint(rig.camera[0].backProject({a.x, a.y}), rig.camera[1].backProject({b.x, b.y}));
-      ASSERT_TRUE(t.ok()) << t.reason;
-      world.push_back(*t.point_m);
-    }
-    double sum_m = 0;
-    int n = 0;
-    for (int row = 0; row < kBoard.height; ++row)
-      for (int col = 0; col < kBoard.width; ++col) {
-        const auto at = [&](int c, int rr) { return world[static_cast<std::size_t>(rr * kBoard.width + c)]; };
-        if (col + 1 < kBoard.width) sum_m += (at(col + 1, row) - at(col, row)).norm(), ++n;
-        if (row + 1 < kBoard.height) sum_m += (at(col, row + 1) - at(col, row)).norm(), ++n;
-      }
-    const double mean_m = sum_m / n;
+    const double mean_m = meanNeighbourDistance_m(rig, sample.image[0][v], sample.image[1][v]);
     // A pair the tool rejected (its corners fit no camera as well as the others') is measured too,
     // with twice the tolerance: it shows what such a view does, not how well the rig is known.
     const bool used_pair = r.out.find("rejected " + sample.left_paths[v] + " / ") == std::string::npos;
@@ -295,4 +300,38 @@ TEST(Calibrate, OpenCvsRelativePoseBecomesTheRightCamerasPose) {
   ASSERT_TRUE(ours.has_value());
   EXPECT_NEAR(ours->x(), px[0].x, 1e-3);
   EXPECT_NEAR(ours->y(), px[0].y, 1e-3);
+}
+
+// The circle grids: drawn as OpenCV lays them out (Board::objectPoints, 1 unit = 40 px), found
+// by detectPattern, the centres where they were drawn and in objectPoints' order.
+TEST(Calibrate, CircleGridsAreFoundInObjectPointsOrder) {
+  for (const auto pattern : {rhecs::calib::Pattern::Circles, rhecs::calib::Pattern::AsymmetricCircles}) {
+    const rhecs::calib::Board board{pattern, {pattern == rhecs::calib::Pattern::Circles ? 7 : 4, 5}, 1.0};
+    cv::Mat image(480, 640, CV_8U, cv::Scalar(255));
+    const cv::Point2f origin(120, 100);
+    for (const cv::Point3f& p : board.objectPoints()) cv::circle(image, origin + cv::Point2f(p.x, p.y) * 40, 10, cv::Scalar(0), cv::FILLED, cv::LINE_AA);
+    const rhecs::calib::Detection d = rhecs::calib::detectPattern(image, board);
+    ASSERT_TRUE(d.found) << static_cast<int>(pattern);
+    const std::vector<cv::Point3f> object = board.objectPoints();
+    ASSERT_EQ(d.points_px.size(), object.size());
+    double worst_px = 0;
+    for (std::size_t i = 0; i < object.size(); ++i)
+      worst_px = std::max(worst_px, static_cast<double>(cv::norm(d.points_px[i] - (origin + cv::Point2f(object[i].x, object[i].y) * 40))));
+    // In order, or in the reverse order (the grid turned 180°): both are views of one board.
+    double worst_reversed_px = 0;
+    for (std::size_t i = 0; i < object.size(); ++i)
+      worst_reversed_px = std::max(worst_reversed_px, static_cast<double>(cv::norm(d.points_px[object.size() - 1 - i] -
+                                                                                   (origin + cv::Point2f(object[i].x, object[i].y) * 40))));
+    EXPECT_LT(std::min(worst_px, worst_reversed_px), 0.5) << static_cast<int>(pattern);
+  }
+}
+
+TEST(Calibrate, BadSizesAndPatternsAreRefused) {
+  EXPECT_THROW(rhecs::calib::parseSize("9"), rhecs::calib::CalibrationError);
+  EXPECT_THROW(rhecs::calib::parseSize("9x1"), rhecs::calib::CalibrationError);
+  EXPECT_THROW(rhecs::calib::parseSize("9x6x"), rhecs::calib::CalibrationError);
+  EXPECT_EQ(rhecs::calib::parseSize("9x6"), cv::Size(9, 6));
+  EXPECT_THROW(rhecs::calib::parsePattern("charuco"), rhecs::calib::CalibrationError);
+  EXPECT_EQ(rhecs::calib::coveragePath("/a/b/rig.yaml", "left"), "/a/b/rig.left.coverage.png");
+  EXPECT_EQ(rhecs::calib::coveragePath("cam", ""), "cam.coverage.png");
 }

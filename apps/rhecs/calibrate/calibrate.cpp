@@ -101,10 +101,6 @@ std::string tooFew(std::size_t have, const char* what) {
   return "only " + std::to_string(have) + " usable " + what + ", at least " + std::to_string(kMinViews) + " are needed";
 }
 
-}  // namespace
-
-namespace {
-
 /// calibrateCamera on `views` (each found), with the per-view RMS.
 CameraCalibration solveCamera(cv::Size size_px, const std::vector<const Detection*>& views, const Board& board) {
   CameraCalibration c;
@@ -135,11 +131,15 @@ CameraCalibration calibrateCamera(const ImageSet& images, const Board& board) {
   // is a misplaced corner or a moving board, and it pulls the lens towards itself. Not twice: the
   // median of what is left would eat into good views.
   std::vector<const Detection*> kept;
+  std::vector<std::string> outliers;
   for (std::size_t i = 0; i < found.size(); ++i)
     if (!c.views[i].outlier) kept.push_back(found[i]);
-    else rejected.push_back(found[i]->path + ": outlier, RMS " + cv::format("%.3f", c.views[i].rms_px) + " px > " +
+    else outliers.push_back(found[i]->path + ": outlier, RMS " + cv::format("%.3f", c.views[i].rms_px) + " px > " +
                             cv::format("%.0f", kOutlierFactor) + " x the median");
-  if (kept.size() < found.size() && kept.size() >= static_cast<std::size_t>(kMinViews)) c = solveCamera(images.size_px, kept, board);
+  if (!outliers.empty() && kept.size() >= static_cast<std::size_t>(kMinViews)) {
+    c = solveCamera(images.size_px, kept, board);
+    rejected.insert(rejected.end(), outliers.begin(), outliers.end());
+  }
   c.rejected = rejected;
   c.coverage = coverageFraction(c.size_px, c.points_px);
   return c;
