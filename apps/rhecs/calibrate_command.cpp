@@ -72,7 +72,7 @@ camera's; lens: opencv) and RIG.left.coverage.png, RIG.right.coverage.png.
 namespace {
 
 void printCamera(const char* name, const calib::CameraCalibration& c, const char* rms_note = "") {
-  std::printf("%s camera: %dx%d px, %zu views\n", name, c.size_px.width, c.size_px.height, c.views.size());
+  std::printf("%s: %dx%d px, %zu views\n", name, c.size_px.width, c.size_px.height, c.views.size());
   for (const calib::ViewError& v : c.views) std::printf("  %-50s %8.4f px%s\n", v.path.c_str(), v.rms_px, v.outlier ? "  (outlier)" : "");
   for (const std::string& r : c.rejected) std::printf("  rejected %s\n", r.c_str());
   const cv::Mat& K = c.camera_matrix;
@@ -93,7 +93,7 @@ int cmdCalibrateCamera(const CalibrateArgs& a) {
   try {
     const calib::Board b = board(a);
     const calib::CameraCalibration c = calib::calibrateCamera(calib::detectPatterns(a.images, b), b);
-    printCamera("the", c);
+    printCamera("camera", c);
     if (!a.output.empty()) {
       calib::saveCameraFile(a.output, c, a.pitch_um * 1e-6);
       const std::string png = calib::coveragePath(a.output, "");
@@ -113,8 +113,8 @@ int cmdCalibrateStereo(const CalibrateArgs& a) {
     const calib::Board b = board(a);
     const calib::ImageSet left = calib::detectPatterns(a.left, b), right = calib::detectPatterns(a.right, b);
     const calib::StereoCalibration s = calib::calibrateStereo(left, right, b);
-    printCamera("left", s.camera[0], " (alone; the lens above is the joint solve's)");
-    printCamera("right", s.camera[1], " (alone; the lens above is the joint solve's)");
+    printCamera("left camera", s.camera[0], " (alone; the lens above is the joint solve's)");
+    printCamera("right camera", s.camera[1], " (alone; the lens above is the joint solve's)");
     std::printf("stereo: %zu pairs\n", s.pairs.size());
     for (const calib::ViewError& v : s.pairs) std::printf("  %-50s %8.4f px%s\n", v.path.c_str(), v.rms_px, v.outlier ? "  (outlier)" : "");
     for (const std::string& r : s.rejected) std::printf("  rejected %s\n", r.c_str());

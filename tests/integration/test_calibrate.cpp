@@ -335,3 +335,11 @@ TEST(Calibrate, BadSizesAndPatternsAreRefused) {
   EXPECT_EQ(rhecs::calib::coveragePath("/a/b/rig.yaml", "left"), "/a/b/rig.left.coverage.png");
   EXPECT_EQ(rhecs::calib::coveragePath("cam", ""), "cam.coverage.png");
 }
+
+TEST(Calibrate, AFileThatIsNoImageIsNamed) {
+  const fs::path junk = scratch() / "junk.png";
+  std::ofstream(junk) << "not a png";
+  const Result r = runTool({"calibrate", "camera", "--size", "9x6", "--square", "0.025", junk.string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("'" + junk.string() + "': not an image"), std::string::npos) << r.err;
+}

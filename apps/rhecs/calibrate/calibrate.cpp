@@ -67,9 +67,10 @@ Detection detectPattern(const cv::Mat& grey, const Board& board) {
 ImageSet detectPatterns(const std::vector<std::string>& paths, const Board& board) {
   ImageSet set;
   for (const std::string& path : paths) {
+    // Checked first: imread would also log its own warning about the missing file.
+    if (!std::filesystem::is_regular_file(path)) throw CalibrationError("cannot read the image '" + path + "': no such file");
     const cv::Mat grey = cv::imread(path, cv::IMREAD_GRAYSCALE);
-    if (grey.empty())
-      throw CalibrationError("cannot read the image '" + path + "'" + (std::filesystem::exists(path) ? "" : " (no such file)"));
+    if (grey.empty()) throw CalibrationError("cannot read the image '" + path + "': not an image OpenCV can decode");
     if (set.views.empty()) set.size_px = grey.size();
     if (grey.size() != set.size_px)
       throw CalibrationError("'" + path + "' is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) + ", the first image " +
