@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "calibrate/calibrate.hpp"
+#include "calibration_formats.hpp"
 
 namespace rhecs::app {
 
@@ -42,7 +43,7 @@ not (fewer than 3 usable views or pairs, an unreadable image: the reason is the 
 CalibrateCommands addCalibrate(CLI::App& app, Help& help, CalibrateArgs& a) {
   CalibrateCommands c;
   c.calibrate = addCommand(app, "calibrate", "calibrate a camera or a stereo rig from pattern images");
-  help.usage(c.calibrate, "rhecs calibrate camera|stereo ...");
+  help.usage(c.calibrate, "rhecs calibrate camera|stereo|convert ...");
   c.calibrate->footer("Calibrates from images of a chessboard or circle grid ('rhecs calibrate COMMAND --help').\n");
   c.calibrate->require_subcommand(0, 1);
   c.camera = addCommand(*c.calibrate, "camera", "one camera: intrinsics and lens");
@@ -66,7 +67,40 @@ camera's; lens: opencv) and RIG.left.coverage.png, RIG.right.coverage.png.
   c.stereo->add_option("--right", a.right, "the right camera's, in the same order")->option_text("IMAGES...")->required();
   addPatternOptions(c.stereo, a);
   c.stereo->add_option("--output", a.output, "the rig file to write")->option_text("RIG.yaml")->required();
+  c.convert = addCommand(*c.calibrate, "convert", "a rig's calibration from one tool's files to another's");
+  help.usage(c.convert, "rhecs calibrate convert IN OUT [--to rhecs|opencv|ros] [--size WxH] [--pitch-um UM]");
+  c.convert->footer(R"(IN is a rhecs rig file, or a folder with OpenCV's stereo_calib files (intrinsics.yml,
+extrinsics.yml) or ROS camera_info files (left.yaml, right.yaml): which, is read off it. OUT is
+written in --to's format (opencv and ros: a folder, created if missing). OpenCV's and ROS's files
+hold no world frame (the left camera's is taken) and no pixel pitch (--pitch-um sets focal_m;
+the pixels are unchanged); OpenCV's sample writes no image size (--size WxH). A Tsai lens is
+written to OpenCV or ROS as the series of its q; the deviation is printed.
+)");
+  c.convert->add_option("IN", a.in, "the calibration to read")->required();
+  c.convert->add_option("OUT", a.out, "where to write it")->required();
+  c.convert->add_option("--to", a.to, "the format to write")->check(CLI::IsMember({"rhecs", "opencv", "ros"}));
+  c.convert->add_option("--size", a.size, "the image size, for OpenCV files that hold none")->option_text("WxH");
+  c.convert->add_option("--pitch-um", a.pitch_um, "nominal pixel pitch (µm) of OpenCV and ROS files")->check(CLI::PositiveNumber);
   return c;
+}
+
+int cmdCalibrateConvert(const CalibrateArgs& a) {
+  try {
+    geometry::ForeignOptions o;
+    o.pitch_m = a.pitch_um * 1e-6;
+    if (!a.size.empty() && std::sscanf(a.size.c_str(), "%dx%d", &o.width_px, &o.height_px) != 2) {
+      std::fprintf(stderr, "rhecs: --size '%s': expected WxH, e.g. 640x480\n", a.size.c_str());
+      return 2;
+    }
+    const StereoRig rig = geometry::readCalibration(a.in, o);
+    for (const std::string& note : geometry::writeCalibration(rig, geometry::calibrationFormatNamed(a.to), a.out))
+      std::printf("note: %s\n", note.c_str());
+    std::printf("wrote %s (%s)\n", a.out.c_str(), a.to.c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rhecs: calibrate convert: %s\n", e.what());
+    return 1;
+  }
 }
 
 namespace {

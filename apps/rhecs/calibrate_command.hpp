@@ -13,16 +13,19 @@ struct CalibrateArgs {
   std::string pattern = "chessboard", size, output;
   double square_m = 0;
   double pitch_um = 7.5;  ///< nominal pixel pitch: the project's default camera's (domain/README.md §2.6)
+  std::string in, out, to = "rhecs";  ///< convert
 };
 
 struct CalibrateCommands {
   CLI::App* calibrate = nullptr;
   CLI::App* camera = nullptr;
   CLI::App* stereo = nullptr;
+  CLI::App* convert = nullptr;
 };
 CalibrateCommands addCalibrate(CLI::App& app, Help& help, CalibrateArgs& args);
 
 int cmdCalibrateCamera(const CalibrateArgs& args);
 int cmdCalibrateStereo(const CalibrateArgs& args);
+int cmdCalibrateConvert(const CalibrateArgs& args);
 
 }  // namespace rhecs::app

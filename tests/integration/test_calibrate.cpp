@@ -343,3 +343,37 @@ TEST(Calibrate, AFileThatIsNoImageIsNamed) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("'" + junk.string() + "': not an image"), std::string::npos) << r.err;
 }
+
+TEST(Calibrate, ConvertGoesThroughRossAndOpenCvsFilesAndBackToTheSamePixels) {
+  // The simulated rig's file → ROS's pair → OpenCV's pair → a rig file: every point in the left
+  // camera's frame images where the original rig images it (its world moved to the left camera),
+  // within the series' deviation from Tsai's lens the tool reports (3e-4 px).
+  const fs::path d = scratch() / "convert";
+  fs::remove_all(d);
+  const std::string original = std::string(RHECS_SOURCE_DIR) + "/pipelines/calibration/default_rig.yaml";
+  const Result ros = runTool({"calibrate", "convert", original, (d / "ros").string(), "--to", "ros"});
+  ASSERT_EQ(ros.exit_code, 0) << ros.err;
+  EXPECT_NE(ros.out.find("note: camera 1: Tsai's q written as OpenCV's series"), std::string::npos) << ros.out;
+  const Result cv = runTool({"calibrate", "convert", (d / "ros").string(), (d / "cv").string(), "--to", "opencv"});
+  ASSERT_EQ(cv.exit_code, 0) << cv.err;
+  const Result back = runTool({"calibrate", "convert", (d / "cv").string(), (d / "back.yaml").string(), "--pitch-um", "7.5"});
+  ASSERT_EQ(back.exit_code, 0) << back.err;
+  const rhecs::StereoRig a = rhecs::loadStereoRig(original), b = rhecs::loadStereoRig((d / "back.yaml").string());
+  EXPECT_EQ(b.camera[0].intrinsics().lens, rhecs::LensModel::OpenCv);
+  double worst_px = 0;
+  for (double x : {-0.05, 0.0, 0.05})
+    for (double y : {-0.05, 0.0, 0.05})
+      for (double z : {-0.02, 0.04}) {
+        const Eigen::Vector3d world = rhecs::DefaultRig::workspaceCentre() + Eigen::Vector3d(x, y, z);
+        const auto pa = a.observe(world), pb = b.observe(a.camera[0].toCamera(world));
+        ASSERT_TRUE(pa && pb);
+        worst_px = std::max(worst_px, (*pa - *pb).cwiseAbs().maxCoeff());
+      }
+  EXPECT_LT(worst_px, 4e-4);
+  EXPECT_NEAR(b.camera[0].intrinsics().focal_m, a.camera[0].intrinsics().focal_m, 1e-12);  // the same pitch given back
+  const Result bad = runTool({"calibrate", "convert", (d / "nothing").string(), (d / "x.yaml").string()});
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("nothing: cannot load the calibration file"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(d / "x.yaml"));
+  fs::remove_all(d);
+}
