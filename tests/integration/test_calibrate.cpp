@@ -16,6 +16,7 @@
 #include <regex>
 #include <sstream>
 
+#include "scratch.hpp"
 #include "calibrate/calibrate.hpp"
 #include "rhecs/domain/stereo_rig.hpp"
 #include "rhecs/domain/triangulation.hpp"
@@ -28,18 +29,8 @@ namespace {
 constexpr double kSquare_m = 0.025;
 const cv::Size kBoard{9, 6};
 
-fs::path scratch() {
-  fs::path d = fs::temp_directory_path() / ("rhecs_calibrate_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+fs::path scratch() { return rhecs::test::scratchDir("calibrate"); }
+using rhecs::test::slurp;
 
 struct Result {
   int exit_code = -1;

@@ -19,6 +19,7 @@
 #include <sstream>
 #include <thread>
 
+#include "scratch.hpp"
 #include "rhecs/engine/plugin.hpp"
 
 extern char** environ;
@@ -31,18 +32,8 @@ struct Result {
   std::string out, err;
 };
 
-fs::path scratch() {
-  fs::path d = fs::temp_directory_path() / ("rhecs_cli_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+fs::path scratch() { return rhecs::test::scratchDir("cli"); }
+using rhecs::test::slurp;
 
 fs::path writeFile(const std::string& name, const std::string& text) {
   fs::path p = scratch() / name;

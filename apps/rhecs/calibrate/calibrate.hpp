@@ -51,8 +51,9 @@ struct ImageSet {
 /// Reads every image (grey) and looks for the pattern. Throws CalibrationError naming the file
 /// when one cannot be read or is not the size of the first.
 ImageSet detectPatterns(const std::vector<std::string>& paths, const Board& board);
-/// One grey image's pattern: chessboard by findChessboardCornersSB, else findChessboardCorners +
-/// cornerSubPix; circles by findCirclesGrid.
+/// One grey image's pattern: chessboard by findChessboardCorners + cornerSubPix, else
+/// findChessboardCornersSB (on opencv-doc's views SB's corners led calibrateCamera astray: fx
+/// 1004 px); circles by findCirclesGrid.
 Detection detectPattern(const cv::Mat& grey, const Board& board);
 
 struct ViewError {
