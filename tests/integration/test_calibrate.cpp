@@ -159,7 +159,10 @@ class CalibrateSamples : public ::testing::Test {
  protected:
   void SetUp() override {
     pairs_ = samplePairs();
-    if (pairs_.size() < 3) GTEST_SKIP() << "opencv-doc's left/right chessboard images are not installed";
+    if (pairs_.size() >= 3) return;
+    // CI installs opencv-doc (.ci/deps): there a missing sample set is a failure, not a skip.
+    if (const char* ci = std::getenv("CI"); ci && std::string(ci) == "true") FAIL() << "CI: opencv-doc's chessboard pairs not installed";
+    GTEST_SKIP() << "opencv-doc's left/right chessboard images are not installed";
   }
   std::vector<std::string> stereoArgs(const std::string& output, std::size_t n) const {
     std::vector<std::string> a = {"calibrate", "stereo", "--size", "9x6", "--square", std::to_string(kSquare_m), "--output", output, "--left"};
