@@ -1,0 +1,100 @@
+#pragma once
+// System calibration from the finger's own motions (paper §9: "tracking the robot through a
+// series of known motions and performing optimization to determine the system calibration
+// parameters relative to robot base coordinates"; domain/README.md §8.2), as pure functions.
+//
+// The data: N rest poses, each with the joint readings q_i and the fingertip's distorted pixels
+// in both cameras. The solve: minimise Σ_i Σ_cam ‖π_cam(FK(q_i; base, δ, l)) − p_i,cam‖² by
+// Levenberg–Marquardt (least_squares.hpp), π_cam = CameraModel::projectPoint of the believed
+// rig, FK = FingerKinematics::forward with the base pose, the joint offsets δ and, optionally,
+// the link lengths l; optionally also the right camera's pose relative to the left (the left
+// camera fixes the world frame: moving both would leave the solve with a free rigid motion).
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "rhecs/domain/finger_kinematics.hpp"
+#include "rhecs/domain/stereo_rig.hpp"
+
+namespace rhecs {
+
+/// Why a system calibration was refused (as TsaiErrorCode).
+enum class SystemCalibrationErrorCode {
+  InvalidInput,   ///< a non-finite reading or pixel, duplicate pose names
+  TooFewPoses,    ///< fewer poses than the parameters need (and never fewer than options.min_poses)
+  Unseen,         ///< a pose whose fingertip a camera did not see (the message names the pose and camera)
+  Degenerate,     ///< the poses do not constrain a parameter (the message names it)
+  NoConvergence,  ///< the optimiser ran out of iterations, or of poses in front of the cameras
+};
+const char* toString(SystemCalibrationErrorCode code);
+
+class SystemCalibrationError : public std::runtime_error {
+ public:
+  SystemCalibrationError(SystemCalibrationErrorCode code, const std::string& message);
+  SystemCalibrationErrorCode code() const noexcept { return code_; }
+
+ private:
+  SystemCalibrationErrorCode code_;
+};
+
+/// One rest pose: its name (for messages), the joint readings, the fingertip's distorted pixels
+/// per camera (empty: that camera did not see it).
+struct FingertipObservation {
+  std::string pose;
+  Eigen::Vector3d joints_rad = Eigen::Vector3d::Zero();
+  std::optional<Eigen::Vector2d> pixel_px[2];
+};
+
+struct SystemCalibrationOptions {
+  bool refine_links = false;       ///< also l1…l4
+  bool refine_extrinsics = false;  ///< also the right camera's pose relative to the left (6)
+  int min_poses = 8;               ///< refuse fewer (TooFewPoses), whatever the parameter count
+  /// A parameter whose direction in the normalised JᵀJ has an eigenvalue below this fraction of
+  /// the largest is unconstrained by the poses (Degenerate, naming the parameter it loads most).
+  double min_relative_eigenvalue = 1e-10;
+  int max_iterations = 200;
+};
+
+/// One estimated parameter: its name ("base_x_m", "base_rz_rad", "joint_offset_2_rad", "l3_m",
+/// "right_tx_m", ...), the value and its 1σ from σ̂² (JᵀJ)⁻¹, σ̂² = |r|² / (4N − P).
+struct ParameterEstimate {
+  std::string name;
+  double value = 0.0;
+  double std = 0.0;
+};
+
+struct PoseResidual {
+  std::string pose;
+  Eigen::Vector2d error_px[2];  ///< projected − measured, per camera, at the solution
+};
+
+struct SystemCalibration {
+  FingerKinematics finger;  ///< the corrected finger (base pose, offsets, links), limits unchanged
+  StereoRig rig;            ///< the rig, its right camera moved when refine_extrinsics
+  std::vector<ParameterEstimate> parameters;
+  std::vector<PoseResidual> residuals;  ///< one per pose, in the input's order
+  double rms_px = 0.0;                  ///< sqrt(Σ |error|² / (2N)) over both cameras (per-pixel-pair RMS)
+  double initial_rms_px = 0.0;          ///< the same with the starting rig and finger
+  int iterations = 0;
+};
+
+/// Throws SystemCalibrationError (nothing else for bad data).
+SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
+                                  const FingerKinematics& finger, const SystemCalibrationOptions& options = {});
+
+/// A joint-pose set that spans the workspace within the limits (a grid over the three joints,
+/// keeping `margin_rad` from each limit, with fingertips in front of both cameras of `rig`):
+/// `per_joint`³ poses before the visibility cut. For the calibration pipeline and tests.
+std::vector<Eigen::Vector3d> calibrationPoses(const FingerKinematics& finger, const StereoRig& rig, int per_joint = 3,
+                                              double margin_rad = 0.15);
+
+/// The pose log, `poses.csv` (what the calibration pipeline records, what `rhecs calibrate system`
+/// reads): a header line kObservationCsvHeader, then a row per pose; an unseen camera's two cells
+/// are empty. Numbers are the shortest decimals that read back bit-identical (std::to_chars).
+inline constexpr const char* kObservationCsvHeader = "pose,q1_rad,q2_rad,q3_rad,u1_px,v1_px,u2_px,v2_px";
+std::string observationCsvRow(const FingertipObservation& observation);  ///< one row, no newline
+/// Strict: throws std::runtime_error naming display_name:line and what would be valid.
+std::vector<FingertipObservation> observationsFromCsv(const std::string& text, const std::string& display_name);
+
+}  // namespace rhecs
