@@ -46,46 +46,14 @@ cv::Matx33d cameraMatrix(const TsaiIntrinsics& k) {
   return {k.focalX_px(), 0, k.centre_x_px, 0, k.focalY_px(), k.centre_y_px, 0, 0, 1};
 }
 
-/// rhecs's intrinsics of an OpenCV camera: OpenCV's lens, f = fy · pitch, sx = fx / fy.
-TsaiIntrinsics intrinsicsOf(const OpenCvCamera& c, double pitch_m, const std::string& where) {
-  const cv::Matx33d& K = c.K;
-  if (!(K(0, 0) > 0) || !(K(1, 1) > 0) || K(2, 0) != 0 || K(2, 1) != 0 || K(2, 2) != 1)
-    throw std::runtime_error(where + ": not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1]");
-  if (K(0, 1) != 0) throw std::runtime_error(where + ": a skewed camera matrix (K[0][1] ≠ 0): rhecs's cameras have none");
-  const std::size_t n = c.D.size();
-  if (n != 4 && n != 5 && n != 8 && n != 12 && n != 14)
-    throw std::runtime_error(where + ": " + std::to_string(n) + " distortion coefficients: OpenCV's are 4, 5, 8, 12 or 14");
-  for (std::size_t i = 5; i < n; ++i)
-    if (c.D[i] != 0)
-      throw std::runtime_error(where + ": distortion coefficient " + std::to_string(i + 1) +
-                               " ≠ 0: the rational, thin-prism and tilt terms are not rhecs's (k1 k2 p1 p2 k3 only)");
-  if (c.width_px <= 0 || c.height_px <= 0) throw std::runtime_error(where + ": no image size");
-  TsaiIntrinsics k;
-  k.lens = LensModel::OpenCv, k.kappa_per_m2 = 0;
-  k.opencv = {c.D[0], c.D[1], c.D[2], c.D[3], n > 4 ? c.D[4] : 0.0};
-  k.pitch_x_m = k.pitch_y_m = pitch_m;
-  k.focal_m = K(1, 1) * pitch_m;
-  k.scale_x = K(0, 0) / K(1, 1);
-  k.centre_x_px = K(0, 2), k.centre_y_px = K(1, 2);
-  k.width_px = c.width_px, k.height_px = c.height_px;
-  return k;
-}
-
-/// The rig of two OpenCV cameras, the world at the left one: its pose R = I, T = 0; the right
-/// one's rhecs pose (x_c = Rᵀ x_w + T) from x_c2 = R x_c1 + T: R_rhecs = Rᵀ, T_rhecs = T.
+/// The rig of two OpenCV cameras, the world at the left one (R = I, T = 0).
 StereoRig rigOf(const OpenCvPair& p, double pitch_m, const std::string& where) {
   StereoRig rig;
   for (int i = 0; i < 2; ++i) {
-    CameraPose pose;
-    if (i == 1) {
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) pose.R(r, c) = p.pose.R(c, r);
-        pose.T[r] = p.pose.T[r];
-      }
-      if (std::abs(pose.R.determinant() - 1) > 1e-6 || !(pose.R * pose.R.transpose()).isIdentity(1e-6))
-        throw std::runtime_error(where + ": R is not a rotation");
-    }
-    rig.camera[i] = CameraModel(intrinsicsOf(p.camera[i], pitch_m, where + (i == 0 ? " (camera 1)" : " (camera 2)")), pose);
+    const OpenCvCamera& c = p.camera[i];
+    const std::string camera = where + (i == 0 ? " (camera 1)" : " (camera 2)");
+    rig.camera[i] = CameraModel(intrinsicsFromOpenCv(c.K, c.D, c.width_px, c.height_px, pitch_m, camera),
+                                i == 0 ? CameraPose{} : poseFromOpenCv(p.pose.R, p.pose.T, where));
   }
   return rig;
 }
@@ -339,6 +307,41 @@ OpenCvDistortion openCvCoefficients(const CameraModel& camera, double* deviation
       }
   }
   return d;
+}
+
+TsaiIntrinsics intrinsicsFromOpenCv(const cv::Matx33d& K, const std::vector<double>& D, int width_px, int height_px,
+                                    double pitch_m, const std::string& where) {
+  if (!(K(0, 0) > 0) || !(K(1, 1) > 0) || K(2, 0) != 0 || K(2, 1) != 0 || K(2, 2) != 1)
+    throw std::runtime_error(where + ": not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1]");
+  if (K(0, 1) != 0) throw std::runtime_error(where + ": a skewed camera matrix (K[0][1] ≠ 0): rhecs's cameras have none");
+  const std::size_t n = D.size();
+  if (n != 4 && n != 5 && n != 8 && n != 12 && n != 14)
+    throw std::runtime_error(where + ": " + std::to_string(n) + " distortion coefficients: OpenCV's are 4, 5, 8, 12 or 14");
+  for (std::size_t i = 5; i < n; ++i)
+    if (D[i] != 0)
+      throw std::runtime_error(where + ": distortion coefficient " + std::to_string(i + 1) +
+                               " ≠ 0: the rational, thin-prism and tilt terms are not rhecs's (k1 k2 p1 p2 k3 only)");
+  if (width_px <= 0 || height_px <= 0) throw std::runtime_error(where + ": no image size");
+  TsaiIntrinsics k;
+  k.lens = LensModel::OpenCv, k.kappa_per_m2 = 0;
+  k.opencv = {D[0], D[1], D[2], D[3], n > 4 ? D[4] : 0.0};
+  k.pitch_x_m = k.pitch_y_m = pitch_m;
+  k.focal_m = K(1, 1) * pitch_m;
+  k.scale_x = K(0, 0) / K(1, 1);
+  k.centre_x_px = K(0, 2), k.centre_y_px = K(1, 2);
+  k.width_px = width_px, k.height_px = height_px;
+  return k;
+}
+
+CameraPose poseFromOpenCv(const cv::Matx33d& R, const cv::Vec3d& T, const std::string& where) {
+  CameraPose pose;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) pose.R(r, c) = R(c, r);
+    pose.T[r] = T[r];
+  }
+  if (std::abs(pose.R.determinant() - 1) > 1e-6 || !(pose.R * pose.R.transpose()).isIdentity(1e-6))
+    throw std::runtime_error(where + ": R is not a rotation");
+  return pose;
 }
 
 }  // namespace rhecs::geometry

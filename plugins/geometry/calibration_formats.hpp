@@ -11,6 +11,7 @@
 // a nominal one sets focal_m (f = fy · pitch), the pixels unchanged. A camera with Tsai's lens is
 // written with the series of its q (k1 = −q f², k2 = 3 q² f⁴, k3 = −12 q³ f⁶), whose largest
 // deviation over the image is reported.
+#include <opencv2/core/matx.hpp>
 #include <string>
 #include <vector>
 
@@ -52,5 +53,16 @@ StereoRig relativeToLeft(const StereoRig& rig);
 /// OpenCV's coefficients for a camera: its own, or the series of its Tsai q. `deviation_px`: the
 /// series' largest distance from Tsai's model over the image (0 for an OpenCV lens).
 OpenCvDistortion openCvCoefficients(const CameraModel& camera, double* deviation_px = nullptr);
+
+/// rhecs's intrinsics of an OpenCV camera (K, and k1 k2 p1 p2 [k3 …]): OpenCV's lens,
+/// f = fy · pitch, sx = fx / fy (domain/README.md §8). Throws std::runtime_error naming `where` for
+/// a matrix that is no camera matrix, a skew, or a rational/thin-prism/tilt term ≠ 0.
+TsaiIntrinsics intrinsicsFromOpenCv(const cv::Matx33d& K, const std::vector<double>& D, int width_px, int height_px,
+                                    double pitch_m, const std::string& where);
+
+/// The right camera's pose, the world at the left camera: from OpenCV's x_c2 = R x_c1 + T to
+/// eq. 4's x_c = R_rhecsᵀ x_w + T_rhecs, R_rhecs = Rᵀ, T_rhecs = T. Throws naming `where` unless R
+/// is a rotation.
+CameraPose poseFromOpenCv(const cv::Matx33d& R, const cv::Vec3d& T, const std::string& where);
 
 }  // namespace rhecs::geometry

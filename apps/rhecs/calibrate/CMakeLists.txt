@@ -3,4 +3,4 @@
 add_library(rhecs_calibrate STATIC calibrate.cpp)
 target_include_directories(rhecs_calibrate PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/..")
 # features2d: findCirclesGrid's blob detector.
-target_link_libraries(rhecs_calibrate PUBLIC rhecs_core opencv_core PRIVATE opencv_calib3d opencv_features2d opencv_imgproc opencv_imgcodecs)
+target_link_libraries(rhecs_calibrate PUBLIC rhecs_core opencv_core PRIVATE rhecs_geometry_model opencv_calib3d opencv_features2d opencv_imgproc opencv_imgcodecs)

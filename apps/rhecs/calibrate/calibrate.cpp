@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "calibration_formats.hpp"
 #include "rhecs/engine/output_file.hpp"
 
 namespace rhecs::calib {
@@ -259,32 +260,16 @@ void writeCoveragePicture(const std::string& path, const CameraCalibration& came
 }
 
 TsaiIntrinsics toIntrinsics(const CameraCalibration& camera, double pitch_m) {
-  const cv::Mat& K = camera.camera_matrix;
   const cv::Mat& D = camera.distortion;
-  TsaiIntrinsics k;
-  k.pitch_x_m = k.pitch_y_m = pitch_m;
-  k.focal_m = K.at<double>(1, 1) * pitch_m;
-  k.scale_x = K.at<double>(0, 0) / K.at<double>(1, 1);
-  k.centre_x_px = K.at<double>(0, 2);
-  k.centre_y_px = K.at<double>(1, 2);
-  k.lens = LensModel::OpenCv;
-  k.opencv = {D.at<double>(0), D.at<double>(1), D.at<double>(2), D.at<double>(3), D.total() > 4 ? D.at<double>(4) : 0.0};
-  k.width_px = camera.size_px.width;
-  k.height_px = camera.size_px.height;
-  return k;
+  return geometry::intrinsicsFromOpenCv(cv::Matx33d(camera.camera_matrix), std::vector<double>(D.begin<double>(), D.end<double>()),
+                                        camera.size_px.width, camera.size_px.height, pitch_m, "the calibration");
 }
 
 StereoRig toRig(const StereoCalibration& stereo, double pitch_m) {
   StereoRig rig;
   rig.camera[0] = CameraModel(toIntrinsics(stereo.camera[0], pitch_m), CameraPose{});
-  Eigen::Matrix3d R;
-  Eigen::Vector3d T;
-  for (int r = 0; r < 3; ++r) {
-    T(r) = stereo.T.at<double>(r);
-    for (int c = 0; c < 3; ++c) R(r, c) = stereo.R.at<double>(r, c);
-  }
-  // x_right = R x_left + T with x_left = x_w; rhecs's x_c = R_rhecsᵀ x_w + T_rhecs.
-  rig.camera[1] = CameraModel(toIntrinsics(stereo.camera[1], pitch_m), CameraPose{R.transpose(), T});
+  rig.camera[1] = CameraModel(toIntrinsics(stereo.camera[1], pitch_m),
+                              geometry::poseFromOpenCv(cv::Matx33d(stereo.R), cv::Vec3d(stereo.T), "stereoCalibrate's R"));
   return rig;
 }
 
