@@ -15,6 +15,8 @@ add_library(rhecs_core SHARED
   src/common/yaml_document.cpp
   src/domain/camera_model.cpp
   src/domain/tsai_calibration.cpp
+  src/domain/least_squares.cpp
+  src/domain/system_calibration.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp
   src/domain/stereo_rig.cpp

@@ -127,10 +127,16 @@ struct CameraRenderer::Primitives {
       : L(layout), links(render_links) {
     const FingerGeometry& g = finger.geometry();
     const Eigen::Vector3d th = s.joints_rad + g.joint_offset_rad;
-    const Eigen::Vector3d radial(std::cos(th[0]), std::sin(th[0]), 0);
-    joint2 = g.base_m + g.l2_m * radial + Eigen::Vector3d(0, 0, g.l1_m);
-    elbow = joint2 + g.l3_m * (std::cos(th[1]) * radial + Eigen::Vector3d(0, 0, std::sin(th[1])));
-    const Eigen::Vector3d distal = std::cos(th[2]) * radial + Eigen::Vector3d(0, 0, std::sin(th[2]));
+    // The base frame's axes in the world (domain/README.md §1.2): the identity's own columns
+    // for an unrotated base, so that its figures are unchanged.
+    const bool rotated = !g.base_rotation_rad.isZero(0.0);
+    const Eigen::Matrix3d Rb = rotated ? g.baseRotation() : Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d radial = rotated ? Eigen::Vector3d(Rb * Eigen::Vector3d(std::cos(th[0]), std::sin(th[0]), 0))
+                                           : Eigen::Vector3d(std::cos(th[0]), std::sin(th[0]), 0);
+    const Eigen::Vector3d up = Rb.col(2);
+    joint2 = g.base_m + g.l2_m * radial + g.l1_m * up;
+    elbow = joint2 + g.l3_m * (std::cos(th[1]) * radial + std::sin(th[1]) * up);
+    const Eigen::Vector3d distal = std::cos(th[2]) * radial + std::sin(th[2]) * up;
     tip = elbow + g.l4_m * distal;
     // The marker ball sits on a short stalk (2 mm, too thin to draw) at the end of the distal
     // link, so that from the cameras' height the link's rounded end does not hide the ball's

@@ -2,6 +2,7 @@
 // Jacobian against central differences.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
 
@@ -178,4 +179,67 @@ TEST(FingerKinematics, GeometryFileRoundTripAndErrors) {
   expectError("base_m: [0, 0]\n", "base_m: expected a list of 3 numbers");
   expectError("l4_m: -0.01\n", "link lengths must be positive");
   expectError("joint_min_rad: [2, 0, 0]\n", "joint_min_rad must be below joint_max_rad");
+}
+
+namespace {
+/// The test finger with its base frame tilted and turned (domain/README.md §1.2).
+FingerKinematics rotatedFinger() {
+  FingerGeometry g = finger({0.004, -0.006, 0.003}).geometry();
+  g.base_rotation_rad = {0.03, -0.02, 0.4};
+  return FingerKinematics(g, JointLimits{});
+}
+}  // namespace
+
+TEST(FingerKinematics, RotatedBaseIsTheLocalArmRotatedAndMoved) {
+  const FingerKinematics k = rotatedFinger();
+  FingerGeometry local = k.geometry();
+  local.base_m.setZero(), local.base_rotation_rad.setZero();
+  const FingerKinematics unrotated(local, JointLimits{});
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(k.geometry().base_rotation_rad.norm(), k.geometry().base_rotation_rad.normalized()).toRotationMatrix();
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d q(uniform(-1.3, 1.3), uniform(-1, 1.5), uniform(-2.6, 1));
+    EXPECT_LT((k.forward(q) - (k.geometry().base_m + R * unrotated.forward(q))).norm(), 1e-15);
+  }
+  // Zero rotation: exactly the paper's formulas (no product with the identity).
+  const FingerKinematics plain = finger({0.004, -0.006, 0.003});
+  const Eigen::Vector3d q(0.3, 0.2, -0.7), t = q + plain.geometry().joint_offset_rad;
+  const FingerGeometry& g = plain.geometry();
+  const double Rr = g.l2_m + g.l3_m * std::cos(t[1]) + g.l4_m * std::cos(t[2]);
+  EXPECT_EQ(plain.forward(q), g.base_m + Eigen::Vector3d(Rr * std::cos(t[0]), Rr * std::sin(t[0]),
+                                                         g.l1_m + g.l3_m * std::sin(t[1]) + g.l4_m * std::sin(t[2])));
+  EXPECT_EQ(FingerGeometry{}.baseRotation(), Eigen::Matrix3d::Identity());
+}
+
+TEST(FingerKinematics, RotatedBaseForwardOfInverseIsTheIdentity) {
+  const FingerKinematics k = rotatedFinger();
+  int solved = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d q(uniform(-1.3, 1.3), uniform(-1, 1.5), uniform(-2.6, 1));
+    const Eigen::Vector3d tip = k.forward(q);
+    const IkSolution s = k.inverseNearest(tip, q);
+    if (!s.ok()) continue;  // the other elbow's solution outside the limits, and q's near a singularity
+    EXPECT_LT((k.forward(*s.joints_rad) - tip).norm(), 1e-9);
+    if ((*s.joints_rad - q).norm() < 1e-7) ++solved;
+  }
+  EXPECT_GT(solved, 1800);
+}
+
+TEST(FingerKinematics, RotatedBaseJacobianMatchesCentralDifferences) {
+  const FingerKinematics k = rotatedFinger();
+  for (int i = 0; i < 100; ++i) {
+    const Eigen::Vector3d q(uniform(-1.3, 1.3), uniform(-1, 1.5), uniform(-2.6, 1));
+    const Eigen::Matrix3d numeric = test::centralDifferences<3>([&](const Eigen::Vector3d& x) { return k.forward(x); }, q);
+    EXPECT_LT((k.jacobian(q) - numeric).norm(), 1e-8);
+  }
+}
+
+TEST(FingerKinematics, BaseRotationInTheFingerFile) {
+  const FingerKinematics k = rotatedFinger();
+  const std::string yaml = fingerKinematicsToYaml(k);
+  EXPECT_NE(yaml.find("base_rotation_rad: [0.029999999999999999, -0.02, 0.40000000000000002]"), std::string::npos) << yaml;
+  const FingerKinematics back = fingerKinematicsFromYaml(yaml, "f.yaml");
+  EXPECT_EQ(back.geometry().base_rotation_rad, k.geometry().base_rotation_rad);
+  EXPECT_EQ(fingerKinematicsFromYaml("base_rotation_rad: [0, 0.1, 0]\n", "f.yaml").geometry().base_rotation_rad,
+            Eigen::Vector3d(0, 0.1, 0));
 }

@@ -1,5 +1,6 @@
 #include "rhecs/domain/finger_kinematics.hpp"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -15,11 +16,24 @@ Eigen::Vector3d JointLimits::clampSpeed(const Eigen::Vector3d& v) const {
   return v.cwiseMax(-max_speed_rad_s).cwiseMin(max_speed_rad_s);
 }
 
+Eigen::Matrix3d FingerGeometry::baseRotation() const {
+  const double angle = base_rotation_rad.norm();
+  return angle > 0 ? Eigen::AngleAxisd(angle, base_rotation_rad / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+}
+
+namespace {
+/// R_base · v, and v itself (not a product with the identity) for an unrotated base, so that
+/// such a finger's figures are exactly those of the paper's formulas (domain/README.md §1.2).
+Eigen::Vector3d toWorld(const FingerGeometry& g, const Eigen::Vector3d& v) {
+  return g.base_rotation_rad.isZero(0.0) ? v : Eigen::Vector3d(g.baseRotation() * v);
+}
+}  // namespace
+
 Eigen::Vector3d FingerKinematics::forward(const Eigen::Vector3d& q) const {
   const Eigen::Vector3d t = q + g_.joint_offset_rad;
   const double R = g_.l2_m + g_.l3_m * std::cos(t[1]) + g_.l4_m * std::cos(t[2]);
-  return g_.base_m + Eigen::Vector3d(R * std::cos(t[0]), R * std::sin(t[0]),
-                                     g_.l1_m + g_.l3_m * std::sin(t[1]) + g_.l4_m * std::sin(t[2]));
+  return g_.base_m + toWorld(g_, Eigen::Vector3d(R * std::cos(t[0]), R * std::sin(t[0]),
+                                                 g_.l1_m + g_.l3_m * std::sin(t[1]) + g_.l4_m * std::sin(t[2])));
 }
 
 Eigen::Matrix3d FingerKinematics::jacobian(const Eigen::Vector3d& q) const {
@@ -31,7 +45,8 @@ Eigen::Matrix3d FingerKinematics::jacobian(const Eigen::Vector3d& q) const {
   J << -R * s1, -g_.l3_m * s2 * c1, -g_.l4_m * s3 * c1,
         R * c1, -g_.l3_m * s2 * s1, -g_.l4_m * s3 * s1,
         0,       g_.l3_m * c2,       g_.l4_m * c3;
-  return J;
+  if (g_.base_rotation_rad.isZero(0.0)) return J;
+  return g_.baseRotation() * J;
 }
 
 namespace {
@@ -45,7 +60,8 @@ std::string mm(double m) {
 }  // namespace
 
 IkSolution FingerKinematics::inverse(const Eigen::Vector3d& tip, Elbow elbow) const {
-  const Eigen::Vector3d p = tip - g_.base_m;
+  const Eigen::Vector3d p = g_.base_rotation_rad.isZero(0.0) ? Eigen::Vector3d(tip - g_.base_m)
+                                                             : Eigen::Vector3d(g_.baseRotation().transpose() * (tip - g_.base_m));
   if (!p.allFinite()) return {std::nullopt, "target is not a finite point"};
   const double r_xy = std::hypot(p.x(), p.y());
   if (r_xy < 1e-9) return {std::nullopt, "target on the θ1 axis (x = y = 0): θ1 is undefined"};

@@ -26,17 +26,18 @@ FingerKinematics fingerKinematicsFromYaml(const std::string& text, const std::st
   JointLimits l;
   if (root.IsNull()) return FingerKinematics(g, l);
   if (!root.IsMap()) throw std::runtime_error(file + ": a finger file is a map of 'key: value'");
-  const std::set<std::string> known = {"l1_m", "l2_m", "l3_m", "l4_m", "base_m", "joint_offset_rad",
+  const std::set<std::string> known = {"l1_m", "l2_m", "l3_m", "l4_m", "base_m", "base_rotation_rad", "joint_offset_rad",
                                        "joint_min_rad", "joint_max_rad", "max_speed_rad_s"};
   for (auto it = root.begin(); it != root.end(); ++it) {
     const YAML::Node key = it->first, value = it->second;  // copies: it-> yields a temporary
     const std::string k = key.Scalar();
-    if (!known.count(k)) failAt(file, key, k, "unknown key; valid: l1_m l2_m l3_m l4_m base_m joint_offset_rad joint_min_rad joint_max_rad max_speed_rad_s");
+    if (!known.count(k)) failAt(file, key, k, "unknown key; valid: l1_m l2_m l3_m l4_m base_m base_rotation_rad joint_offset_rad joint_min_rad joint_max_rad max_speed_rad_s");
     if (k == "l1_m") g.l1_m = number(file, value, k);
     else if (k == "l2_m") g.l2_m = number(file, value, k);
     else if (k == "l3_m") g.l3_m = number(file, value, k);
     else if (k == "l4_m") g.l4_m = number(file, value, k);
     else if (k == "base_m") g.base_m = vec3(file, value, k);
+    else if (k == "base_rotation_rad") g.base_rotation_rad = vec3(file, value, k);
     else if (k == "joint_offset_rad") g.joint_offset_rad = vec3(file, value, k);
     else if (k == "joint_min_rad") l.min_rad = vec3(file, value, k);
     else if (k == "joint_max_rad") l.max_rad = vec3(file, value, k);
@@ -66,6 +67,7 @@ std::string fingerKinematicsToYaml(const FingerKinematics& f) {
   };
   o << "# rhecs finger geometry (see core/include/rhecs/domain/finger_kinematics.hpp)\n"
     << "l1_m: " << g.l1_m << "\nl2_m: " << g.l2_m << "\nl3_m: " << g.l3_m << "\nl4_m: " << g.l4_m << "\nbase_m: " << v(g.base_m)
+    << "\nbase_rotation_rad: " << v(g.base_rotation_rad)
     << "\njoint_offset_rad: " << v(g.joint_offset_rad) << "\njoint_min_rad: " << v(l.min_rad)
     << "\njoint_max_rad: " << v(l.max_rad) << "\nmax_speed_rad_s: " << v(l.max_speed_rad_s) << "\n";
   return o.str();

@@ -1,15 +1,11 @@
 // Tsai's two-stage calibration, coplanar target (tsai_calibration.hpp; domain/README.md §8.1).
 //
-// The optimiser is a short hand-written Levenberg–Marquardt with a central-difference Jacobian
-// rather than Eigen's unsupported LevenbergMarquardt: (a) the residual is CameraModel::projectPoint
-// itself, so the convention is the repository's and no derivative of it (through the Newton
-// inversion of the distortion) has to be written and kept in step; (b) a projection can fail
-// (behind the camera, or no distorted point for q < 0), and a step that makes one fail must be
-// rejected, which is a boolean residual here; (c) rotations are refined as R0 · exp(ω) about each
-// view's starting rotation, which keeps ω small and away from any Euler-angle singularity. The
-// parameters are scaled (each divided by a typical magnitude) so that Marquardt's damping and the
-// difference steps are uniform.
+// The optimiser is the domain's Levenberg–Marquardt (least_squares.hpp: why hand-written, and the
+// parameter scaling). Rotations are refined as R0 · exp(ω) about each view's starting rotation,
+// which keeps ω small and away from any Euler-angle singularity.
 #include "rhecs/domain/tsai_calibration.hpp"
+
+#include "least_squares.hpp"
 
 #include <Eigen/Dense>
 #include <algorithm>
@@ -44,66 +40,10 @@ double reprojectionRms(const CameraModel& camera, const TsaiView& view) {
 
 namespace {
 
+using lsq::LmOutcome;
+using lsq::Residuals;
+
 [[noreturn]] void fail(TsaiErrorCode code, const std::string& message) { throw TsaiCalibrationError(code, message); }
-
-// ---- Levenberg–Marquardt ----------------------------------------------------------------------
-
-/// r(p) into `out`; false where the model cannot be evaluated (a point does not project).
-using Residuals = std::function<bool(const Eigen::VectorXd& p, Eigen::VectorXd& out)>;
-
-struct LmOutcome {
-  Eigen::VectorXd p;
-  int iterations = 0;
-  bool converged = false;
-};
-
-/// ∂r/∂z with p = scale ⊙ z, by central differences of step 1e-6 in z.
-bool jacobian(const Residuals& r, const Eigen::VectorXd& p, const Eigen::VectorXd& scale, Eigen::Index m,
-              Eigen::MatrixXd& J) {
-  constexpr double h = 1e-6;
-  J.resize(m, p.size());
-  Eigen::VectorXd plus(m), minus(m), q = p;
-  for (Eigen::Index j = 0; j < p.size(); ++j) {
-    q[j] = p[j] + h * scale[j];
-    if (!r(q, plus)) return false;
-    q[j] = p[j] - h * scale[j];
-    if (!r(q, minus)) return false;
-    q[j] = p[j];
-    J.col(j) = (plus - minus) / (2 * h);
-  }
-  return true;
-}
-
-/// Minimises |r(p)|². Converged: the relative decrease of the cost fell below 1e-12, or no
-/// damped step decreases it any more (the minimum to numerical precision).
-LmOutcome levenbergMarquardt(const Residuals& r, Eigen::VectorXd p, const Eigen::VectorXd& scale, int max_iterations) {
-  Eigen::VectorXd res, trial_res;
-  if (!r(p, res)) return {p, 0, false};
-  double cost = res.squaredNorm(), lambda = 1e-3;
-  Eigen::MatrixXd J;
-  for (int it = 1; it <= max_iterations; ++it) {
-    if (!jacobian(r, p, scale, res.size(), J)) return {p, it, false};
-    const Eigen::MatrixXd H = J.transpose() * J;
-    const Eigen::VectorXd g = J.transpose() * res;
-    const double old_cost = cost;
-    for (;;) {
-      Eigen::MatrixXd A = H;
-      // Marquardt's scaling by diag(H), floored so that a parameter the data barely see is damped too.
-      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12 * H.diagonal().maxCoeff());
-      const Eigen::VectorXd dz = -A.ldlt().solve(g);
-      const Eigen::VectorXd trial = p + scale.cwiseProduct(dz);
-      if (dz.allFinite() && r(trial, trial_res) && trial_res.squaredNorm() < cost) {
-        p = trial, res = trial_res, cost = trial_res.squaredNorm();
-        lambda = std::max(lambda / 10, 1e-12);
-        break;
-      }
-      lambda *= 10;
-      if (lambda > 1e12) return {p, it, true};
-    }
-    if (old_cost - cost <= 1e-12 * old_cost) return {p, it, true};
-  }
-  return {p, max_iterations, false};
-}
 
 // ---- stage 1 ----------------------------------------------------------------------------------
 
@@ -286,7 +226,7 @@ TsaiViewEstimate tsaiSingleView(const TsaiView& view_in, const TsaiCalibrationOp
       return p[0] > 0 && viewResiduals(model(p), view, out, 0);
     };
     const double f_px = lin.f / options.known.pitch_y_m;
-    const LmOutcome lm = levenbergMarquardt(r, Eigen::Vector3d(f_px, lin.tz, 0.0), Eigen::Vector3d(f_px, lin.tz, 0.1), 100);
+    const LmOutcome lm = lsq::levenbergMarquardt(r, Eigen::Vector3d(f_px, lin.tz, 0.0), Eigen::Vector3d(f_px, lin.tz, 0.1), 100);
     e.focal_m = lm.p[0] * options.known.pitch_y_m, e.pose.T.z() = lm.p[1], e.kappa_per_m2 = lm.p[2] / rho2;
     e.iterations = lm.iterations;
   }
@@ -350,10 +290,8 @@ void setStandardDeviations(const Residuals& r, const Eigen::VectorXd& p, const E
                            const Layout& L, double pitch_y_m, double rho2, TsaiCalibration& out) {
   Eigen::MatrixXd J;
   Eigen::VectorXd res;
-  if (m <= p.size() || !r(p, res) || !jacobian(r, p, scale, m, J)) return;
-  const double s2 = res.squaredNorm() / static_cast<double>(m - p.size());
-  const Eigen::MatrixXd H = J.transpose() * J;
-  const Eigen::MatrixXd cov = s2 * H.ldlt().solve(Eigen::MatrixXd::Identity(p.size(), p.size()));
+  if (m <= p.size() || !r(p, res) || !lsq::jacobian(r, p, scale, m, J)) return;
+  const Eigen::MatrixXd cov = *lsq::covariance(J, res);
   const auto sd = [&](Eigen::Index i) { return scale[i] * std::sqrt(std::max(0.0, cov(i, i))); };
   out.focal_std_m = sd(0) * pitch_y_m, out.kappa_std_per_m2 = sd(1) / rho2;
   if (L.n_intrinsics == 4) out.centre_x_std_px = sd(2), out.centre_y_std_px = sd(3);
@@ -401,7 +339,7 @@ TsaiCalibration calibrateTsai(const std::vector<TsaiView>& views, const TsaiCali
     }
     return true;
   };
-  const LmOutcome lm = levenbergMarquardt(r, p, scale, options.max_iterations);
+  const LmOutcome lm = lsq::levenbergMarquardt(r, p, scale, options.max_iterations);
   if (!lm.converged)
     fail(TsaiErrorCode::NoConvergence, lm.iterations == 0 ? "a point does not project with the stage-2 estimate"
                                                           : "the outer LM did not converge in " +

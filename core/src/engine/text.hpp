@@ -1,5 +1,6 @@
 #pragma once
 // Small text helpers for messages (internal to core).
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -16,5 +17,7 @@ std::string join(const std::vector<std::string>& items, std::string_view sep = "
 std::string quoteList(const std::vector<std::string>& items);
 /// A double in the shortest form that reads back the same.
 std::string formatNumber(double v);
+/// The whole of `s` as a finite double (std::from_chars: no sign '+', no spaces); empty otherwise.
+std::optional<double> parseNumber(std::string_view s);
 
 }  // namespace rhecs::text

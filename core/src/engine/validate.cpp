@@ -43,8 +43,9 @@ struct Checker {
     return res.ec == std::errc() && res.ptr == s.data() + s.size();
   }
   static bool parseDouble(const std::string& s, double& out) {
-    auto res = std::from_chars(s.data(), s.data() + s.size(), out);
-    return res.ec == std::errc() && res.ptr == s.data() + s.size() && std::isfinite(out);
+    const std::optional<double> v = text::parseNumber(s);
+    if (v) out = *v;
+    return v.has_value();
   }
   static std::string describe(const YAML::Node& n) {
     if (n.IsScalar()) return "'" + n.Scalar() + "'";

@@ -6,7 +6,8 @@
 // l1 is the height of the θ2 joint above the base plane, l2 its radial offset from the θ1 axis.
 //   R = l2 + l3 cos θ2 + l4 cos θ3,   x = R cos θ1,   y = R sin θ1,   z = l1 + l3 sin θ2 + l4 sin θ3
 // Joint *readings* q are what encoders and commands use; the angles are θ = q + joint_offset
-// (a calibration parameter: zero for a perfect encoder).
+// (a calibration parameter: zero for a perfect encoder). The base frame sits at base_m, rotated
+// by base_rotation_rad in the world: tip = base_m + R_base · (x, y, z) (domain/README.md §1.2).
 #include <Eigen/Core>
 #include <optional>
 #include <string>
@@ -20,7 +21,13 @@ struct FingerGeometry {
   double l3_m = 0.056;  ///< L1 + L2: proximal + intermediate phalanges
   double l4_m = 0.028;  ///< L3: distal phalanx
   Eigen::Vector3d base_m = Eigen::Vector3d::Zero();            ///< the θ1 axis on the base plane, world
+  /// The base frame's orientation in the world as a rotation vector (axis · angle); zero: the θ1
+  /// axis is the world's z. A system calibration (domain/README.md §8.2) estimates its tilt.
+  Eigen::Vector3d base_rotation_rad = Eigen::Vector3d::Zero();
   Eigen::Vector3d joint_offset_rad = Eigen::Vector3d::Zero();  ///< θ = q + offset
+
+  /// R_base (base → world) from base_rotation_rad; exactly the identity for a zero vector.
+  Eigen::Matrix3d baseRotation() const;
 };
 
 struct JointLimits {
@@ -49,12 +56,12 @@ class FingerKinematics {
   const FingerGeometry& geometry() const { return g_; }
   const JointLimits& limits() const { return limits_; }
 
-  /// Fingertip (world) for joint readings q.
+  /// Fingertip (world) for joint readings q: base_m + R_base · local(q + offset).
   Eigen::Vector3d forward(const Eigen::Vector3d& q) const;
-  /// ∂tip/∂q, analytic.
+  /// ∂tip/∂q, analytic (R_base · ∂local/∂θ).
   Eigen::Matrix3d jacobian(const Eigen::Vector3d& q) const;
-  /// One elbow's solution (the corrected closed form of paper eqs. 1–3, domain/README.md §1.4);
-  /// joint limits are not applied.
+  /// One elbow's solution (the corrected closed form of paper eqs. 1–3, domain/README.md §1.4)
+  /// for the target in the base frame, R_baseᵀ (tip − base_m); joint limits are not applied.
   IkSolution inverse(const Eigen::Vector3d& tip, Elbow elbow) const;
   /// The solution within joint limits nearest to `current` (either elbow, or only `elbow`).
   IkSolution inverseNearest(const Eigen::Vector3d& tip, const Eigen::Vector3d& current,
@@ -74,6 +81,7 @@ namespace rhecs {
 ///   l3_m: 0.056           # proximal + intermediate (L1 + L2)
 ///   l4_m: 0.028           # distal (L3)
 ///   base_m: [0, 0, 0]
+///   base_rotation_rad: [0, 0, 0]   # the base frame's rotation vector (axis · angle) in the world
 ///   joint_offset_rad: [0, 0, 0]
 ///   joint_min_rad: [-1.3, -1.0, -2.6]
 ///   joint_max_rad: [1.3, 1.5, 1.0]

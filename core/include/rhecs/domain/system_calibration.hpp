@@ -9,6 +9,19 @@
 // rig, FK = FingerKinematics::forward with the base pose, the joint offsets δ and, optionally,
 // the link lengths l; optionally also the right camera's pose relative to the left (the left
 // camera fixes the world frame: moving both would leave the solve with a free rigid motion).
+//
+// The parameters, in this order (ParameterEstimate::name):
+//   base_x_m base_y_m base_z_m         FingerGeometry::base_m
+//   base_rx_rad base_ry_rad            the x, y components of FingerGeometry::base_rotation_rad (the θ1 axis's tilt)
+//   joint_offset_1_rad .. _3_rad       FingerGeometry::joint_offset_rad
+//   l2_m l3_m l4_m                     refine_links
+//   right_rx_rad right_ry_rad right_rz_rad right_tx_m right_ty_m right_tz_m
+//                                      refine_extrinsics: x_c2 = R_rel x_c1 + t_rel, R_rel = exp(right_r)
+// The gauge (what the fingertip cannot tell apart, held at its starting value): base_rz_rad, a
+// rotation about the θ1 axis, is the same motion as joint_offset_1_rad; l1_m moves the tip along
+// that axis as the base position does. With refine_links and refine_extrinsics both, nothing fixes
+// the scale (the links against the baseline): such a solve is refused as Degenerate.
+#include <Eigen/Core>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -77,15 +90,24 @@ struct SystemCalibration {
   double rms_px = 0.0;                  ///< sqrt(Σ |error|² / (2N)) over both cameras (per-pixel-pair RMS)
   double initial_rms_px = 0.0;          ///< the same with the starting rig and finger
   int iterations = 0;
+  /// The smallest eigenvalue of JᵀJ normalised to a unit diagonal over the largest, at the
+  /// solution: how well the poses condition the parameters (the Degenerate test's figure).
+  double relative_eigenvalue = 0.0;
 };
 
-/// Throws SystemCalibrationError (nothing else for bad data).
+/// Starts from `rig` and `finger`; the finger's limits, l1_m and base_rotation_rad.z() are kept.
+/// Refusals (SystemCalibrationError), in this order: InvalidInput; Unseen (the first pose a camera
+/// did not see); TooFewPoses (< options.min_poses, or 4N ≤ P); NoConvergence where the starting
+/// model does not project a pose; Degenerate at the start; NoConvergence; Degenerate at the
+/// solution. Nothing else is thrown for bad data.
 SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
                                   const FingerKinematics& finger, const SystemCalibrationOptions& options = {});
 
 /// A joint-pose set that spans the workspace within the limits (a grid over the three joints,
 /// keeping `margin_rad` from each limit, with fingertips in front of both cameras of `rig`):
-/// `per_joint`³ poses before the visibility cut. For the calibration pipeline and tests.
+/// `per_joint`³ poses before the visibility cut (inside both images), q1 outermost, q3 innermost.
+/// For the calibration pipeline and tests. Throws std::invalid_argument for per_joint < 1 or a
+/// margin of half a joint's range or more.
 std::vector<Eigen::Vector3d> calibrationPoses(const FingerKinematics& finger, const StereoRig& rig, int per_joint = 3,
                                               double margin_rad = 0.15);
 
@@ -93,7 +115,9 @@ std::vector<Eigen::Vector3d> calibrationPoses(const FingerKinematics& finger, co
 /// reads): a header line kObservationCsvHeader, then a row per pose; an unseen camera's two cells
 /// are empty. Numbers are the shortest decimals that read back bit-identical (std::to_chars).
 inline constexpr const char* kObservationCsvHeader = "pose,q1_rad,q2_rad,q3_rad,u1_px,v1_px,u2_px,v2_px";
-std::string observationCsvRow(const FingertipObservation& observation);  ///< one row, no newline
+/// One row, no newline; throws std::invalid_argument for a pose name that is empty or holds a comma
+/// or line break, or a non-finite number.
+std::string observationCsvRow(const FingertipObservation& observation);
 /// Strict: throws std::runtime_error naming display_name:line and what would be valid.
 std::vector<FingertipObservation> observationsFromCsv(const std::string& text, const std::string& display_name);
 
