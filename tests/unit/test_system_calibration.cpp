@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 
@@ -65,6 +66,13 @@ double truthOf(const std::string& name, const FingerKinematics& finger, const St
       {"right_tx_m", t_rel.x()}, {"right_ty_m", t_rel.y()}, {"right_tz_m", t_rel.z()}};
   for (const auto& [n, v] : table)
     if (name == n) return v;
+  for (int c = 0; c < 2; ++c) {
+    const TsaiIntrinsics& k = rig.camera[c].intrinsics();
+    const std::string i = std::to_string(c + 1);
+    if (name == "focal_" + i + "_m") return k.focal_m;
+    if (name == "centre_x_" + i + "_px") return k.centre_x_px;
+    if (name == "centre_y_" + i + "_px") return k.centre_y_px;
+  }
   ADD_FAILURE() << "no truth for " << name;
   return 0;
 }
@@ -208,6 +216,29 @@ TEST(SystemCalibration, RefineExtrinsicsRecoversTheRightCamera) {
   }
 }
 
+TEST(SystemCalibration, RefineIntrinsicsRecoversFocalLengthsAndCentres) {
+  const FingerKinematics truth = trueFinger();
+  StereoRig start = trueRig();
+  const double df[2] = {0.015, -0.01}, dc[2][2] = {{4, -3}, {-5, 6}};
+  for (int c = 0; c < 2; ++c) {
+    TsaiIntrinsics k = start.camera[c].intrinsics();
+    k.focal_m *= 1 + df[c], k.centre_x_px += dc[c][0], k.centre_y_px += dc[c][1];
+    start.camera[c] = CameraModel(k, start.camera[c].pose());
+  }
+  SystemCalibrationOptions o;
+  o.refine_intrinsics = o.refine_links = true;
+  for (double sigma : {0.0, kNoisePx}) {
+    const SystemCalibration c = calibrateSystem(standardObservations(sigma), start, perturbedFinger(truth), o);
+    ASSERT_EQ(c.parameters.size(), 17u);
+    for (const auto& p : c.parameters) {
+      const double error = p.value - truthOf(p.name, truth, trueRig());
+      if (sigma == 0) EXPECT_LT(std::abs(error), p.name.back() == 'x' ? 1e-6 : 1e-9) << p.name;  // px, or m and rad
+      else EXPECT_LT(std::abs(error), 4 * p.std) << p.name << " σ " << p.std;
+    }
+    EXPECT_GT(c.relative_eigenvalue, 1e-8);  // poorly conditioned, but constrained
+  }
+}
+
 TEST(SystemCalibration, LinksWithExtrinsicsLeaveTheScaleFree) {
   SystemCalibrationOptions o;
   o.refine_links = o.refine_extrinsics = true;
@@ -241,6 +272,7 @@ TEST(SystemCalibration, RefusesPosesThatShareTheFirstJoint) {
   EXPECT_NE(m.find("the poses do not constrain"), std::string::npos) << m;
   EXPECT_NE(m.find("at the start"), std::string::npos) << m;
   EXPECT_NE(m.find("every pose has the same q1 (0.3 rad)"), std::string::npos) << m;
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("%s\n", m.c_str());
 }
 
 TEST(SystemCalibration, RefusesAnUnseenPoseNamingIt) {
@@ -367,19 +399,29 @@ struct Figures {
 // after calibrating with each option set. Rerun: build/bin/test_domain --gtest_filter='SystemCalibrationStudy.*'
 TEST(SystemCalibrationStudy, LargeErrorsReachErrorOverTenSeeds) {
   const auto test_q = calibrationPoses(trueFinger(), trueRig(), 6, 0.1);
-  const std::pair<const char*, SystemCalibrationOptions> sets[] = {
-      {"base + offsets", {}}, {"+ links", {true, false}}, {"+ extrinsics", {false, true}}, {"+ both", {true, true}}};
-  Figures before, after[4];
-  int refused[4] = {0, 0, 0, 0};
-  double rms[4] = {0, 0, 0, 0};
+  const auto options = [](bool links, bool extrinsics, bool intrinsics) {
+    SystemCalibrationOptions o;
+    o.refine_links = links, o.refine_extrinsics = extrinsics, o.refine_intrinsics = intrinsics;
+    return o;
+  };
+  const std::vector<std::pair<const char*, SystemCalibrationOptions>> sets = {
+      {"base + offsets", options(false, false, false)}, {"+ links", options(true, false, false)},
+      {"+ extrinsics", options(false, true, false)},     {"+ both", options(true, true, false)},
+      {"+ intrinsics", options(false, false, true)},     {"+ extr. + intr.", options(false, true, true)},
+      {"+ links + intr.", options(true, false, true)}};
+  const size_t S = sets.size();
+  Figures before;
+  std::vector<Figures> after(S);
+  std::vector<int> refused(S, 0);
+  std::vector<double> rms(S, 0.0), weakest(S, 1.0);
   for (std::uint64_t seed = 1; seed <= 10; ++seed) {
     const sim::Nominal n = sim::drawNominal(trueRig(), trueFinger(), sim::CalibrationErrorBounds::level("large"), seed);
     const auto obs = observe(calibrationPoses(n.finger, n.rig), trueRig(), trueFinger(), kNoisePx, seed);
     for (const auto& q : test_q) before.add(q, reachErrorM(q, n.finger, n.rig));
-    for (int s = 0; s < 4; ++s) {
+    for (size_t s = 0; s < S; ++s) {
       try {
         const SystemCalibration c = calibrateSystem(obs, n.rig, n.finger, sets[s].second);
-        rms[s] = std::max(rms[s], c.rms_px);
+        rms[s] = std::max(rms[s], c.rms_px), weakest[s] = std::min(weakest[s], c.relative_eigenvalue);
         for (const auto& q : test_q) after[s].add(q, reachErrorM(q, c.finger, c.rig));
       } catch (const SystemCalibrationError& e) {
         ++refused[s];
@@ -390,9 +432,10 @@ TEST(SystemCalibrationStudy, LargeErrorsReachErrorOverTenSeeds) {
   std::printf("reach error, `large` errors, 10 seeds, %zu test poses each (centre: ≤ 50 mm from the workspace centre)\n",
               test_q.size());
   std::printf("  %-15s %s\n", "uncalibrated", before.row().c_str());
-  for (int s = 0; s < 4; ++s)
-    std::printf("  %-15s %s | worst rms %.3f px, refused %d/10\n", sets[s].first, after[s].row().c_str(), rms[s], refused[s]);
-  EXPECT_EQ(refused[0] + refused[1] + refused[2], 0);
-  EXPECT_EQ(refused[3], 10);  // the scale is free (LinksWithExtrinsicsLeaveTheScaleFree)
+  for (size_t s = 0; s < S; ++s)
+    std::printf("  %-15s %s | worst rms %.3f px, smallest relative eigenvalue %.1e, refused %d/10\n", sets[s].first,
+                after[s].row().c_str(), rms[s], weakest[s], refused[s]);
+  for (size_t s = 0; s < S; ++s) EXPECT_EQ(refused[s], s == 3 ? 10 : 0) << sets[s].first;  // + both: the scale is free
   EXPECT_LT(Figures::median(after[0].centre_mm), Figures::median(before.centre_mm));
+  EXPECT_LT(Figures::median(after[2].centre_mm), 1.0);  // + extrinsics: ≤ 1 mm at the centre (median)
 }

@@ -55,9 +55,10 @@ Eigen::Vector3d logSo3(const Eigen::Matrix3d& R) {
 // the left, R_rel = exp(ω); the left camera fixes the world frame.
 
 struct Layout {
-  bool links = false, extrinsics = false;
-  Eigen::Index size() const { return 8 + (links ? 3 : 0) + (extrinsics ? 6 : 0); }
+  bool links = false, extrinsics = false, intrinsics = false;
+  Eigen::Index size() const { return intrinsicsAt() + (intrinsics ? 6 : 0); }
   Eigen::Index extrinsicsAt() const { return 8 + (links ? 3 : 0); }
+  Eigen::Index intrinsicsAt() const { return extrinsicsAt() + (extrinsics ? 6 : 0); }
 };
 
 std::vector<std::string> parameterNames(const Layout& L) {
@@ -66,6 +67,8 @@ std::vector<std::string> parameterNames(const Layout& L) {
   if (L.links) n.insert(n.end(), {"l2_m", "l3_m", "l4_m"});
   if (L.extrinsics)
     n.insert(n.end(), {"right_rx_rad", "right_ry_rad", "right_rz_rad", "right_tx_m", "right_ty_m", "right_tz_m"});
+  if (L.intrinsics)
+    n.insert(n.end(), {"focal_1_m", "centre_x_1_px", "centre_y_1_px", "focal_2_m", "centre_x_2_px", "centre_y_2_px"});
   return n;
 }
 
@@ -88,11 +91,21 @@ Eigen::VectorXd startVector(const Layout& L, const FingerKinematics& finger, con
     p.segment<3>(L.extrinsicsAt()) = logSo3(R_rel);
     p.segment<3>(L.extrinsicsAt() + 3) = t_rel;
   }
+  for (int c = 0; c < 2 && L.intrinsics; ++c) {
+    const TsaiIntrinsics& k = rig.camera[c].intrinsics();
+    p.segment<3>(L.intrinsicsAt() + 3 * c) << k.focal_m, k.centre_x_px, k.centre_y_px;
+  }
   return p;
 }
 
-/// Typical magnitudes of the corrections (1 cm, 10 mrad): the LM's scaling (least_squares.hpp).
-Eigen::VectorXd scales(const Layout& L) { return Eigen::VectorXd::Constant(L.size(), 0.01); }
+/// Typical magnitudes of the corrections (1 cm, 10 mrad, 1 % of f, 1 px): the LM's scaling
+/// (least_squares.hpp).
+Eigen::VectorXd scales(const Layout& L, const StereoRig& rig) {
+  Eigen::VectorXd s = Eigen::VectorXd::Constant(L.size(), 0.01);
+  for (int c = 0; c < 2 && L.intrinsics; ++c)
+    s.segment<3>(L.intrinsicsAt() + 3 * c) << 0.01 * rig.camera[c].intrinsics().focal_m, 1.0, 1.0;
+  return s;
+}
 
 FingerKinematics fingerOf(const Eigen::VectorXd& p, const Layout& L, const FingerKinematics& start) {
   FingerGeometry g = start.geometry();
@@ -104,11 +117,17 @@ FingerKinematics fingerOf(const Eigen::VectorXd& p, const Layout& L, const Finge
 }
 
 StereoRig rigOf(const Eigen::VectorXd& p, const Layout& L, const StereoRig& start) {
-  if (!L.extrinsics) return start;
-  const Eigen::Matrix3d R_rel = expSo3(p.segment<3>(L.extrinsicsAt()));
-  const CameraPose& left = start.camera[0].pose();
   StereoRig rig = start;
-  rig.camera[1].setPose(CameraPose{left.R * R_rel.transpose(), p.segment<3>(L.extrinsicsAt() + 3) + R_rel * left.T});
+  if (L.extrinsics) {
+    const Eigen::Matrix3d R_rel = expSo3(p.segment<3>(L.extrinsicsAt()));
+    const CameraPose& left = start.camera[0].pose();
+    rig.camera[1].setPose(CameraPose{left.R * R_rel.transpose(), p.segment<3>(L.extrinsicsAt() + 3) + R_rel * left.T});
+  }
+  for (int c = 0; c < 2 && L.intrinsics; ++c) {
+    TsaiIntrinsics k = rig.camera[c].intrinsics();
+    k.focal_m = p[L.intrinsicsAt() + 3 * c], k.centre_x_px = p[L.intrinsicsAt() + 3 * c + 1], k.centre_y_px = p[L.intrinsicsAt() + 3 * c + 2];
+    rig.camera[c] = CameraModel(k, rig.camera[c].pose());
+  }
   return rig;
 }
 
@@ -247,10 +266,10 @@ SystemCalibration report(const std::vector<FingertipObservation>& poses, const L
 SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
                                   const FingerKinematics& finger, const SystemCalibrationOptions& options) {
   checkInput(poses, options);
-  const Layout L{options.refine_links, options.refine_extrinsics};
+  const Layout L{options.refine_links, options.refine_extrinsics, options.refine_intrinsics};
   checkCount(poses.size(), L.size(), options);
   const std::vector<std::string> names = parameterNames(L);
-  const Eigen::VectorXd p0 = startVector(L, finger, rig), scale = scales(L);
+  const Eigen::VectorXd p0 = startVector(L, finger, rig), scale = scales(L, rig);
   const lsq::Residuals r = [&](const Eigen::VectorXd& p, Eigen::VectorXd& out) {
     return residuals(poses, fingerOf(p, L, finger), rigOf(p, L, rig), out);
   };

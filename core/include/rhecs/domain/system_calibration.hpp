@@ -17,6 +17,8 @@
 //   l2_m l3_m l4_m                     refine_links
 //   right_rx_rad right_ry_rad right_rz_rad right_tx_m right_ty_m right_tz_m
 //                                      refine_extrinsics: x_c2 = R_rel x_c1 + t_rel, R_rel = exp(right_r)
+//   focal_1_m centre_x_1_px centre_y_1_px focal_2_m centre_x_2_px centre_y_2_px
+//                                      refine_intrinsics (camera 1 is the left)
 // The gauge (what the fingertip cannot tell apart, held at its starting value): base_rz_rad, a
 // rotation about the θ1 axis, is the same motion as joint_offset_1_rad; l1_m moves the tip along
 // that axis as the base position does. With refine_links and refine_extrinsics both, nothing fixes
@@ -62,6 +64,7 @@ struct FingertipObservation {
 struct SystemCalibrationOptions {
   bool refine_links = false;       ///< also l1…l4
   bool refine_extrinsics = false;  ///< also the right camera's pose relative to the left (6)
+  bool refine_intrinsics = false;  ///< also each camera's focal length and image centre (6)
   int min_poses = 8;               ///< refuse fewer (TooFewPoses), whatever the parameter count
   /// A parameter whose direction in the normalised JᵀJ has an eigenvalue below this fraction of
   /// the largest is unconstrained by the poses (Degenerate, naming the parameter it loads most).
