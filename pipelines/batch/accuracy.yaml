@@ -1,7 +1,8 @@
 # The paper's experiment, answered (§9: 4 mm at the centre of the workspace, 6 mm at its edges):
 # the fingertip to the box's grasp tab with the box at 9 places over the finger's reachable
 # workspace (the middle one near its centre; "far" places have the finger almost stretched),
-# at each calibration error level, by each controller, 5 seeds each (270 runs):
+# at each calibration error level (and `large` after the system calibration), by each controller,
+# 5 seeds each (360 runs):
 #   build/bin/rhecs batch pipelines/batch/accuracy.yaml
 base: ../sim_reach.yaml
 vary:
@@ -17,8 +18,13 @@ vary:
       far_left:   { resources.world.params.object_xy_m: [0.085, -0.04] }
       far_right:  { resources.world.params.object_xy_m: [0.085, 0.04] }
   - name: calibration
-    path: resources.world.params.calibration_error
-    values: [none, moderate, large]
+    alternatives:
+      none:       { resources.world.params.calibration_error: none }
+      moderate:   { resources.world.params.calibration_error: moderate }
+      large:      { resources.world.params.calibration_error: large }
+      # large, then the system calibration from the finger's own motions (domain/README.md §8.2),
+      # simulated: the base pose, joint offsets, links and both cameras' focal lengths and centres
+      calibrated: { resources.world.params.calibration_error: large, resources.world.params.system_calibration: true }
   - name: controller
     alternatives:
       visual_servo: { base: ../sim_reach.yaml }

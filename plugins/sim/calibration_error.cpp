@@ -51,4 +51,25 @@ Nominal drawNominal(const StereoRig& true_rig, const FingerKinematics& true_fing
   return n;
 }
 
+Nominal systemCalibrated(const Nominal& believed, const StereoRig& true_rig, const FingerKinematics& true_finger,
+                         double noise_px, std::uint64_t seed, const SystemCalibrationOptions& options) {
+  std::mt19937_64 rng(seed * 0xbf58476d1ce4e5b9ULL + 0x94d049bb133111ebULL);  // not the error draw's stream
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::vector<FingertipObservation> poses;
+  for (const Eigen::Vector3d& q : calibrationPoses(believed.finger, believed.rig)) {
+    FingertipObservation o;
+    o.pose = std::to_string(poses.size() + 1);
+    o.pose.insert(0, "p");  // not "p" + …: GCC 12's false -Wrestrict
+    o.joints_rad = q;
+    // The readings are the commanded pose; the truth is where the true finger is for them.
+    const Eigen::Vector3d tip = true_finger.forward(q);
+    for (int i = 0; i < 2; ++i)
+      if (const auto px = true_rig.camera[i].projectPoint(tip))
+        o.pixel_px[i] = *px + noise_px * Eigen::Vector2d(noise(rng), noise(rng));
+    poses.push_back(o);
+  }
+  const SystemCalibration result = calibrateSystem(poses, believed.rig, believed.finger, options);
+  return {result.rig, result.finger};
+}
+
 }  // namespace rhecs::sim

@@ -20,6 +20,13 @@ ResourceContract SimWorld::contract() {
       .param("error_orientation_rad", -1.0, "explicit bound of the camera orientation error, per axis (-1: the level's)").range(-1, 1).unit("rad")
       .param("error_link_m", -1.0, "explicit bound of the link length error (-1: the level's)").range(-1, 0.1).unit("m")
       .param("error_joint_offset_rad", -1.0, "explicit bound of the joint offset error (-1: the level's)").range(-1, 1).unit("rad")
+      .param("system_calibration", false,
+             "calibrate the belief from the finger's own motions, simulated (domain/README.md §8.2): the base pose and "
+             "joint offsets, and what the next three say")
+      .param("system_calibration_links", true, "the system calibration also refines the link lengths")
+      .param("system_calibration_intrinsics", true, "... and each camera's focal length and image centre")
+      .param("system_calibration_extrinsics", false, "... and the right camera's pose relative to the left")
+      .param("system_calibration_noise_px", 0.1, "σ of the fingertip's pixels at each calibration pose").range(0, 5).unit("px")
       .param("finger_file", std::string(), "finger geometry, limits and speeds (YAML); empty: the paper's Table 2")
       .param("kappa_per_m2", 1200.0, "true lens distortion q of both cameras").range(-5000, 5000).unit("1/m^2")
       .param("pan_rad", std::vector<double>{0.0, 0.0}, "pan of heads 1 and 2").size(2).range(-1.5, 1.5).unit("rad")
@@ -70,6 +77,17 @@ SimWorld::SimWorld(const Config& c)
   for (auto [name, bound] : explicit_bounds)
     if (const double v = c.param<double>(name); v >= 0) *bound = v;
   nominal_ = drawNominal(true_rig_, true_finger_, bounds, seed_);
+  if (c.param<bool>("system_calibration")) {
+    SystemCalibrationOptions options;
+    options.refine_links = c.param<bool>("system_calibration_links");
+    options.refine_intrinsics = c.param<bool>("system_calibration_intrinsics");
+    options.refine_extrinsics = c.param<bool>("system_calibration_extrinsics");
+    try {
+      nominal_ = systemCalibrated(nominal_, true_rig_, true_finger_, c.param<double>("system_calibration_noise_px"), seed_, options);
+    } catch (const SystemCalibrationError& e) {
+      throw ConfigError(std::string("system_calibration: ") + e.what());
+    }
+  }
 
   HandModelParams hp;
   hp.limits = limits;
