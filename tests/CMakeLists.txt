@@ -60,6 +60,12 @@ rhecs_test(test_calibrate integration/test_calibrate.cpp)
 target_link_libraries(test_calibrate PRIVATE rhecs_calibrate opencv_calib3d opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(test_calibrate PRIVATE RHECS_OPENCV_SAMPLES="/usr/share/doc/opencv-doc/examples/data")
 
+# Issue 14: the simulator's rendered board views (pipelines/sim_calibration_views.yaml) calibrated
+# by the tool and by Tsai's method, against the simulator's true rig.
+rhecs_test(test_calibrate_sim integration/test_calibrate_sim.cpp)
+target_link_libraries(test_calibrate_sim PRIVATE rhecs_calibrate rhecs_sim_model opencv_calib3d opencv_imgproc opencv_imgcodecs)
+add_dependencies(test_calibrate_sim rhecs_sim rhecs_io)
+
 # A plugin built out of tree against the installed package, run by the installed tool.
 add_test(NAME out_of_tree_plugin
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}

@@ -217,14 +217,6 @@ struct CameraRenderer::Primitives {
 
 namespace {
 
-/// World ray direction through a (continuous) pixel; pixel centres are at integer coordinates.
-inline Eigen::Vector3d rayDirection(const CameraModel& cam, double u, double v) {
-  const TsaiIntrinsics& k = cam.intrinsics();
-  const double xd = (u - k.centre_x_px) * k.pitch_x_m / k.scale_x, yd = (v - k.centre_y_px) * k.pitch_y_m;
-  const double s = 1 + k.kappa_per_m2 * (xd * xd + yd * yd);
-  return (cam.pose().R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
-}
-
 /// Table, pad or far background along a ray; id distinguishes them for edge detection.
 const Shade& backgroundShade(const SceneLayout& L, const SceneState& s, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
                              int& id) {

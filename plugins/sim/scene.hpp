@@ -16,6 +16,15 @@
 
 namespace rhecs::sim {
 
+/// World ray direction through a (continuous) pixel of a camera with Tsai's lens (the
+/// simulator's true cameras); pixel centres are at integer coordinates.
+inline Eigen::Vector3d rayDirection(const CameraModel& cam, double u, double v) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  const double xd = (u - k.centre_x_px) * k.pitch_x_m / k.scale_x, yd = (v - k.centre_y_px) * k.pitch_y_m;
+  const double s = 1 + k.kappa_per_m2 * (xd * xd + yd * yd);
+  return (cam.pose().R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
+}
+
 struct Shade {
   float grey;
   std::array<std::uint8_t, 3> bgr;

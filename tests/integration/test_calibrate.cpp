@@ -32,20 +32,8 @@ const cv::Size kBoard{9, 6};
 fs::path scratch() { return rhecs::test::scratchDir("calibrate"); }
 using rhecs::test::slurp;
 
-struct Result {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-Result runTool(const std::vector<std::string>& args) {
-  static int counter = 0;
-  const fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
-  std::string command = std::string("'") + RHECS_BINARY + "'";
-  for (const std::string& a : args) command += " '" + a + "'";
-  command += " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(command.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+using Result = rhecs::test::ToolResult;
+Result runTool(const std::vector<std::string>& args) { return rhecs::test::runTool(scratch(), args); }
 
 /// The sample pairs present on this machine (opencv-doc has no left10/right10): a .jpg, or a
 /// .jpg.gz unpacked into the scratch folder.
