@@ -1,19 +1,23 @@
 // `rhecs calibrate` on views the simulator renders (issue 14): pipelines/sim_calibration_views.yaml
-// shows a 9×6 chessboard (28 mm squares) to both true cameras in 15 poses and records them; the
+// shows a 9×6 chessboard (28 mm squares) to both true cameras in 20 poses and records them; the
 // tool calibrates the pair and Tsai's method (calibrateTsai) the left views. The truth is the
 // simulator's own rig, DefaultRig::rig() (f = 8 mm / 7.5 µm = 1066.67 px, centre (320, 240),
 // Tsai q = 1200 /m²), which the calibration code never sees.
 //
-// The tolerances come from the views: noise σ = 2 grey levels on a 180-level edge step, 6×6
-// anti-aliasing, cornerSubPix over 11×11 windows: corners good to ~0.03 px (the renderer test
-// below measures them without noise), 15 views × 54 corners. With that, OpenCV's standard errors
-// of fx, fy are ~0.5 px (0.05 %) and of the centre ~0.3 px: the bounds hold ~10× that, so that a
-// changed seed or pose list does not trip them while an error of the model (a pixel-centre
-// convention off by half a pixel, a lens applied the wrong way, a wrong square size) does.
+// The tolerances come from the views. Noise σ = 2 grey levels on a 180-level edge step, 6×6
+// anti-aliasing: the corners (findChessboardCorners + cornerSubPix 11×11) fit at 0.047 px RMS,
+// and as well (0.046 px) without noise: the error is the detector's (cornerSubPix on corners that
+// perspective and the lens skew; the renderer test below measures it: ≤ 0.09 px, unbiased), not
+// the pixels'. Over 20 views × 54 corners that puts the focal 0.6 px (0.06 %) and the centre
+// up to 0.6 px off the truth, where Tsai's LM estimates a 1σ of 0.4 px (f) and 0.3 px (centre):
+// the bounds below are 5–10× the errors measured, so that a changed seed or pose list does not
+// trip them, while an error of the model (a pixel-centre convention off by half a pixel, the lens
+// applied the wrong way, a wrong square size) does.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -134,7 +138,7 @@ TEST_F(SimCalibration, StereoCalibrationFindsTheSimulatorsTrueRig) {
   const std::string rig_file = (scratch() / "sim_rig.yaml").string();
   const test::ToolResult r = calibrateStereo(kSquare_m, rig_file);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
-  std::cout << r.out;
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::cout << r.out;
   EXPECT_EQ(r.out.find("rejected"), std::string::npos) << "every rendered view is usable";
   const StereoRig truth = DefaultRig::rig(), cal = loadStereoRig(rig_file);
   for (int i = 0; i < 2; ++i) {
@@ -143,10 +147,11 @@ TEST_F(SimCalibration, StereoCalibrationFindsTheSimulatorsTrueRig) {
     std::printf("camera %d: fx %.3f fy %.3f px (true %.3f), centre (%.3f, %.3f) px (true (%.1f, %.1f)), lens %.4f px off where "
                 "the views reach, %.4f px over the whole image\n", i + 1, c.focalX_px(), c.focalY_px(), t.focalY_px(), c.centre_x_px,
                 c.centre_y_px, t.centre_x_px, t.centre_y_px, lens_px, worstLensDifference_px(truth.camera[i], cal.camera[i]));
-    // 0.5 %: 5 px of 1067, ~10× the focal's standard error from 15 views at ~0.03 px corners.
+    // 0.5 %: 5.3 px of 1067; measured 0.06 % (0.6 px), 1σ 0.04 % (Tsai's LM on the same corners).
     EXPECT_NEAR(c.focalX_px() / t.focalX_px(), 1.0, 0.005) << "camera " << i + 1;
     EXPECT_NEAR(c.focalY_px() / t.focalY_px(), 1.0, 0.005) << "camera " << i + 1;
-    // 2 px: the centre is the worst-determined intrinsic (it trades with the views' rotations).
+    // 2 px: the centre is the worst-determined intrinsic (it trades with the views' rotations);
+    // measured ≤ 0.62 px, 1σ ~0.3 px.
     EXPECT_NEAR(c.centre_x_px, t.centre_x_px, 2.0) << "camera " << i + 1;
     EXPECT_NEAR(c.centre_y_px, t.centre_y_px, 2.0) << "camera " << i + 1;
     // The lens by what it does to pixels (OpenCV's k1 k2 p1 p2 k3 against Tsai's q cannot be
@@ -160,8 +165,9 @@ TEST_F(SimCalibration, StereoCalibrationFindsTheSimulatorsTrueRig) {
   const double position_error_m = (c.b_m - t.b_m).norm(), rotation_error_rad = rotationAngle_rad(c.A, t.A);
   std::printf("right camera from the left: %.3f mm, %.3f mrad from the truth (baseline %.4f m)\n", position_error_m * 1e3,
               rotation_error_rad * 1e3, t.b_m.norm());
-  // 1 mm of the 0.300 m baseline (0.3 %) and 2 mrad: the pose rests on 15 pairs of 54 corners
-  // each at ~0.95 m, where 0.03 px of corner error is 0.03 mm on the board.
+  // 1 mm of the 0.300 m baseline (0.3 %) and 2 mrad: the pose rests on 20 pairs of 54 corners
+  // at ~0.95 m, where 0.05 px of corner error is 0.05 mm on the board; measured 0.18 mm, 0.65 mrad
+  // (the rotation follows the two centres' errors: 0.6 px / 1067 px = 0.6 mrad).
   EXPECT_LT(position_error_m, 1e-3);
   EXPECT_LT(rotation_error_rad, 2e-3);
   EXPECT_NEAR(number(r.out, "baseline ([0-9.]+) m"), t.b_m.norm(), 1e-3);
@@ -193,17 +199,18 @@ TEST_F(SimCalibration, TsaisMethodOnTheSameLeftViewsFindsTheTrueCamera) {
   o.known.centre_x_px = 0.5 * (truth.width_px - 1), o.known.centre_y_px = 0.5 * (truth.height_px - 1);  // the guess
   const TsaiCalibration tsai = calibrateTsai(views, o);
   const TsaiIntrinsics& k = tsai.intrinsics;
-  std::printf("Tsai: f %.4f mm (true %.4f), q %.1f /m² (true %.1f), centre (%.3f, %.3f) px, RMS %.4f px; OpenCV's RMS %.4f px\n",
-              k.focal_m * 1e3, truth.focal_m * 1e3, k.kappa_per_m2, truth.kappa_per_m2, k.centre_x_px, k.centre_y_px, tsai.rms_px,
-              cv.rms_px);
+  std::printf("Tsai: f %.4f ± %.4f mm (true %.4f), q %.1f ± %.1f /m² (true %.1f), centre (%.3f ± %.3f, %.3f ± %.3f) px, RMS %.4f px; "
+              "OpenCV's RMS %.4f px\n", k.focal_m * 1e3, tsai.focal_std_m * 1e3, truth.focal_m * 1e3, k.kappa_per_m2, tsai.kappa_std_per_m2,
+              truth.kappa_per_m2, k.centre_x_px, tsai.centre_x_std_px, k.centre_y_px, tsai.centre_y_std_px, tsai.rms_px, cv.rms_px);
   EXPECT_NEAR(k.focal_m / truth.focal_m, 1.0, 0.005);  // as OpenCV's focal above
-  // 10 %: q is 1200 /m² but moves a pixel by 4.3 px at most, ~1 px where most corners are; its
-  // 1σ from the outer LM is a few per cent with these views.
+  // 10 %: q moves a pixel by 4.3 px at most, ~1 px where most corners are; measured +1.9 %,
+  // 1σ 1.0 % from the outer LM.
   EXPECT_NEAR(k.kappa_per_m2 / truth.kappa_per_m2, 1.0, 0.10);
-  EXPECT_NEAR(k.centre_x_px, truth.centre_x_px, 2.5);  // from a guess 0.5 px off; as OpenCV's centre, with
-  EXPECT_NEAR(k.centre_y_px, truth.centre_y_px, 2.5);  // a little more room for Tsai's fixed fx = fy
+  // From a guess 0.5 px off; as OpenCV's bound, with room for Tsai's fixed fx = fy (measured ≤ 0.37 px).
+  EXPECT_NEAR(k.centre_x_px, truth.centre_x_px, 2.5);
+  EXPECT_NEAR(k.centre_y_px, truth.centre_y_px, 2.5);
   // The views are rendered through Tsai's model: its one radial term fits them as well as
-  // OpenCV's five (within 10 %), both at the corners' noise.
+  // OpenCV's five (within 10 %; measured equal, 0.047 px), both at the corners' error.
   EXPECT_LT(tsai.rms_px, 1.10 * cv.rms_px);
   EXPECT_LT(cv.rms_px, 0.1);
 }
