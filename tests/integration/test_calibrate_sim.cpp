@@ -67,11 +67,14 @@ class SimCalibration : public ::testing::Test {
     ASSERT_EQ(right_.size(), 20u);
   }
   static fs::path dir() { return scratch() / "views"; }
-  static test::ToolResult calibrateStereo(double square_m, const std::string& output) {
-    std::vector<std::string> a = {"calibrate", "stereo", "--size", "9x6", "--square", std::to_string(square_m), "--output", output, "--left"};
-    a.insert(a.end(), left_.begin(), left_.end());
+  static test::ToolResult calibrateStereo(double square_m, const std::string& output) { return runStereo(left_, right_, "chessboard", square_m, output); }
+  static test::ToolResult runStereo(const std::vector<std::string>& left, const std::vector<std::string>& right,
+                                    const std::string& pattern, double square_m, const std::string& output) {
+    std::vector<std::string> a = {"calibrate", "stereo", "--pattern", pattern, "--size", "9x6", "--square", std::to_string(square_m),
+                                  "--output", output, "--left"};
+    a.insert(a.end(), left.begin(), left.end());
     a.push_back("--right");
-    a.insert(a.end(), right_.begin(), right_.end());
+    a.insert(a.end(), right.begin(), right.end());
     return test::runTool(scratch(), a);
   }
   static std::vector<std::string> left_, right_;
@@ -213,6 +216,37 @@ TEST_F(SimCalibration, TsaisMethodOnTheSameLeftViewsFindsTheTrueCamera) {
   // OpenCV's five (within 10 %; measured equal, 0.047 px), both at the corners' error.
   EXPECT_LT(tsai.rms_px, 1.10 * cv.rms_px);
   EXPECT_LT(cv.rms_px, 0.1);
+}
+
+// The circle grid, 9×6 at 28 mm, on the same poses: the centroids of whole discs are less
+// skewed than saddle corners (RMS 0.009 px against 0.047), and the rig comes out closer.
+TEST_F(SimCalibration, CircleGridViewsCalibrateCloserStill) {
+  const fs::path rec = scratch() / "circles";
+  fs::remove_all(rec);
+  const RunResult run = test::runPipelineFile("sim_calibration_views.yaml", {"stages.record.params.directory=" + rec.string(),
+                                                                              "stages.cameras.params.pattern=circles"});
+  ASSERT_EQ(run.status, RunStatus::Completed) << run.error;
+  const std::string rig_file = (scratch() / "circles_rig.yaml").string();
+  const test::ToolResult r = runStereo(pngs(rec / "left"), pngs(rec / "right"), "circles", kSquare_m, rig_file);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_EQ(r.out.find("rejected"), std::string::npos) << "every rendered view is usable";
+  const StereoRig truth = DefaultRig::rig(), cal = loadStereoRig(rig_file);
+  for (int i = 0; i < 2; ++i) {
+    const TsaiIntrinsics &t = truth.camera[i].intrinsics(), &c = cal.camera[i].intrinsics();
+    std::printf("circles, camera %d: fx %.3f fy %.3f px, centre (%.3f, %.3f) px\n", i + 1, c.focalX_px(), c.focalY_px(), c.centre_x_px,
+                c.centre_y_px);
+    // Measured 0.005 % and 0.13 px: bounds 0.1 % and 1 px, still ~10× (the chessboard's are 5×
+    // these because its corners are 5× worse).
+    EXPECT_NEAR(c.focalX_px() / t.focalX_px(), 1.0, 0.001) << "camera " << i + 1;
+    EXPECT_NEAR(c.focalY_px() / t.focalY_px(), 1.0, 0.001) << "camera " << i + 1;
+    EXPECT_NEAR(c.centre_x_px, t.centre_x_px, 1.0) << "camera " << i + 1;
+    EXPECT_NEAR(c.centre_y_px, t.centre_y_px, 1.0) << "camera " << i + 1;
+  }
+  const RelativePose t = relativePose(truth), c = relativePose(cal);
+  std::printf("circles, right camera from the left: %.3f mm, %.3f mrad from the truth; stereo RMS %.4f px\n", (c.b_m - t.b_m).norm() * 1e3,
+              rotationAngle_rad(c.A, t.A) * 1e3, number(r.out, "stereo RMS ([0-9.]+) px"));
+  EXPECT_LT((c.b_m - t.b_m).norm(), 0.5e-3);  // as the chessboard's bounds, halved
+  EXPECT_LT(rotationAngle_rad(c.A, t.A), 1e-3);
 }
 
 // The renderer alone, without noise: the detectors find the board's points where the true camera
