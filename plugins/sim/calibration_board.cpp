@@ -97,6 +97,11 @@ class CalibrationBoard : public Stage {
     }
     const SimWorld::Snapshot s = world_->snapshot();
     const Eigen::Isometry3d& pose = poses_[f.index()];
+    if (f.log().enabled(LogLevel::Debug)) {
+      std::ostringstream line;
+      line << "board centre (" << pose.translation().transpose() << ") m, normal (" << pose.linear().col(2).transpose() << ")";
+      f.log().debug(line.str());
+    }
     StereoImages images;
     tbb::parallel_invoke([&] { renderView(s, pose, 0, f.index(), images.view[0]); },
                          [&] { renderView(s, pose, 1, f.index(), images.view[1]); });
