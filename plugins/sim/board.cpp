@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 #include "scene.hpp"
@@ -174,10 +175,12 @@ std::vector<Eigen::Isometry3d> boardPoses(const BoardPoseSequence& q, const Boar
     };
     const double theta_rad = 2 * kPi * halton(k + 1, 3);
     const Eigen::Vector3d towards = std::cos(theta_rad) * right + std::sin(theta_rad) * down;
-    if (!fits(0, towards))
-      throw std::invalid_argument("board view " + std::to_string(k) + " (tilted " + std::to_string(tilt_rad) +
-                                  " rad) does not fit in both images " + std::to_string(q.margin_px) +
-                                  " px from their edges: a smaller board, a smaller tilt, or a target further away");
+    if (!fits(0, towards)) {
+      std::ostringstream why;
+      why << "board view " << k << " (tilted " << tilt_rad << " rad) does not fit in both images " << q.margin_px
+          << " px from their edges even at the target: a smaller board, a smaller tilt, or a target further away";
+      throw std::invalid_argument(why.str());
+    }
     double lo_m = 0, hi_m = 1.0;  // the largest offset that fits, by bisection to 0.1 mm
     while (hi_m - lo_m > 1e-4) {
       const double mid_m = 0.5 * (lo_m + hi_m);
