@@ -158,7 +158,7 @@ TEST_F(SimCalibration, StereoCalibrationFindsTheSimulatorsTrueRig) {
     EXPECT_NEAR(c.centre_x_px, t.centre_x_px, 2.0) << "camera " << i + 1;
     EXPECT_NEAR(c.centre_y_px, t.centre_y_px, 2.0) << "camera " << i + 1;
     // The lens by what it does to pixels (OpenCV's k1 k2 p1 p2 k3 against Tsai's q cannot be
-    // compared coefficient by coefficient): the true displacement reaches 2.5 px at the views'
+    // compared coefficient by coefficient): the true displacement reaches ~2.3 px at the views'
     // outermost corners (4.3 px at the image's); 0.2 px where some view's corners reach. Beyond
     // them (the image's corners: the whole board must stay in both images) k3 is extrapolated.
     EXPECT_LT(lens_px, 0.2) << "camera " << i + 1;
