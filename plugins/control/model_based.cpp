@@ -24,7 +24,8 @@ class ModelBasedStage : public Stage {
     return declareArrivalParams(c);
   }
   explicit ModelBasedStage(const Config& c)
-      : model_(c.resource<FingerBelief>("finger")->believedFinger(), arrivalTest(c, false)) {}
+      : model_(c.resource<FingerBelief>("finger")->believedFinger(), arrivalTest(c, false)),
+        base_rotation_(c.resource<FingerBelief>("finger")->believedFinger().geometry().baseRotation()) {}
 
   void process(Frame& f) override {
     const Target& target = f.in<Target>("target");
@@ -57,10 +58,11 @@ class ModelBasedStage : public Stage {
     if (!reference) return "no points of the target's reference frame " + std::to_string(t.reference_frame);
     const WorldPoint* p = reference->find(t.feature);
     if (!p || !p->valid) return "the " + t.feature + " feature was not triangulated on frame " + std::to_string(t.reference_frame);
-    return model_.setGoal(p->position_m + t.offset_m, joints) ? "" : model_.failure();
+    return model_.setGoal(p->position_m + base_rotation_ * t.offset_m, joints) ? "" : model_.failure();
   }
 
   ModelBased model_;
+  Eigen::Matrix3d base_rotation_;  // a target's offset is in the finger's base frame (the table's)
   ReferenceMeasurement<WorldPoints> reference_;
   std::optional<std::uint64_t> goal_id_, goal_frame_;
   std::string goal_failure_;

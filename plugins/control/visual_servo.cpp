@@ -25,6 +25,7 @@ class VisualServoStage : public Stage {
   explicit VisualServoStage(const Config& c)
       : tip_(c.param<std::string>("tip_feature")), rig_(c.resource<StereoRigBelief>("rig")->believedRig()),
         servo_(rig_, c.resource<FingerBelief>("finger")->believedFinger(), servoGains(c), arrivalTest(c, true)),
+        base_rotation_(c.resource<FingerBelief>("finger")->believedFinger().geometry().baseRotation()),
         period_(1.0 / c.run().rate_hz) {}
 
   void process(Frame& f) override {
@@ -54,7 +55,7 @@ class VisualServoStage : public Stage {
     if (t.id == goal_id_ && t.reference_frame == goal_frame_) return "";
     const auto seen = seenByBoth(*reference, t.feature);
     if (!seen) return "the " + t.feature + " feature was not seen by both cameras on frame " + std::to_string(t.reference_frame);
-    const auto goal = offsetInImages(rig_, *seen, t.offset_m);
+    const auto goal = offsetInImages(rig_, *seen, base_rotation_ * t.offset_m);
     if (!goal) return "the " + t.feature + " feature's rays through the believed rig do not meet";
     if (t.id != goal_id_) servo_.setGoal(*goal);
     else servo_.moveGoal(*goal);
@@ -65,6 +66,7 @@ class VisualServoStage : public Stage {
   std::string tip_;
   StereoRig rig_;
   VisualServo servo_;
+  Eigen::Matrix3d base_rotation_;  // a target's offset is in the finger's base frame (the table's)
   FramePeriod period_;
   ReferenceMeasurement<PixelFeatures> reference_;
   std::optional<std::uint64_t> goal_id_, goal_frame_;

@@ -145,7 +145,7 @@ struct Target {
   std::uint64_t phase_entered_frame = 0;
   std::uint64_t id = 0;  ///< one per goal: a controller starts afresh (integral, arrival test) when it changes
   std::string feature;   ///< the feature the goal is defined from; empty: no goal
-  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< the goal from that feature, world frame
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< the goal from that feature, in the finger's base frame (its z up the θ1 axis: the table's); the controllers turn it by the believed base rotation
   std::uint64_t reference_frame = 0;                   ///< the frame whose measurement of `feature` fixes the goal
   GripAction grip = GripAction::None;                  ///< passed on with the command
   std::optional<PlaceGoal> place;                      ///< pick and place: where the object goes
