@@ -322,8 +322,12 @@ std::string observationCsvRow(const FingertipObservation& o) {
     return text::formatNumber(v);
   };
   std::string row = o.pose;
-  for (int j = 0; j < 3; ++j) row += "," + number(o.joints_rad[j]);
-  for (int c = 0; c < 2; ++c) row += o.pixel_px[c] ? "," + number(o.pixel_px[c]->x()) + "," + number(o.pixel_px[c]->y()) : ",,";
+  const auto cell = [&](const std::string& text) { row.append(1, ',').append(text); };
+  for (int j = 0; j < 3; ++j) cell(number(o.joints_rad[j]));
+  for (int c = 0; c < 2; ++c) {
+    cell(o.pixel_px[c] ? number(o.pixel_px[c]->x()) : "");  // empty cells: that camera did not see it
+    cell(o.pixel_px[c] ? number(o.pixel_px[c]->y()) : "");
+  }
   return row;
 }
 
