@@ -36,7 +36,7 @@ namespace rhecs {
 
 /// Why a system calibration was refused (as TsaiErrorCode).
 enum class SystemCalibrationErrorCode {
-  InvalidInput,   ///< a non-finite reading or pixel, duplicate pose names
+  InvalidInput,   ///< a non-finite reading or pixel, an empty or duplicate pose name, bad options
   TooFewPoses,    ///< fewer poses than the parameters need (and never fewer than options.min_poses)
   Unseen,         ///< a pose whose fingertip a camera did not see (the message names the pose and camera)
   Degenerate,     ///< the poses do not constrain a parameter (the message names it)
@@ -62,9 +62,12 @@ struct FingertipObservation {
 };
 
 struct SystemCalibrationOptions {
-  bool refine_links = false;       ///< also l1…l4
+  bool refine_links = false;       ///< also l2, l3, l4 (l1 is the gauge: see above)
   bool refine_extrinsics = false;  ///< also the right camera's pose relative to the left (6)
-  bool refine_intrinsics = false;  ///< also each camera's focal length and image centre (6)
+  /// Also each camera's focal length and image centre (6). Poorly conditioned (a centre shift is
+  /// nearly a camera rotation): the normalised JᵀJ's relative eigenvalue falls to about 1e-6
+  /// (domain/README.md §8.2), but with refine_links it is the best set at the `large` errors.
+  bool refine_intrinsics = false;
   int min_poses = 8;               ///< refuse fewer (TooFewPoses), whatever the parameter count
   /// A parameter whose direction in the normalised JᵀJ has an eigenvalue below this fraction of
   /// the largest is unconstrained by the poses (Degenerate, naming the parameter it loads most).
@@ -72,8 +75,8 @@ struct SystemCalibrationOptions {
   int max_iterations = 200;
 };
 
-/// One estimated parameter: its name ("base_x_m", "base_rz_rad", "joint_offset_2_rad", "l3_m",
-/// "right_tx_m", ...), the value and its 1σ from σ̂² (JᵀJ)⁻¹, σ̂² = |r|² / (4N − P).
+/// One estimated parameter: its name ("base_x_m", "base_rx_rad", "joint_offset_2_rad", "l3_m",
+/// "right_tx_m", ... as listed above), the value and its 1σ from σ̂² (JᵀJ)⁻¹, σ̂² = |r|² / (4N − P).
 struct ParameterEstimate {
   std::string name;
   double value = 0.0;
@@ -87,7 +90,7 @@ struct PoseResidual {
 
 struct SystemCalibration {
   FingerKinematics finger;  ///< the corrected finger (base pose, offsets, links), limits unchanged
-  StereoRig rig;            ///< the rig, its right camera moved when refine_extrinsics
+  StereoRig rig;            ///< the rig: its right camera moved (refine_extrinsics), its intrinsics (refine_intrinsics)
   std::vector<ParameterEstimate> parameters;
   std::vector<PoseResidual> residuals;  ///< one per pose, in the input's order
   double rms_px = 0.0;                  ///< sqrt(Σ |error|² / (2N)) over both cameras (per-pixel-pair RMS)
@@ -107,7 +110,8 @@ SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses
                                   const FingerKinematics& finger, const SystemCalibrationOptions& options = {});
 
 /// A joint-pose set that spans the workspace within the limits (a grid over the three joints,
-/// keeping `margin_rad` from each limit, with fingertips in front of both cameras of `rig`):
+/// keeping `margin_rad` from each limit, with fingertips in front of both cameras of `rig`; no
+/// floor: a tip below the base plane is kept):
 /// `per_joint`³ poses before the visibility cut (inside both images), q1 outermost, q3 innermost.
 /// For the calibration pipeline and tests. Throws std::invalid_argument for per_joint < 1 or a
 /// margin of half a joint's range or more.
