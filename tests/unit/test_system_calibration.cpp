@@ -169,6 +169,7 @@ TEST(SystemCalibration, ReportedDeviationsMatchTheScatterOverSeeds) {
       sum += z * z, ++n;
     }
   }
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("mean (error/σ)² over %d estimates: %.3f\n", n, sum / n);
   EXPECT_GT(sum / n, 0.7);
   EXPECT_LT(sum / n, 1.35);
 }
