@@ -17,6 +17,7 @@ add_library(rhecs_core SHARED
   src/domain/tsai_calibration.cpp
   src/domain/finger_kinematics.cpp
   src/domain/finger_kinematics_io.cpp
+  src/domain/taught_place.cpp
   src/domain/stereo_rig.cpp
   src/domain/triangulation.cpp
   src/domain/control.cpp

@@ -10,7 +10,7 @@ std::string paramLine(const ParamSpec& p) {
   std::ostringstream o;
   o << "  " << p.name << "  (" << toString(p.type);
   if (p.type == ParamType::Resource) o << " of type " << p.resource_type;
-  if (p.list_size) o << ", " << *p.list_size << " values";
+  if (p.list_size) o << ", " << *p.list_size << " values" << (p.list_may_be_empty ? " or none" : "");
   o << ")\n      " << p.doc << "\n";
   o << "      default: ";
   if (p.default_value) o << "'" << formatValue(*p.default_value) << "'";

@@ -9,4 +9,5 @@ rhecs_add_plugin(rhecs_control LIBRARIES rhecs_control_model SOURCES
   reach.cpp
   visual_servo.cpp
   model_based.cpp
+  teach_place.cpp
 )

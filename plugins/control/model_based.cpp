@@ -3,7 +3,8 @@
 // geometry.triangulate_* → here, so that the triangulation the task uses is the graph's. The
 // goal is the target's feature as triangulated on the target's reference frame, plus its
 // offset; the believed finger's IK gives the joints, commanded as position targets. An
-// unreachable goal is reported on `status` and never commanded.
+// unreachable goal is reported on `status` and never commanded. A goal given as image
+// coordinates (a taught place) it refuses: it has no rig of its own to triangulate them.
 #include "controllers.hpp"
 #include "rhecs/domain/beliefs.hpp"
 #include "rhecs/rhecs.hpp"
@@ -28,6 +29,7 @@ class ModelBasedStage : public Stage {
 
   void process(Frame& f) override {
     const Target& target = f.in<Target>("target");
+    refuseImageGoals(target);
     const Eigen::Vector3d& joints = f.in<JointState>("joints").position_rad;
     const WorldPoints* reference = reference_.update(target, f.index(), f.packet("points"));
     ControlStep s;
@@ -46,6 +48,14 @@ class ModelBasedStage : public Stage {
   Metrics summary() const override { return {{"frames_commanded", static_cast<double>(commanded_)}}; }
 
  private:
+  /// The triangulation is the graph's, upstream: this stage has no rig to triangulate image
+  /// coordinates with, and refuses a task that gives them, on its first frame.
+  static void refuseImageGoals(const Target& t) {
+    if (t.image_px || (t.place && t.place->taught_px))
+      throw std::runtime_error("the task gives its place goal as image coordinates (a taught place: control.pick_place "
+                               "place_px or place_file), which control.model_based cannot triangulate (its points come "
+                               "triangulated from the graph): use control.visual_servo, or the place offset from the pad");
+  }
   /// Solves a goal once: a new target, or the same one measured anew (a moving target). Returns
   /// why it cannot be reached, or "".
   std::string aim(const Target& t, const WorldPoints* reference, const Eigen::Vector3d& joints) {

@@ -39,16 +39,19 @@ class Sequencer : public Stage {
   void enter(Frame& f, TaskPhase next) {
     f.log().info(std::string(toString(target_.phase)) + " -> " + std::string(toString(next)));
     target_.phase = next, target_.phase_entered_frame = f.index(), target_.id = next_id_++;
-    target_.feature.clear(), target_.offset_m.setZero(), target_.grip = GripAction::None;
+    target_.feature.clear(), target_.image_px.reset(), target_.offset_m.setZero(), target_.grip = GripAction::None;
     entered_s_ = f.time_s();
   }
+  /// The goal: `offset_m` from `feature` as measured on the reference frame.
   void aim(const std::string& feature, const Eigen::Vector3d& offset_m) { target_.feature = feature, target_.offset_m = offset_m; }
+  /// The goal: `offset_m` from the point seen at these image coordinates (taught).
+  void aimAt(const Eigen::Vector4d& image_px, const Eigen::Vector3d& offset_m) { target_.image_px = image_px, target_.offset_m = offset_m; }
   void fail(Frame& f, const std::string& why) {
     if (target_.phase == TaskPhase::Failed) return;
     f.log().warn(std::string(toString(target_.phase)) + " failed: " + why);
     failed_in_ = target_.phase, failure_ = why;
     target_.phase = TaskPhase::Failed, target_.id = next_id_++;
-    target_.feature.clear(), target_.grip = GripAction::None;
+    target_.feature.clear(), target_.image_px.reset(), target_.grip = GripAction::None;
   }
   /// The frame's target; the run ends when the task has failed (exit 1, with the reason), or is
   /// done and `end_run`.

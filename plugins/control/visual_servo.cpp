@@ -12,8 +12,8 @@ class VisualServoStage : public Stage {
   static StageContract contract() {
     StageContract c = StageContract("control.visual_servo",
                          "Controller, the closed loop: u = −(k_p Ĵ⁺e + k_i ∫Ĵ⁺e) on the measured image error between the "
-                         "fingertip and the target's goal (its feature as seen on the target's reference frame, offset "
-                         "through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
+                         "fingertip and the target's goal (its feature as seen on the target's reference frame, or the image "
+                         "coordinates it gives (a taught place), offset through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
                          "is unseen; fails after lost_timeout_s.");
     declareControllerPorts<PixelFeatures>(c, "features", "the fingertip and the goal's features, distorted pixels",
                                           "joint velocities, and the target's grip")
@@ -50,6 +50,7 @@ class VisualServoStage : public Stage {
   /// The goal in pixels, from the reference measurement: set afresh for a new target, moved for a
   /// new measurement of the same one. Returns why not, or "".
   std::string aim(const Target& t, const PixelFeatures* reference) {
+    if (t.image_px) return aimAt(t);
     if (!reference) return "no features of the target's reference frame " + std::to_string(t.reference_frame);
     if (t.id == goal_id_ && t.reference_frame == goal_frame_) return "";
     const auto seen = seenByBoth(*reference, t.feature);
@@ -59,6 +60,21 @@ class VisualServoStage : public Stage {
     if (t.id != goal_id_) servo_.setGoal(*goal);
     else servo_.moveGoal(*goal);
     goal_id_ = t.id, goal_frame_ = t.reference_frame;
+    return "";
+  }
+
+  /// A goal given as image coordinates (a taught place): those pixels exactly when the offset is
+  /// zero, else the offset from them through the believed rig; set once per target.
+  std::string aimAt(const Target& t) {
+    if (t.id == goal_id_) return "";
+    const Eigen::Vector4d& px = *t.image_px;
+    if (!rig_.camera[0].inImage(px.head<2>()) || !rig_.camera[1].inImage(px.tail<2>()))
+      return formatted("the target's image coordinates (%.1f, %.1f) (%.1f, %.1f) px lie outside the cameras' images",
+                       px[0], px[1], px[2], px[3]);
+    const auto goal = offsetInImages(rig_, px, t.offset_m);
+    if (!goal) return "the rays of the target's image coordinates through the believed rig do not meet";
+    servo_.setGoal(*goal);
+    goal_id_ = t.id, goal_frame_ = std::nullopt;
     return "";
   }
 

@@ -32,7 +32,8 @@ class TaskError : public Stage {
       goal_id_ = target.id, phase_start_ = f.index();
       goal_ = trueTarget(truth, target);
       if (target.hasGoal() && !goal_)
-        throw std::runtime_error("no ground truth for the target's feature '" + target.feature + "'");
+        throw std::runtime_error("no ground truth for the target's goal (feature '" +
+                                 (target.feature.empty() ? target.place ? target.place->pad_feature : "" : target.feature) + "')");
     }
     if (status && status->arrived && status->target_id == target.id && goal_ && logged_id_ != target.id) {
       logged_id_ = target.id;  // once per goal: a task that holds the tip there arrives on every frame

@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "rhecs/domain/finger_kinematics.hpp"
+#include "rhecs/domain/taught_place.hpp"
 
 #include "pipeline_helpers.hpp"
 
@@ -382,4 +383,103 @@ TEST(PickPlace, APhaseThatTimesOutSaysWhetherTheTipWasStuckOrHunting) {
     joint_swings = std::max(joint_swings, swings(q));
   }
   EXPECT_GE(joint_swings, 2);
+}
+
+namespace {
+/// Teaches the place (pipelines/sim_teach_place.yaml) into a file of this process's own; its path.
+std::string teachPlace() {
+  static const std::string file = [] {
+    const std::string path = std::string(::testing::TempDir()) + "/taught_place_" + std::to_string(::getpid()) + ".yaml";
+    std::remove(path.c_str());
+    rhecs::RunResult r = rhecs::test::runPipelineFile("sim_teach_place.yaml", {"stages.teach.params.file=" + path});
+    EXPECT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+    return path;
+  }();
+  return file;
+}
+std::string taughtFile(const std::string& path) { return "stages.task.params.place_file=" + path; }
+}  // namespace
+
+TEST(TaughtPlace, TheTeachingPipelineWritesThePlaceFile) {
+  // The box on the pad, its marker seen by both cameras over 60 frames: the mean of its pixels,
+  // the noise's spread over them, the views' size; the task's file reads back what was written.
+  const rhecs::TaughtPlace t = rhecs::loadTaughtPlace(teachPlace());
+  EXPECT_EQ(t.feature, "object_marker");
+  EXPECT_EQ(t.frames, 60);
+  EXPECT_EQ(t.image_width_px, 640);
+  EXPECT_EQ(t.image_height_px, 480);
+  EXPECT_TRUE(rhecs::insideImage(t.pixel_px, 640, 480));
+  EXPECT_GT(t.spread_px.minCoeff(), 0.0);  // the camera noise moves the centroid from frame to frame
+  EXPECT_LT(t.spread_px.maxCoeff(), 0.5);
+  // Where the box starts (sim_pick_place.yaml), 6.5 cm from the pad, its marker is tens of pixels away.
+  auto start = run("sim_teach_place.yaml", {"resources.world.params.object_xy_m=[0.075, -0.03]",
+                                            "stages.teach.params.file=" + teachPlace() + ".start"});
+  const rhecs::TaughtPlace s = rhecs::loadTaughtPlace(teachPlace() + ".start");
+  EXPECT_GT((s.pixel_px - t.pixel_px).cwiseAbs().maxCoeff(), 20.0);
+  EXPECT_EQ(start.at("teach.taught"), 1.0);
+}
+
+TEST(TaughtPlace, AtLargeCalibrationErrorTheTaughtPlaceLandsTheBoxWithinHalfAMillimetre) {
+  // The place goal is the marker's taught pixels: the tip, which took the marker's place at the
+  // grasp, goes back to them, and the box with it, whatever the believed rig. The offset from the
+  // pad through the believed rig puts it 4.5 mm off on this seed.
+  const std::vector<std::string> large = {level("large"), "resources.world.params.seed=1"};
+  auto with = large;
+  with.push_back(taughtFile(teachPlace()));
+  auto taught = run("sim_pick_place_taught.yaml", with);
+  EXPECT_EQ(taught.at("task.success"), 1.0);
+  ASSERT_TRUE(taught.count("errors.object_on_pad_error_mm"));
+  EXPECT_LE(taught.at("errors.object_on_pad_error_mm"), 0.5);
+  ASSERT_TRUE(taught.count("errors.place_error_mm"));
+  EXPECT_LE(taught.at("errors.place_error_mm"), 0.5);  // the tip, too, truly where the goal is
+  with = large;
+  with.push_back(taughtFile(""));
+  auto offset = run("sim_pick_place_taught.yaml", with);
+  EXPECT_EQ(offset.at("task.success"), 1.0);
+  EXPECT_GT(offset.at("errors.object_on_pad_error_mm"), 2.0 * taught.at("errors.object_on_pad_error_mm") + 0.5);
+}
+
+TEST(TaughtPlace, ValidateRefusesABadPlacePxWithItsLine) {
+  // The contract's rule: four finite numbers, each within [0, 10000] px (or none at all).
+  std::ifstream in(std::string(RHECS_SOURCE_DIR) + "/pipelines/sim_pick_place_taught.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str(), taught = "place_file: recording/taught_place.yaml";
+  const auto at = text.find(taught);
+  ASSERT_NE(at, std::string::npos);
+  const int line = static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n')) + 1;
+  for (const auto& [px, why] : {std::pair{"[100, 200, 300]", "expects exactly 4 numbers (or none), got 3"},
+                                std::pair{"[100, 200, .nan, 240]", "is not a number"},
+                                std::pair{"[100, -3, 300, 240]", "is out of range"}}) {
+    std::string bad = text;
+    bad.replace(at, taught.size(), std::string("place_px: ") + px);
+    auto l = rhecs::loadPipelineText(bad, "bad.yaml", rhecs::test::projectPlugins());
+    ASSERT_FALSE(l.ok()) << px;
+    ASSERT_FALSE(l.errors.empty());
+    EXPECT_EQ(l.errors[0].str().rfind("bad.yaml:" + std::to_string(line) + ":", 0), 0u) << l.errors[0].str();
+    EXPECT_NE(l.errors[0].str().find(why), std::string::npos) << l.errors[0].str();
+  }
+  std::string good = text;
+  good.replace(at, taught.size(), "place_px: [100, 200, 300, 240]");
+  EXPECT_TRUE(rhecs::loadPipelineText(good, "good.yaml", rhecs::test::projectPlugins()).ok());
+}
+
+TEST(TaughtPlace, ABadPlaceFileIsRefusedWithItsLine) {
+  const std::string path = std::string(::testing::TempDir()) + "/bad_place_" + std::to_string(::getpid()) + ".yaml";
+  std::ofstream(path) << "feature: object_marker\npixel_px: [100, 200, 700, 240]\nframes: 60\nimage_size_px: [640, 480]\n";
+  rhecs::RunResult r = rhecs::test::runPipelineFile("sim_pick_place_taught.yaml", {taughtFile(path)});
+  EXPECT_EQ(r.status, rhecs::RunStatus::Failed);
+  EXPECT_NE(r.error.find(path + ":2:11: pixel_px: outside the 640x480 image"), std::string::npos) << r.error;
+}
+
+TEST(TaughtPlace, TheModelBasedControllerRefusesATaughtPlaceAtOnce) {
+  // It has no rig of its own to triangulate the taught pixels with (the graph triangulates its
+  // points upstream): it says so on the first frame, naming the stage, and never commands.
+  rhecs::RunResult r = rhecs::test::runPipelineFile("sim_pick_place_model_based.yaml",
+                                                    {level("none"), taughtFile(teachPlace()),
+                                                     "stages.record.params.csv=" + std::string(::testing::TempDir()) +
+                                                         "/mb_taught_" + std::to_string(::getpid()) + ".csv"});
+  EXPECT_EQ(r.status, rhecs::RunStatus::Failed);
+  EXPECT_NE(r.error.find("stage 'control' (control.model_based) failed on frame 0: the task gives its place goal as image "
+                         "coordinates"), std::string::npos) << r.error;
 }

@@ -108,7 +108,7 @@ void checkParams(const std::vector<ParamSpec>& params, std::vector<std::string>&
     if (auto* x = std::get_if<double>(&d)) bad = outside(*x);
     if (auto* l = std::get_if<std::vector<double>>(&d)) {
       for (double v : *l) bad = bad || outside(v);
-      if (p.list_size && l->size() != *p.list_size) bad = true;
+      if (p.list_size && l->size() != *p.list_size && !(p.list_may_be_empty && l->empty())) bad = true;
     }
     if (auto* s = std::get_if<std::string>(&d); s && !p.choices.empty()) {
       bad = true;

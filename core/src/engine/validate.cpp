@@ -135,8 +135,9 @@ struct Checker {
         out.push_back(d);
       }
     }
-    if (ok && p.list_size && out.size() != *p.list_size) {
-      error(v.loc, what + " expects exactly " + std::to_string(*p.list_size) + " numbers, got " + std::to_string(out.size()));
+    if (ok && p.list_size && out.size() != *p.list_size && !(p.list_may_be_empty && out.empty())) {
+      error(v.loc, what + " expects exactly " + std::to_string(*p.list_size) + " numbers" +
+                       (p.list_may_be_empty ? " (or none)" : "") + ", got " + std::to_string(out.size()));
       ok = false;
     }
     if (!ok) return std::nullopt;

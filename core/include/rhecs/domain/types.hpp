@@ -129,27 +129,35 @@ inline constexpr std::string_view kTaskPhaseNames[] = {"measure", "approach", "r
 inline std::string_view toString(TaskPhase p) { return kTaskPhaseNames[static_cast<int>(p)]; }
 
 /// Where the task will put the object: the object feature at `offset_m` (world) from the pad
-/// feature, as they truly are at the end (for evaluation; the task reaches it as a target).
+/// feature, as they truly are at the end (for evaluation). The task reaches it either as an
+/// offset from the pad as measured, mapped through the believed models, or, when `taught_px` is
+/// given, at the object feature's image coordinates taught by showing it there (domain/README.md
+/// §5.6): the cameras' own view of the place point, which no calibration error moves.
 struct PlaceGoal {
   std::string object_feature, pad_feature;
   Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
+  std::optional<Eigen::Vector4d> taught_px;  ///< the object feature's distorted pixels (u1, v1, u2, v2) at the place point
 };
 
 /// What a task asks of the controller on this frame (domain/README.md §5.6: goals are what the
-/// cameras saw, image coordinates). The goal is the point `offset_m` from `feature` as it was
-/// measured on frame `reference_frame`: a controller keeps that frame's measurement (its own
-/// input: image features for the visual servo, triangulated points for the model-based chain)
-/// and maps the offset through its believed models. No feature: no goal, hold still.
+/// cameras saw, image coordinates). The goal is the point `offset_m` from a point seen in both
+/// images, either
+///   * `feature` as it was measured on frame `reference_frame`: a controller keeps that frame's
+///     measurement (its own input: image features for the visual servo, triangulated points for
+///     the model-based chain), or
+///   * the image coordinates `image_px`, given whole (a taught place): no measurement is kept;
+/// and the controller maps the offset through its believed models. No goal: hold still.
 struct Target {
   TaskPhase phase = TaskPhase::Measure;
   std::uint64_t phase_entered_frame = 0;
   std::uint64_t id = 0;  ///< one per goal: a controller starts afresh (integral, arrival test) when it changes
-  std::string feature;   ///< the feature the goal is defined from; empty: no goal
-  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< the goal from that feature, world frame
+  std::string feature;   ///< the feature the goal is defined from; empty: the goal is `image_px`, or none
+  std::optional<Eigen::Vector4d> image_px;             ///< the goal's point as seen, distorted pixels (u1, v1, u2, v2)
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();  ///< the goal from that point, world frame
   std::uint64_t reference_frame = 0;                   ///< the frame whose measurement of `feature` fixes the goal
   GripAction grip = GripAction::None;                  ///< passed on with the command
   std::optional<PlaceGoal> place;                      ///< pick and place: where the object goes
-  bool hasGoal() const { return !feature.empty(); }
+  bool hasGoal() const { return !feature.empty() || image_px.has_value(); }
   bool ended() const { return phase == TaskPhase::Done || phase == TaskPhase::Failed; }
 };
 
@@ -174,10 +182,18 @@ struct ControlStatus {
   std::string failure;          ///< non-empty: the goal cannot be reached (unreachable, the tip lost), and why
 };
 
-/// Where the target's goal truly is now: its feature's true position plus the offset; none when
-/// there is no goal or the truth has no such feature.
+/// Where the target's goal truly is now: its feature's true position plus the offset; for image
+/// coordinates of the place goal, where the object feature truly is at the place point (the pad's
+/// true position plus the place offset) plus the offset; none when there is no goal or the truth
+/// has no such feature.
 inline std::optional<Eigen::Vector3d> trueTarget(const GroundTruth& truth, const Target& target) {
   if (!target.hasGoal()) return std::nullopt;
+  if (target.feature.empty()) {
+    if (!target.place || !target.place->taught_px) return std::nullopt;
+    const FeatureTruth* pad = truth.find(target.place->pad_feature);
+    if (!pad) return std::nullopt;
+    return Eigen::Vector3d(pad->world_m + target.place->offset_m + target.offset_m);
+  }
   const FeatureTruth* f = truth.find(target.feature);
   if (!f) return std::nullopt;
   return Eigen::Vector3d(f->world_m + target.offset_m);

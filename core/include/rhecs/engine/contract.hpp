@@ -99,6 +99,8 @@ class ParamDeclarations {
   Self& max(double value) { last().max = value; return self(); }
   Self& unit(std::string unit) { last().unit = std::move(unit); return self(); }
   Self& size(std::size_t n) { last().list_size = n; return self(); }
+  /// A list of exactly n numbers, or an empty one (the default meaning "not given").
+  Self& sizeOrEmpty(std::size_t n) { last().list_size = n; last().list_may_be_empty = true; return self(); }
   Self& choices(std::initializer_list<const char*> values) {
     for (const char* v : values) last().choices.emplace_back(v);
     return self();

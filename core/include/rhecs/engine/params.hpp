@@ -30,6 +30,7 @@ struct ParamSpec {
   std::string doc;
   std::string resource_type;                ///< for Resource params: the required resource type
   std::optional<std::size_t> list_size;     ///< for DoubleList: required length
+  bool list_may_be_empty = false;           ///< for DoubleList: ... or no numbers at all ("not given")
   std::string feature_on;                   ///< String naming a feature: it must reach this input (validated)
 
   bool required() const { return !default_value.has_value(); }

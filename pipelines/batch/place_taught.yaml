@@ -1,0 +1,19 @@
+# The place point taught (paper §3; domain/README.md §5.6) against the offset from the pad mapped
+# through the believed rig (the reference, sim_pick_place.yaml's way), at the three calibration
+# levels, 30 seeds each (180 runs): the box's true distance from the place point at the end
+# (object_on_pad_error_mm) and whether the task was done. Teach once, then run the batch:
+#   build/bin/rhecs run pipelines/sim_teach_place.yaml      # → recording/taught_place.yaml
+#   nice build/bin/rhecs batch pipelines/batch/place_taught.yaml --jobs 2
+# The base has no recorder, so runs may go side by side.
+base: ../sim_pick_place_taught.yaml
+vary:
+  - name: place
+    alternatives:
+      taught: { stages.task.params.place_file: recording/taught_place.yaml }
+      offset: { stages.task.params.place_file: "" }
+  - name: calibration
+    path: resources.world.params.calibration_error
+    values: [none, moderate, large]
+repeat: { path: resources.world.params.seed, count: 30 }
+metrics: [errors.object_on_pad_error_mm, errors.place_error_mm, errors.reach_error_mm, task.success, task.frames]
+output: ../../recording/batch/place_taught

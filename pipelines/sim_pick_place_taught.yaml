@@ -1,0 +1,33 @@
+# The paper's experiment (§9) with the place point taught (paper §3; domain/README.md §5.6): the
+# place goal is the box marker's image coordinates in both views when the box stood on the pad,
+# written by pipelines/sim_teach_place.yaml (run it first), not an offset from the pad mapped
+# through the believed rig; so the place, like the grasp, does not depend on the calibration.
+#   build/bin/rhecs run pipelines/sim_teach_place.yaml && build/bin/rhecs run pipelines/sim_pick_place_taught.yaml
+# The rest is sim_pick_place.yaml: two cameras watch the finger pick the box up by its marker and put
+# it down on the pad. The task emits a target each frame; the controller closes the loop on the
+# measured image error (visual servo) and tells the task, over the feedback edge
+# (control.status@prev), when it has arrived. The models it uses (rig and finger) carry a
+# `moderate` calibration error, which the closed loop does not see in its result.
+# (No recorder: batch runs of it may run side by side; sim_pick_place.yaml records.)
+name: sim_pick_place_taught
+resources:
+  world: { type: sim.world, params: { seed: 1, calibration_error: moderate, object_xy_m: [0.075, -0.03], object_size_m: 0.03,
+                                       marker_standoff_m: 0.006,
+                                       pad_xy_m: [0.075, 0.035] } }
+stages:
+  cameras:  { type: sim.stereo_camera, params: { world: world, noise_sigma: 2.0, antialias: 4 } }
+  encoders: { type: sim.encoders, in: { images: cameras.images }, params: { world: world } }
+  tip:      { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: fingertip, intensity_min: 241, intensity_max: 255, level: window, min_area_px: 20, centre: rim_fit } }
+  object:   { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: object_marker, intensity_min: 215, intensity_max: 240, min_area_px: 20, centre: moments } }
+  pad:      { type: vision.threshold, in: { images: cameras.images },
+              params: { feature: pad, intensity_min: 105, intensity_max: 135, threshold_fraction: 0.7, min_area_px: 200, max_area_px: 20000, centre: moments } }
+  features: { type: vision.merge, in: { in0: tip.features, in1: object.features, in2: pad.features }, params: { inputs: 3 } }
+  task:     { type: control.pick_place, in: { features: features.features, joints: encoders.joints, status: control.status@prev },
+              params: { grasp_offset_m: [0, 0, 0], place_offset_m: [0.021, 0, 0.015], place_file: recording/taught_place.yaml } }
+  control:  { type: control.visual_servo, in: { target: task.target, features: features.features, joints: encoders.joints },
+              params: { rig: world, finger: world } }
+  hand:     { type: sim.hand, in: { command: control.command }, params: { world: world } }
+  errors:   { type: eval.task_error, in: { truth: cameras.truth, target: task.target, status: control.status } }
+run: { frames: 0, max_in_flight: 1, clock: simulated, rate_hz: 60 }
