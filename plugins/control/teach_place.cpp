@@ -4,6 +4,7 @@
 // pixels in both views over `frames` frames to a file control.pick_place reads (place_file),
 // atomically. It uses what the cameras measured only: no ground truth reaches it.
 #include <cmath>
+#include <filesystem>
 
 #include "controllers.hpp"
 #include "rhecs/domain/taught_place.hpp"
@@ -64,6 +65,8 @@ class TeachPlace : public Stage {
     taught_.pixel_px = sum_ / seen_;
     taught_.spread_px = (sum_sq_ / seen_ - taught_.pixel_px.cwiseProduct(taught_.pixel_px)).cwiseMax(0.0).cwiseSqrt();
     taught_.image_width_px = width_px_, taught_.image_height_px = height_px_;
+    if (const auto folder = std::filesystem::path(file_).parent_path(); !folder.empty())
+      std::filesystem::create_directories(folder);  // throws, naming it, when it cannot
     writeFileAtomically(file_, taughtPlaceToYaml(taught_));
     written_ = true;
     const Eigen::Vector4d& p = taught_.pixel_px;
