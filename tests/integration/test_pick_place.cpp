@@ -25,7 +25,7 @@ std::map<std::string, double> run(const std::string& file, std::vector<std::stri
   // The pick-and-place files record to one path; the tests run at once (ctest -j), each in a
   // process of its own, and a path is one run's at a time: each run records to a file of its own.
   static std::atomic<int> n = 0;
-  const bool records = file.rfind("sim_pick_place", 0) == 0;
+  const bool records = file.rfind("sim_pick_place", 0) == 0 && file != "sim_pick_place_taught.yaml";  // that one has no recorder
   const bool chosen = std::any_of(overrides.begin(), overrides.end(), [](const std::string& o) { return o.rfind("stages.record.", 0) == 0; });
   if (records && !chosen)
     overrides.push_back("stages.record.params.csv=" + std::string(::testing::TempDir()) + "/pick_place_" +
