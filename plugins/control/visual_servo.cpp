@@ -29,6 +29,7 @@ class VisualServoStage : public Stage {
 
   void process(Frame& f) override {
     const Target& target = f.in<Target>("target");
+    if (!place_checked_) checkTaughtPlace(target), place_checked_ = true;
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const double dt = period_.since(f.time_s());  // a realtime clock may have dropped frames
     const PixelFeatures* reference = reference_.update(target, f.index(), f.packet("features"));
@@ -63,14 +64,23 @@ class VisualServoStage : public Stage {
     return "";
   }
 
+  /// A taught place outside the cameras' images is refused on the first frame, before the task
+  /// moves the finger at all.
+  void checkTaughtPlace(const Target& t) const {
+    if (!t.place || !t.place->taught_px) return;
+    if (const std::string why = outsideImages(*t.place->taught_px); !why.empty()) throw std::runtime_error("the taught place: " + why);
+  }
+  std::string outsideImages(const Eigen::Vector4d& px) const {
+    if (rig_.camera[0].inImage(px.head<2>()) && rig_.camera[1].inImage(px.tail<2>())) return "";
+    return formatted("(%.1f, %.1f) (%.1f, %.1f) px lie outside the cameras' images", px[0], px[1], px[2], px[3]);
+  }
+
   /// A goal given as image coordinates (a taught place): those pixels exactly when the offset is
   /// zero, else the offset from them through the believed rig; set once per target.
   std::string aimAt(const Target& t) {
     if (t.id == goal_id_) return "";
     const Eigen::Vector4d& px = *t.image_px;
-    if (!rig_.camera[0].inImage(px.head<2>()) || !rig_.camera[1].inImage(px.tail<2>()))
-      return formatted("the target's image coordinates (%.1f, %.1f) (%.1f, %.1f) px lie outside the cameras' images",
-                       px[0], px[1], px[2], px[3]);
+    if (const std::string why = outsideImages(px); !why.empty()) return "the target's image coordinates " + why;
     const auto goal = offsetInImages(rig_, px, t.offset_m);
     if (!goal) return "the rays of the target's image coordinates through the believed rig do not meet";
     servo_.setGoal(*goal);
@@ -84,6 +94,7 @@ class VisualServoStage : public Stage {
   FramePeriod period_;
   ReferenceMeasurement<PixelFeatures> reference_;
   std::optional<std::uint64_t> goal_id_, goal_frame_;
+  bool place_checked_ = false;
 };
 
 RHECS_REGISTER_STAGE(VisualServoStage);

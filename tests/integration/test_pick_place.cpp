@@ -410,7 +410,7 @@ TEST(TaughtPlace, TheTeachingPipelineWritesThePlaceFile) {
   EXPECT_EQ(t.image_height_px, 480);
   EXPECT_TRUE(rhecs::insideImage(t.pixel_px, 640, 480));
   EXPECT_GT(t.spread_px.minCoeff(), 0.0);  // the camera noise moves the centroid from frame to frame
-  EXPECT_LT(t.spread_px.maxCoeff(), 0.5);
+  EXPECT_LT(t.spread_px.maxCoeff(), 0.05);  // 0.005 px measured
   // Where the box starts (sim_pick_place.yaml), 6.5 cm from the pad, its marker is tens of pixels away.
   auto start = run("sim_teach_place.yaml", {"resources.world.params.object_xy_m=[0.075, -0.03]",
                                             "stages.teach.params.file=" + teachPlace() + ".start"});
@@ -462,6 +462,16 @@ TEST(TaughtPlace, ValidateRefusesABadPlacePxWithItsLine) {
   std::string good = text;
   good.replace(at, taught.size(), "place_px: [100, 200, 300, 240]");
   EXPECT_TRUE(rhecs::loadPipelineText(good, "good.yaml", rhecs::test::projectPlugins()).ok());
+}
+
+TEST(TaughtPlace, APlacePxOutsideTheImagesIsRefusedOnTheFirstFrame) {
+  // Within the contract's range, but outside the 640 × 480 views: the visual servo, which knows
+  // its cameras' images, refuses it on frame 0, before the finger moves.
+  rhecs::RunResult r = rhecs::test::runPipelineFile(
+      "sim_pick_place_taught.yaml", {taughtFile(""), "stages.task.params.place_px=[100, 200, 700, 240]"});
+  EXPECT_EQ(r.status, rhecs::RunStatus::Failed);
+  EXPECT_NE(r.error.find("stage 'control' (control.visual_servo) failed on frame 0: the taught place: (100.0, 200.0) "
+                         "(700.0, 240.0) px lie outside the cameras' images"), std::string::npos) << r.error;
 }
 
 TEST(TaughtPlace, ABadPlaceFileIsRefusedWithItsLine) {

@@ -71,7 +71,8 @@ TaughtPlace taughtPlaceFromYaml(const std::string& text, const std::string& file
 
 TaughtPlace loadTaughtPlace(const std::string& path) {
   const TextFile file = readTextFile(path);
-  if (!file.ok()) throw std::runtime_error(path + ": cannot load the taught place: " + file.error);
+  if (!file.ok())
+    throw std::runtime_error(path + ": cannot load the taught place (control.teach_place writes it): " + file.error);
   return taughtPlaceFromYaml(file.text, path);
 }
 
