@@ -48,7 +48,7 @@ target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 rhecs_test(test_domain unit/test_calibration_formats.cpp unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp
-  unit/test_control.cpp unit/test_tsai_calibration.cpp)
+  unit/test_control.cpp unit/test_tsai_calibration.cpp unit/test_taught_place.cpp)
 target_link_libraries(test_domain PRIVATE rhecs_geometry_model opencv_calib3d opencv_imgproc opencv_imgcodecs)
 # Issue 14: Tsai's calibration on OpenCV's sample chessboard views (Debian's opencv-doc), against
 # calibrateCamera on the same corners; the test is skipped where the images are not installed.
