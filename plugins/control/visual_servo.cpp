@@ -12,8 +12,8 @@ class VisualServoStage : public Stage {
   static StageContract contract() {
     StageContract c = StageContract("control.visual_servo",
                          "Controller, the closed loop: u = −(k_p Ĵ⁺e + k_i ∫Ĵ⁺e) on the measured image error between the "
-                         "fingertip and the target's goal (its feature as seen on the target's reference frame, offset "
-                         "through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
+                         "fingertip and the target's goal (its feature as seen on the target's reference frame, or the image "
+                         "coordinates it gives (a taught place), offset through the believed rig), as joint velocities within the finger's limits. Holds while the tip "
                          "is unseen; fails after lost_timeout_s.");
     declareControllerPorts<PixelFeatures>(c, "features", "the fingertip and the goal's features, distorted pixels",
                                           "joint velocities, and the target's grip")
@@ -30,6 +30,7 @@ class VisualServoStage : public Stage {
 
   void process(Frame& f) override {
     const Target& target = f.in<Target>("target");
+    if (!place_checked_) checkTaughtPlace(target), place_checked_ = true;
     const PixelFeatures& features = f.in<PixelFeatures>("features");
     const double dt = period_.since(f.time_s());  // a realtime clock may have dropped frames
     const PixelFeatures* reference = reference_.update(target, f.index(), f.packet("features"));
@@ -51,6 +52,7 @@ class VisualServoStage : public Stage {
   /// The goal in pixels, from the reference measurement: set afresh for a new target, moved for a
   /// new measurement of the same one. Returns why not, or "".
   std::string aim(const Target& t, const PixelFeatures* reference) {
+    if (t.image_px) return aimAt(t);
     if (!reference) return "no features of the target's reference frame " + std::to_string(t.reference_frame);
     if (t.id == goal_id_ && t.reference_frame == goal_frame_) return "";
     const auto seen = seenByBoth(*reference, t.feature);
@@ -63,6 +65,30 @@ class VisualServoStage : public Stage {
     return "";
   }
 
+  /// A taught place outside the cameras' images is refused on the first frame, before the task
+  /// moves the finger at all.
+  void checkTaughtPlace(const Target& t) const {
+    if (!t.place || !t.place->taught_px) return;
+    if (const std::string why = outsideImages(*t.place->taught_px); !why.empty()) throw std::runtime_error("the taught place: " + why);
+  }
+  std::string outsideImages(const Eigen::Vector4d& px) const {
+    if (rig_.camera[0].inImage(px.head<2>()) && rig_.camera[1].inImage(px.tail<2>())) return "";
+    return formatted("(%.1f, %.1f) (%.1f, %.1f) px lie outside the cameras' images", px[0], px[1], px[2], px[3]);
+  }
+
+  /// A goal given as image coordinates (a taught place): those pixels exactly when the offset is
+  /// zero, else the offset from them through the believed rig; set once per target.
+  std::string aimAt(const Target& t) {
+    if (t.id == goal_id_) return "";
+    const Eigen::Vector4d& px = *t.image_px;
+    if (const std::string why = outsideImages(px); !why.empty()) return "the target's image coordinates " + why;
+    const auto goal = offsetInImages(rig_, px, base_rotation_ * t.offset_m);
+    if (!goal) return "the rays of the target's image coordinates through the believed rig do not meet";
+    servo_.setGoal(*goal);
+    goal_id_ = t.id, goal_frame_ = std::nullopt;
+    return "";
+  }
+
   std::string tip_;
   StereoRig rig_;
   VisualServo servo_;
@@ -70,6 +96,7 @@ class VisualServoStage : public Stage {
   FramePeriod period_;
   ReferenceMeasurement<PixelFeatures> reference_;
   std::optional<std::uint64_t> goal_id_, goal_frame_;
+  bool place_checked_ = false;
 };
 
 RHECS_REGISTER_STAGE(VisualServoStage);
