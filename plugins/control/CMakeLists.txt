@@ -7,6 +7,7 @@ set_target_properties(rhecs_control_model PROPERTIES CXX_VISIBILITY_PRESET hidde
 rhecs_add_plugin(rhecs_control LIBRARIES rhecs_control_model SOURCES
   pick_place.cpp
   reach.cpp
+  calibration_poses.cpp
   visual_servo.cpp
   model_based.cpp
 )

@@ -6,6 +6,7 @@ set_target_properties(rhecs_geometry_model PROPERTIES CXX_VISIBILITY_PRESET hidd
 
 rhecs_add_plugin(rhecs_geometry LIBRARIES rhecs_geometry_model opencv_core opencv_calib3d SOURCES
   calibration_file.cpp
+  finger_file.cpp
   undistort.cpp
   undistort_opencv.cpp
   triangulate_midpoint.cpp

@@ -3,6 +3,7 @@ rhecs_add_plugin(rhecs_io LIBRARIES rhecs_image_mat opencv_core opencv_imgproc o
   stereo_recorder.cpp
   playback.cpp
   feature_log.cpp
+  pose_log.cpp
   recorder.cpp
   preview.cpp
 )

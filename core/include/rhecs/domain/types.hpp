@@ -183,8 +183,13 @@ inline std::optional<Eigen::Vector3d> trueTarget(const GroundTruth& truth, const
   return Eigen::Vector3d(f->world_m + target.offset_m);
 }
 
+/// A rest pose of the system calibration (defined in rhecs/domain/system_calibration.hpp): what
+/// control.calibration_poses emits, io.pose_log writes.
+struct FingertipObservation;
+
 }  // namespace rhecs
 
+RHECS_PACKET_TYPE(rhecs::FingertipObservation, "fingertip_observation");
 RHECS_PACKET_TYPE(rhecs::Target, "target");
 RHECS_PACKET_TYPE(rhecs::ControlStatus, "control_status");
 RHECS_PACKET_TYPE(rhecs::Image, "image");
