@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "calibrate/calibrate.hpp"
+#include "calibrate/system.hpp"
 #include "calibration_formats.hpp"
 
 namespace rhecs::app {
@@ -38,12 +39,36 @@ not (fewer than 3 usable views or pairs, an unreadable image: the reason is the 
 2 bad usage.
 )";
 
+void addSystem(CalibrateCommands& c, Help& help, CalibrateArgs& a) {
+  c.system = addCommand(*c.calibrate, "system", "the finger's base pose, joint offsets (and links, the right camera) from its motions");
+  help.usage(c.system, "rhecs calibrate system RECORDING --rig RIG --finger FINGER [--out-rig F] [--out-finger F] [--links] [--extrinsics]");
+  c.system->footer(R"(RECORDING is the folder a calibration pipeline wrote (its poses.csv: the joint readings and the
+fingertip's pixels at each rest pose; pipelines/sim_calibrate_system.yaml), or such a csv. RIG is
+the rig the poses were seen through (a rhecs rig file, or an OpenCV or ROS folder), FINGER the
+finger file believed then. Levenberg-Marquardt on the fingertip's pixel error over both cameras
+refines the finger's base position and orientation and its joint offsets; --links also its four
+link lengths, --extrinsics also the right camera's pose relative to the left. Prints each pose's
+residuals, every parameter with its 1 sigma, the rms before and after. Writes the corrected rig
+(--out-rig; default rig.yaml next to poses.csv) and finger (--out-finger; default finger.yaml),
+each whole or not at all. Exit 0 when calibrated; 1 when refused (too few poses, a pose a camera
+did not see, named; a parameter the poses do not constrain; a file that cannot be read: the reason
+is the last line) and nothing is written; 2 bad usage.
+)");
+  c.system->add_option("RECORDING", a.recording, "the recording's folder, or its poses.csv")->required();
+  c.system->add_option("--rig", a.rig, "the believed rig")->option_text("RIG")->required();
+  c.system->add_option("--finger", a.finger, "the believed finger file")->option_text("FINGER")->required();
+  c.system->add_option("--out-rig", a.out_rig, "the corrected rig file to write")->option_text("F");
+  c.system->add_option("--out-finger", a.out_finger, "the corrected finger file to write")->option_text("F");
+  c.system->add_flag("--links", a.links, "also refine the link lengths l1..l4");
+  c.system->add_flag("--extrinsics", a.extrinsics, "also refine the right camera's pose relative to the left");
+}
+
 }  // namespace
 
 CalibrateCommands addCalibrate(CLI::App& app, Help& help, CalibrateArgs& a) {
   CalibrateCommands c;
   c.calibrate = addCommand(app, "calibrate", "calibrate a camera or a stereo rig from pattern images");
-  help.usage(c.calibrate, "rhecs calibrate camera|stereo|convert ...");
+  help.usage(c.calibrate, "rhecs calibrate camera|stereo|convert|system ...");
   c.calibrate->footer("Calibrates from images of a chessboard or circle grid ('rhecs calibrate COMMAND --help').\n");
   c.calibrate->require_subcommand(0, 1);
   c.camera = addCommand(*c.calibrate, "camera", "one camera: intrinsics and lens");
@@ -81,6 +106,7 @@ written to OpenCV or ROS as the series of its q; the deviation is printed.
   c.convert->add_option("--to", a.to, "the format to write")->check(CLI::IsMember({"rhecs", "opencv", "ros"}));
   c.convert->add_option("--size", a.size, "the image size, for OpenCV files that hold none")->option_text("WxH");
   c.convert->add_option("--pitch-um", a.pitch_um, "nominal pixel pitch (µm) of OpenCV and ROS files")->check(CLI::PositiveNumber);
+  addSystem(c, help, a);
   return c;
 }
 
@@ -161,6 +187,31 @@ int cmdCalibrateStereo(const CalibrateArgs& a) {
   } catch (const std::exception& e) {
     std::fflush(stdout);
     std::cerr << "rhecs: calibration failed: " << e.what() << "\n";
+    return kRunFailed;
+  }
+}
+
+int cmdCalibrateSystem(const CalibrateArgs& a) {
+  try {
+    const std::vector<FingertipObservation> poses = calib::readPoseLog(a.recording);
+    const StereoRig rig = geometry::readCalibration(a.rig);
+    const FingerKinematics finger = loadFingerKinematics(a.finger);
+    SystemCalibrationOptions options;
+    options.refine_links = a.links, options.refine_extrinsics = a.extrinsics;
+    const SystemCalibration result = calibrateSystem(poses, rig, finger, options);
+    std::printf("%s", calib::systemReport(result).c_str());
+    const std::string rig_out = a.out_rig.empty() ? calib::defaultOutput(a.recording, "rig.yaml") : a.out_rig;
+    const std::string finger_out = a.out_finger.empty() ? calib::defaultOutput(a.recording, "finger.yaml") : a.out_finger;
+    calib::writeSystemCalibration(result, rig_out, finger_out);
+    std::printf("wrote %s, %s\n", rig_out.c_str(), finger_out.c_str());
+    return kOk;
+  } catch (const SystemCalibrationError& e) {
+    std::fflush(stdout);
+    std::cerr << "rhecs: calibrate system: refused (" << toString(e.code()) << "): " << e.what() << "\n";
+    return kRunFailed;
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    std::cerr << "rhecs: calibrate system: " << e.what() << "\n";
     return kRunFailed;
   }
 }

@@ -243,7 +243,8 @@ int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch,
     return c.calibrate.images.empty() ? usageError(app, "calibrate camera needs IMAGES") : cmdCalibrateCamera(c.calibrate);
   if (calibrate.stereo->parsed()) return cmdCalibrateStereo(c.calibrate);
   if (calibrate.convert->parsed()) return cmdCalibrateConvert(c.calibrate);
-  if (given("calibrate")) return usageError(app, "calibrate needs a command: camera, stereo or convert");
+  if (calibrate.system->parsed()) return cmdCalibrateSystem(c.calibrate);
+  if (given("calibrate")) return usageError(app, "calibrate needs a command: camera, stereo, convert or system");
   if (given("help")) return std::cout << app.help(), kOk;
   return usageError(app, "a command is needed");
 }

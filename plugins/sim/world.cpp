@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 namespace rhecs::sim {
 
@@ -35,8 +36,26 @@ ResourceContract SimWorld::contract() {
       .param("backlash_rad", 0.0, "dead band between motor and link, every joint").range(0, 0.1).unit("rad")
       .param("encoder_noise_rad", 0.0, "standard deviation of the joint readings").range(0, 0.1).unit("rad")
       .param("grasp_radius_m", 0.012, "a grasp attaches the box if the tip is this close to it").range(0, 0.1).unit("m")
-      .param("max_head_speed_rad_s", 1.0, "pan and tilt speed limit of the heads").range(0.001, 20).unit("rad/s");
+      .param("max_head_speed_rad_s", 1.0, "pan and tilt speed limit of the heads").range(0.001, 20).unit("rad/s")
+      .param("write_belief_rig", std::string(), "write the believed (nominal) rig, as the run starts, to this rig file; "
+             "empty: none (what `rhecs calibrate system --rig` takes)")
+      .param("write_belief_finger", std::string(), "write the believed finger, as the run starts, to this finger file; "
+             "empty: none (what `rhecs calibrate system --finger` takes)");
 }
+
+namespace {
+/// The believed rig and finger as files, for the tools that correct them (`rhecs calibrate system`).
+void writeBeliefs(const Config& c, const Nominal& nominal) {
+  auto folderOf = [](const std::string& path) {
+    const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+    if (!folder.empty()) std::filesystem::create_directories(folder);
+  };
+  if (const std::string rig = c.param<std::string>("write_belief_rig"); !rig.empty())
+    folderOf(rig), saveStereoRig(nominal.rig, rig);
+  if (const std::string finger = c.param<std::string>("write_belief_finger"); !finger.empty())
+    folderOf(finger), writeFileAtomically(finger, fingerKinematicsToYaml(nominal.finger));
+}
+}  // namespace
 
 namespace {
 Eigen::Vector3d vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
@@ -70,6 +89,7 @@ SimWorld::SimWorld(const Config& c)
   for (auto [name, bound] : explicit_bounds)
     if (const double v = c.param<double>(name); v >= 0) *bound = v;
   nominal_ = drawNominal(true_rig_, true_finger_, bounds, seed_);
+  writeBeliefs(c, nominal_);
 
   HandModelParams hp;
   hp.limits = limits;
