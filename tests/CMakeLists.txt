@@ -158,3 +158,9 @@ add_dependencies(bench_camera rhecs_camera)
 rhecs_test(test_camera_pipelines integration/test_camera_pipelines.cpp)
 target_link_libraries(test_camera_pipelines PRIVATE opencv_core opencv_imgcodecs)
 add_dependencies(test_camera_pipelines rhecs_camera rhecs_io)
+
+# Issue 14: the system calibration in simulation, recording → `rhecs calibrate system` → reach
+# (one recording of 27 grid poses before the visibility cut, two reaches).
+set(test_system_calibration_timeout_s 600)
+rhecs_test(test_system_calibration integration/test_system_calibration.cpp)
+add_dependencies(test_system_calibration rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control rhecs_io)

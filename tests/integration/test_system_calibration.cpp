@@ -1,0 +1,169 @@
+// The system calibration (issue 14), end to end in simulation, as a user runs it:
+// sim_calibrate_system.yaml records the finger's rest poses with the world believed with a large
+// calibration error (and writes that belief); `rhecs calibrate system` corrects the believed
+// rig and finger from the recording; sim_reach_calibrated.yaml reaches the box at the centre of
+// the workspace with the corrected files, against sim_reach_model_based.yaml with the belief.
+// Also: recordings the tool must refuse (a pose a camera did not see, too few poses).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+#include "pipeline_helpers.hpp"
+#include "rhecs/domain/system_calibration.hpp"
+#include "scratch.hpp"
+
+namespace fs = std::filesystem;
+using rhecs::test::runPipelineFile;
+using rhecs::test::slurp;
+using rhecs::test::summaries;
+
+namespace {
+
+constexpr int kSeed = 3;
+const char* kCentre = "resources.world.params.object_xy_m=[0.075, 0.0]";
+
+fs::path scratch() { return rhecs::test::scratchDir("system_calibration"); }
+std::string seed() { return "resources.world.params.seed=" + std::to_string(kSeed); }
+
+struct Result {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+Result runTool(const std::vector<std::string>& args) {
+  static int counter = 0;
+  const fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
+  std::string command = std::string("'") + RHECS_BINARY + "'";
+  for (const std::string& a : args) command += " '" + a + "'";
+  command += " >'" + out.string() + "' 2>'" + err.string() + "'";
+  const int status = std::system(command.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+std::string lastLine(const std::string& text) {
+  const std::size_t end = text.find_last_not_of('\n');
+  if (end == std::string::npos) return "";
+  const std::size_t start = text.rfind('\n', end);
+  return text.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1);
+}
+
+/// One recording for every test: sim_calibrate_system at kSeed, per_joint 3 (the pipeline's),
+/// into scratch()/recording.
+class SystemCalibration : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const std::string folder = (scratch() / "recording").string();
+    fs::remove_all(folder);
+    run_ = runPipelineFile("sim_calibrate_system.yaml",
+                           {seed(), "stages.log.params.folder=" + folder,
+                            "resources.world.params.write_belief_rig=" + folder + "/belief_rig.yaml",
+                            "resources.world.params.write_belief_finger=" + folder + "/belief_finger.yaml"});
+  }
+  static fs::path recording() { return scratch() / "recording"; }
+  static std::vector<std::string> beliefs() {
+    return {"--rig", (recording() / "belief_rig.yaml").string(), "--finger", (recording() / "belief_finger.yaml").string()};
+  }
+  /// The recording's rows, `edit`ed, as a csv of its own.
+  static fs::path editedCopy(const std::string& name, const std::function<void(std::vector<std::string>&)>& edit) {
+    std::vector<std::string> lines;
+    std::istringstream in(slurp(recording() / "poses.csv"));
+    for (std::string l; std::getline(in, l);) lines.push_back(l);
+    edit(lines);
+    const fs::path dir = scratch() / name;
+    fs::create_directories(dir);
+    std::ofstream out(dir / "poses.csv");
+    for (const std::string& l : lines) out << l << '\n';
+    return dir;
+  }
+  static rhecs::RunResult run_;
+};
+rhecs::RunResult SystemCalibration::run_;
+
+TEST_F(SystemCalibration, RecordsEveryPoseSeenByBothCameras) {
+  ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
+  auto m = summaries(run_);
+  EXPECT_GE(m["poses.poses"], 8);
+  EXPECT_EQ(m["poses.poses_recorded"], m["poses.poses"]);
+  EXPECT_EQ(m["poses.poses_unseen"], 0);
+  EXPECT_EQ(m["log.rows"], m["poses.poses"]);
+  const auto rows = rhecs::observationsFromCsv(slurp(recording() / "poses.csv"), "poses.csv");
+  EXPECT_EQ(static_cast<double>(rows.size()), m["poses.poses"]);
+  EXPECT_TRUE(fs::exists(recording() / "belief_rig.yaml") && fs::exists(recording() / "belief_finger.yaml"));
+}
+
+TEST_F(SystemCalibration, TheCalibratedReachIsWithinAMillimetreAndTheBelievedOneIsNot) {
+  ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
+  const fs::path rig = scratch() / "calibrated_rig.yaml", finger = scratch() / "calibrated_finger.yaml";
+  std::vector<std::string> args = {"calibrate", "system", recording().string()};
+  for (const std::string& a : beliefs()) args.push_back(a);
+  for (const std::string& a : {std::string("--out-rig"), rig.string(), std::string("--out-finger"), finger.string()}) args.push_back(a);
+  const Result r = runTool(args);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("%s", r.out.c_str());
+  ASSERT_TRUE(fs::exists(rig) && fs::exists(finger));
+
+  auto calibrated = runPipelineFile("sim_reach_calibrated.yaml", {seed(), kCentre, "resources.rig.params.file=" + rig.string(),
+                                                                 "resources.finger.params.file=" + finger.string()});
+  ASSERT_EQ(calibrated.status, rhecs::RunStatus::Completed) << calibrated.error;
+  auto believed = runPipelineFile("sim_reach_model_based.yaml", {seed(), kCentre, "resources.world.params.calibration_error=large"});
+  ASSERT_EQ(believed.status, rhecs::RunStatus::Completed) << believed.error;
+  auto after = summaries(calibrated), before = summaries(believed);
+  ASSERT_TRUE(after.count("errors.reach_error_mm") && before.count("errors.reach_error_mm"));
+  const double after_mm = after["errors.reach_error_mm"], before_mm = before["errors.reach_error_mm"];
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("reach error %.3f mm believed, %.3f mm calibrated\n", before_mm, after_mm);
+  EXPECT_LE(after_mm, 1.0);
+  EXPECT_GT(before_mm, 2 * after_mm);
+  EXPECT_GT(before_mm, 1.0);
+}
+
+TEST_F(SystemCalibration, APoseACameraDidNotSeeIsRefusedByNameAndNothingIsWritten) {
+  ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
+  const fs::path dir = editedCopy("blanked", [](std::vector<std::string>& lines) {
+    ASSERT_GT(lines.size(), 5u);
+    std::string& row = lines[4];  // the fourth pose: "p04,q1,q2,q3,u1,v1,u2,v2" with u1, v1 blanked
+    std::vector<std::string> cells;
+    std::stringstream ss(row);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    ASSERT_EQ(cells.size(), 8u) << row;
+    ASSERT_EQ(cells[0], "p04");
+    cells[4].clear(), cells[5].clear();
+    row.clear();
+    for (std::size_t i = 0; i < cells.size(); ++i) row += (i ? "," : "") + cells[i];
+  });
+  std::vector<std::string> args = {"calibrate", "system", dir.string()};
+  for (const std::string& a : beliefs()) args.push_back(a);
+  const Result r = runTool(args);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_NE(lastLine(r.err).find("p04"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "rig.yaml"));
+  EXPECT_FALSE(fs::exists(dir / "finger.yaml"));
+}
+
+TEST_F(SystemCalibration, TooFewPosesAreRefusedAndNothingIsWritten) {
+  ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
+  const fs::path dir = editedCopy("few", [](std::vector<std::string>& lines) { lines.resize(std::min<std::size_t>(lines.size(), 5)); });
+  std::vector<std::string> args = {"calibrate", "system", (dir / "poses.csv").string()};
+  for (const std::string& a : beliefs()) args.push_back(a);
+  const Result r = runTool(args);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_NE(lastLine(r.err).find("refused"), std::string::npos) << r.err;
+  EXPECT_NE(lastLine(r.err).find(toString(rhecs::SystemCalibrationErrorCode::TooFewPoses)), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "rig.yaml"));
+  EXPECT_FALSE(fs::exists(dir / "finger.yaml"));
+}
+
+TEST_F(SystemCalibration, AMissingRecordingIsNamed) {
+  std::vector<std::string> args = {"calibrate", "system", (scratch() / "nowhere").string()};
+  for (const std::string& a : beliefs()) args.push_back(a);
+  const Result r = runTool(args);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_NE(lastLine(r.err).find("nowhere"), std::string::npos) << r.err;
+}
+
+}  // namespace
