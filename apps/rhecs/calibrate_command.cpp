@@ -207,7 +207,7 @@ int cmdCalibrateSystem(const CalibrateArgs& a) {
     return kOk;
   } catch (const SystemCalibrationError& e) {
     std::fflush(stdout);
-    std::cerr << "rhecs: calibrate system: refused (" << toString(e.code()) << "): " << e.what() << "\n";
+    std::cerr << "rhecs: calibrate system: refused: " << e.what() << "\n";
     return kRunFailed;
   } catch (const std::exception& e) {
     std::fflush(stdout);

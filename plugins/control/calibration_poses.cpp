@@ -66,13 +66,16 @@ class CalibrationPoses : public Stage {
         .param("settle_frames", 10, "settled: that many frames in a row").range(1, 10000)
         .param("average_frames", 10, "frames averaged at each rest").range(1, 10000)
         .param("min_seen_fraction", 0.8, "a camera that saw the tip on fewer of the averaged frames records no pixel").range(0, 1)
+        .param("record_unseen", false, "emit a pose a camera did not see, with no pixel for that camera (the calibration "
+               "refuses it by name); otherwise it is left out, with a warning")
         .param("pose_timeout_s", 5.0, "a pose not settled and averaged within this of its start: failure").range(0.1, 1000).unit("s");
   }
   explicit CalibrationPoses(const Config& c)
       : finger_(c.resource<FingerBelief>("finger")->believedFinger()), tip_(c.param<std::string>("tip_feature")),
         speed_fraction_(c.param<double>("speed_fraction")), tolerance_rad_(c.param<double>("settle_tolerance_rad")),
         settle_frames_(c.param<int>("settle_frames")), average_frames_(c.param<int>("average_frames")),
-        min_seen_fraction_(c.param<double>("min_seen_fraction")), timeout_s_(c.param<double>("pose_timeout_s")) {
+        min_seen_fraction_(c.param<double>("min_seen_fraction")), record_unseen_(c.param<bool>("record_unseen")),
+        timeout_s_(c.param<double>("pose_timeout_s")) {
     poses_ = posesOf(c);
     c.log().info(formatted("%zu rest poses", poses_.size()));
   }
@@ -91,7 +94,7 @@ class CalibrationPoses : public Stage {
   Metrics summary() const override {
     return {{"poses", static_cast<double>(poses_.size())},
             {"poses_recorded", static_cast<double>(recorded_)},
-            {"poses_unseen", static_cast<double>(unseen_)},
+            {"poses_unseen", static_cast<double>(unseen_)},  // recorded only with record_unseen
             {"success", next_ == poses_.size() && failure_.empty() ? 1.0 : 0.0}};
   }
 
@@ -142,10 +145,15 @@ class CalibrationPoses : public Stage {
     for (int i = 0; i < 2; ++i)
       if (!o.pixel_px[i]) f.log().warn(o.pose + formatted(": camera %d saw the %s on %d of %d frames: no pixel recorded", i + 1,
                                                            tip_.c_str(), average_.seen[i], average_.frames));
-    unseen_ += !o.pixel_px[0] || !o.pixel_px[1];
-    ++recorded_;
-    f.log().info(o.pose + " recorded at " + joints(o.joints_rad));
-    f.out("observation", std::move(o));
+    const bool unseen = !o.pixel_px[0] || !o.pixel_px[1];
+    unseen_ += unseen;
+    if (!unseen || record_unseen_) {
+      ++recorded_;
+      f.log().info(o.pose + " recorded at " + joints(o.joints_rad));
+      f.out("observation", std::move(o));
+    } else {
+      f.log().warn(o.pose + " left out: a camera did not see the " + tip_);
+    }
     average_ = {}, settled_frames_ = 0, pose_started_s_ = f.time_s();
     if (++next_ == poses_.size()) f.endOfStream();
   }
@@ -160,7 +168,9 @@ class CalibrationPoses : public Stage {
   std::string tip_;
   double speed_fraction_, tolerance_rad_;
   int settle_frames_, average_frames_;
-  double min_seen_fraction_, timeout_s_;
+  double min_seen_fraction_;
+  bool record_unseen_;
+  double timeout_s_;
   std::vector<Eigen::Vector3d> poses_;
   std::size_t next_ = 0, recorded_ = 0, unseen_ = 0;
   std::optional<Eigen::Vector3d> setpoint_;

@@ -88,19 +88,23 @@ rhecs::RunResult SystemCalibration::run_;
 TEST_F(SystemCalibration, RecordsEveryPoseSeenByBothCameras) {
   ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
   auto m = summaries(run_);
-  EXPECT_GE(m["poses.poses"], 8);
-  EXPECT_EQ(m["poses.poses_recorded"], m["poses.poses"]);
-  EXPECT_EQ(m["poses.poses_unseen"], 0);
-  EXPECT_EQ(m["log.rows"], m["poses.poses"]);
+  // The grid's poses the fingertip is hidden in (by the finger itself) are left out, few of them.
+  EXPECT_GE(m["poses.poses_recorded"], 12);
+  EXPECT_LE(m["poses.poses_unseen"], 0.25 * m["poses.poses"]);
+  EXPECT_EQ(m["poses.poses_recorded"] + m["poses.poses_unseen"], m["poses.poses"]);
+  EXPECT_EQ(m["log.rows"], m["poses.poses_recorded"]);
   const auto rows = rhecs::observationsFromCsv(slurp(recording() / "poses.csv"), "poses.csv");
-  EXPECT_EQ(static_cast<double>(rows.size()), m["poses.poses"]);
+  EXPECT_EQ(static_cast<double>(rows.size()), m["poses.poses_recorded"]);
+  for (const auto& row : rows) EXPECT_TRUE(row.pixel_px[0] && row.pixel_px[1]) << row.pose;
   EXPECT_TRUE(fs::exists(recording() / "belief_rig.yaml") && fs::exists(recording() / "belief_finger.yaml"));
 }
 
 TEST_F(SystemCalibration, TheCalibratedReachIsWithinAMillimetreAndTheBelievedOneIsNot) {
   ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
   const fs::path rig = scratch() / "calibrated_rig.yaml", finger = scratch() / "calibrated_finger.yaml";
-  std::vector<std::string> args = {"calibrate", "system", recording().string()};
+  // --extrinsics: the large error moves each camera on its own; the finger alone cannot make up
+  // for the pair's relative pose (12 px rms left without it).
+  std::vector<std::string> args = {"calibrate", "system", recording().string(), "--extrinsics"};
   for (const std::string& a : beliefs()) args.push_back(a);
   for (const std::string& a : {std::string("--out-rig"), rig.string(), std::string("--out-finger"), finger.string()}) args.push_back(a);
   const Result r = runTool(args);

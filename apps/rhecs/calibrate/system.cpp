@@ -39,6 +39,7 @@ std::string systemReport(const SystemCalibration& r) {
     out += line("  %-8s ", p.pose.c_str()) + cell(p.error_px[0]) + "   " + cell(p.error_px[1]) + "\n";
   out += line("parameters (1 sigma):\n  %-22s %14s %12s\n", "name", "value", "sigma");
   for (const ParameterEstimate& e : r.parameters) out += line("  %-22s %14.8f %12.8f\n", e.name.c_str(), e.value, e.std);
+  out += line("conditioning (smallest relative eigenvalue of the normalised JtJ) %.3g\n", r.relative_eigenvalue);
   out += line("rms %.4f px before, %.4f px after (%zu poses, %d iterations)\n", r.initial_rms_px, r.rms_px,
               r.residuals.size(), r.iterations);
   return out;
