@@ -50,12 +50,13 @@ class CalibrationPoses : public Stage {
                          "poses_rad), each reached by a ramp within the limits at speed_fraction of the joints' speed; at "
                          "each, once the measured joints are within settle_tolerance_rad of the pose for settle_frames "
                          "frames, the joints and the fingertip's pixels are averaged over average_frames frames and "
-                         "emitted. Ends the run after the last pose; fails when a pose does not settle in pose_timeout_s.")
+                         "emitted (a pose a camera did not see: left out, unless record_unseen). Ends the run after the last "
+                         "pose; fails when a pose is not recorded within pose_timeout_s.")
         .input<JointState>("joints", "the measured joint readings")
         .input<PixelFeatures>("features", "the detected features, distorted pixels")
         .output<JointCommand>("command", "joint position targets")
         .output<FingertipObservation>("observation", "a rest pose's mean joints and tip pixels, on the frame its averaging ends")
-        .resource("rig", "stereo_rig", "the believed rig: the grid keeps the poses whose tip is in front of both cameras")
+        .resource("rig", "stereo_rig", "the believed rig: the grid keeps the poses whose tip it images in both cameras")
         .resource("finger", "finger", "the believed finger: joint limits, speeds and the grid")
         .param("poses_rad", std::vector<double>{}, "joint triplets (q1, q2, q3) to visit, in order; empty: the grid").unit("rad")
         .param("per_joint", 3, "the grid: values per joint (per_joint³ poses before the visibility cut)").range(2, 12)
