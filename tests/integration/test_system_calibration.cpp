@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -160,6 +161,43 @@ TEST_F(SystemCalibration, TooFewPosesAreRefusedAndNothingIsWritten) {
   EXPECT_NE(lastLine(r.err).find(toString(rhecs::SystemCalibrationErrorCode::TooFewPoses)), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "rig.yaml"));
   EXPECT_FALSE(fs::exists(dir / "finger.yaml"));
+}
+
+TEST(SystemCalibrationPoses, APoseThatDoesNotSettleFailsTheRunNamingIt) {
+  // Encoder noise far above the tolerance: the joints never read within it.
+  const std::string folder = (scratch() / "unsettled").string();
+  auto r = runPipelineFile("sim_calibrate_system.yaml",
+                           {"stages.log.params.folder=" + folder, "resources.world.params.write_belief_rig=",
+                            "resources.world.params.write_belief_finger=", "resources.world.params.encoder_noise_rad=0.01",
+                            "stages.poses.params.settle_tolerance_rad=0.001", "stages.poses.params.pose_timeout_s=1"});
+  EXPECT_EQ(r.status, rhecs::RunStatus::TaskFailed) << r.error;
+  EXPECT_NE(r.error.find("p01"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("not recorded within 1.00 s"), std::string::npos) << r.error;
+  EXPECT_EQ(summaries(r)["poses.poses_recorded"], 0);
+}
+
+TEST(SystemCalibrationPoses, APoseOutsideTheLimitsIsRefusedNamingIt) {
+  auto r = runPipelineFile("sim_calibrate_system.yaml", {"stages.log.params.folder=" + (scratch() / "outside").string(),
+                                                         "resources.world.params.write_belief_rig=",
+                                                         "resources.world.params.write_belief_finger=",
+                                                         "stages.poses.params.poses_rad=[0, 0.6, -0.9, 2.0, 0.6, -0.9]"});
+  EXPECT_EQ(r.status, rhecs::RunStatus::Failed) << r.error;
+  EXPECT_NE(r.error.find("pose 2"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("outside the finger's joint limits"), std::string::npos) << r.error;
+}
+
+TEST(SystemCalibrationPoses, GivenPosesAreVisitedInOrder) {
+  const fs::path folder = scratch() / "given";
+  auto r = runPipelineFile("sim_calibrate_system.yaml", {"stages.log.params.folder=" + folder.string(),
+                                                         "resources.world.params.write_belief_rig=",
+                                                         "resources.world.params.write_belief_finger=",
+                                                         "stages.poses.params.poses_rad=[0, 0.6, -0.9, 0.3, 0.2, -0.5]"});
+  ASSERT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
+  const auto rows = rhecs::observationsFromCsv(slurp(folder / "poses.csv"), "poses.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].pose, "p01");
+  EXPECT_NEAR((rows[0].joints_rad - Eigen::Vector3d(0, 0.6, -0.9)).norm(), 0, 0.002 * std::sqrt(3.0));
+  EXPECT_NEAR((rows[1].joints_rad - Eigen::Vector3d(0.3, 0.2, -0.5)).norm(), 0, 0.002 * std::sqrt(3.0));
 }
 
 TEST_F(SystemCalibration, AMissingRecordingIsNamed) {
