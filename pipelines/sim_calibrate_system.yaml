@@ -5,7 +5,7 @@
 # row of recording/calibrate_system/poses.csv. The world is believed with a large calibration
 # error; it writes that belief (the rig and finger the run started with) next to the poses. Then
 #   build/bin/rhecs calibrate system recording/calibrate_system --rig recording/calibrate_system/belief_rig.yaml \
-#       --finger recording/calibrate_system/belief_finger.yaml --extrinsics
+#       --finger recording/calibrate_system/belief_finger.yaml --links --intrinsics
 # writes recording/calibrate_system/rig.yaml and finger.yaml, which sim_reach_calibrated.yaml
 # reaches with. With real devices: the cameras, encoders and hand of the rig, the same poses and
 # log stages, the rig and finger files believed (geometry.calibration_file, geometry.finger_file).

@@ -41,13 +41,15 @@ not (fewer than 3 usable views or pairs, an unreadable image: the reason is the 
 
 void addSystem(CalibrateCommands& c, Help& help, CalibrateArgs& a) {
   c.system = addCommand(*c.calibrate, "system", "the finger's base pose, joint offsets (and links, the right camera) from its motions");
-  help.usage(c.system, "rhecs calibrate system RECORDING --rig RIG --finger FINGER [--out-rig F] [--out-finger F] [--links] [--extrinsics]");
+  help.usage(c.system, "rhecs calibrate system RECORDING --rig RIG --finger FINGER [--out-rig F] [--out-finger F] [--links] [--extrinsics] [--intrinsics]");
   c.system->footer(R"(RECORDING is the folder a calibration pipeline wrote (its poses.csv: the joint readings and the
 fingertip's pixels at each rest pose; pipelines/sim_calibrate_system.yaml), or such a csv. RIG is
 the rig the poses were seen through (a rhecs rig file, or an OpenCV or ROS folder), FINGER the
 finger file believed then. Levenberg-Marquardt on the fingertip's pixel error over both cameras
-refines the finger's base position and orientation and its joint offsets; --links also its four
-link lengths, --extrinsics also the right camera's pose relative to the left. Prints each pose's
+refines the finger's base position and orientation and its joint offsets; --links also its link
+lengths l2..l4, --extrinsics also the right camera's pose relative to the left, --intrinsics also
+each camera's focal length and image centre (--links with --extrinsics: refused, nothing fixes the
+scale; with the simulator's large errors --links --intrinsics fits best). Prints each pose's
 residuals, every parameter with its 1 sigma, the rms before and after. Writes the corrected rig
 (--out-rig; default rig.yaml next to poses.csv) and finger (--out-finger; default finger.yaml),
 each whole or not at all. Exit 0 when calibrated; 1 when refused (too few poses, a pose a camera
@@ -61,6 +63,7 @@ is the last line) and nothing is written; 2 bad usage.
   c.system->add_option("--out-finger", a.out_finger, "the corrected finger file to write")->option_text("F");
   c.system->add_flag("--links", a.links, "also refine the link lengths l1..l4");
   c.system->add_flag("--extrinsics", a.extrinsics, "also refine the right camera's pose relative to the left");
+  c.system->add_flag("--intrinsics", a.intrinsics, "also refine each camera's focal length and image centre");
 }
 
 }  // namespace
@@ -197,7 +200,7 @@ int cmdCalibrateSystem(const CalibrateArgs& a) {
     const StereoRig rig = geometry::readCalibration(a.rig);
     const FingerKinematics finger = loadFingerKinematics(a.finger);
     SystemCalibrationOptions options;
-    options.refine_links = a.links, options.refine_extrinsics = a.extrinsics;
+    options.refine_links = a.links, options.refine_extrinsics = a.extrinsics, options.refine_intrinsics = a.intrinsics;
     const SystemCalibration result = calibrateSystem(poses, rig, finger, options);
     std::printf("%s", calib::systemReport(result).c_str());
     const std::string rig_out = a.out_rig.empty() ? calib::defaultOutput(a.recording, "rig.yaml") : a.out_rig;

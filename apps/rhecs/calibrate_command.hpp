@@ -15,7 +15,7 @@ struct CalibrateArgs {
   double pitch_um = 7.5;  ///< nominal pixel pitch: the project's default camera's (domain/README.md §2.6)
   std::string in, out, to = "rhecs";  ///< convert
   std::string recording, rig, finger, out_rig, out_finger;  ///< system
-  bool links = false, extrinsics = false;                   ///< system
+  bool links = false, extrinsics = false, intrinsics = false;  ///< system
 };
 
 struct CalibrateCommands {

@@ -103,9 +103,9 @@ TEST_F(SystemCalibration, RecordsEveryPoseSeenByBothCameras) {
 TEST_F(SystemCalibration, TheCalibratedReachIsWithinAMillimetreAndTheBelievedOneIsNot) {
   ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
   const fs::path rig = scratch() / "calibrated_rig.yaml", finger = scratch() / "calibrated_finger.yaml";
-  // --extrinsics: the large error moves each camera on its own; the finger alone cannot make up
-  // for the pair's relative pose (12 px rms left without it).
-  std::vector<std::string> args = {"calibrate", "system", recording().string(), "--extrinsics"};
+  // --links --intrinsics: the large error is mostly the cameras'; the finger alone cannot make up
+  // for it (12 px rms left without a camera parameter).
+  std::vector<std::string> args = {"calibrate", "system", recording().string(), "--links", "--intrinsics"};
   for (const std::string& a : beliefs()) args.push_back(a);
   for (const std::string& a : {std::string("--out-rig"), rig.string(), std::string("--out-finger"), finger.string()}) args.push_back(a);
   const Result r = runTool(args);
