@@ -200,10 +200,8 @@ TEST(SystemCalibrationPoses, GivenPosesAreVisitedInOrder) {
   EXPECT_NEAR((rows[1].joints_rad - Eigen::Vector3d(0.3, 0.2, -0.5)).norm(), 0, 0.002 * std::sqrt(3.0));
 }
 
-TEST_F(SystemCalibration, AMissingRecordingIsNamed) {
-  std::vector<std::string> args = {"calibrate", "system", (scratch() / "nowhere").string()};
-  for (const std::string& a : beliefs()) args.push_back(a);
-  const Result r = runTool(args);
+TEST(SystemCalibrationTool, AMissingRecordingIsNamed) {
+  const Result r = runTool({"calibrate", "system", (scratch() / "nowhere").string(), "--rig", "rig.yaml", "--finger", "finger.yaml"});
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_NE(lastLine(r.err).find("nowhere"), std::string::npos) << r.err;
 }
