@@ -1,7 +1,11 @@
 # The model-based chain of the paper as a dataflow: detect, undistort, triangulate through the
 # believed rig, IK through the believed finger, move (open loop: vision does not see where the
 # finger went). sim_reach.yaml is the same task by the visual servo. The world is the
-# pick-and-place one; move the box with resources.world.params.object_xy_m.
+# pick-and-place one; move the box with resources.world.params.object_xy_m. The rig and finger
+# are the world's belief; sim_reach_calibrated.yaml is this pipeline with them read from files
+# (resources rig: geometry.calibration_file, finger: geometry.finger_file; the undistort and
+# triangulate stages' rig and the control stage's finger point at them), e.g. those
+# `rhecs calibrate system` writes.
 name: sim_reach_model_based
 resources:
   world: { type: sim.world, params: { seed: 1, calibration_error: moderate, object_xy_m: [0.075, -0.03], object_size_m: 0.03,
