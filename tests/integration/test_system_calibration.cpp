@@ -16,6 +16,8 @@
 #include <sstream>
 
 #include "pipeline_helpers.hpp"
+#include "rhecs/domain/finger_kinematics.hpp"
+#include "rhecs/domain/stereo_rig.hpp"
 #include "rhecs/domain/system_calibration.hpp"
 #include "scratch.hpp"
 
@@ -97,7 +99,12 @@ TEST_F(SystemCalibration, RecordsEveryPoseSeenByBothCameras) {
   const auto rows = rhecs::observationsFromCsv(slurp(recording() / "poses.csv"), "poses.csv");
   EXPECT_EQ(static_cast<double>(rows.size()), m["poses.poses_recorded"]);
   for (const auto& row : rows) EXPECT_TRUE(row.pixel_px[0] && row.pixel_px[1]) << row.pose;
-  EXPECT_TRUE(fs::exists(recording() / "belief_rig.yaml") && fs::exists(recording() / "belief_finger.yaml"));
+  // The belief written is the errored one (large: links ±1 mm, offsets ±1°), not the truth.
+  const rhecs::FingerKinematics belief = rhecs::loadFingerKinematics((recording() / "belief_finger.yaml").string());
+  const rhecs::FingerGeometry truth;
+  EXPECT_NE(belief.geometry().l3_m, truth.l3_m);
+  EXPECT_NE(belief.geometry().joint_offset_rad, truth.joint_offset_rad);
+  EXPECT_NO_THROW(rhecs::loadStereoRig((recording() / "belief_rig.yaml").string()));
 }
 
 TEST_F(SystemCalibration, TheCalibratedReachIsWithinAMillimetreAndTheBelievedOneIsNot) {
