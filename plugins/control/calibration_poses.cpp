@@ -51,7 +51,7 @@ class CalibrationPoses : public Stage {
                          "each, once the measured joints are within settle_tolerance_rad of the pose for settle_frames "
                          "frames, the joints and the fingertip's pixels are averaged over average_frames frames and "
                          "emitted (a pose a camera did not see: left out, unless record_unseen). Ends the run after the last "
-                         "pose; fails when a pose is not recorded within pose_timeout_s.")
+                         "pose; fails when a pose is not recorded within pose_timeout_s of the ramp reaching it.")
         .input<JointState>("joints", "the measured joint readings")
         .input<PixelFeatures>("features", "the detected features, distorted pixels")
         .output<JointCommand>("command", "joint position targets")
@@ -69,7 +69,7 @@ class CalibrationPoses : public Stage {
         .param("min_seen_fraction", 0.8, "a camera that saw the tip on fewer of the averaged frames records no pixel").range(0, 1)
         .param("record_unseen", false, "emit a pose a camera did not see, with no pixel for that camera (the calibration "
                "refuses it by name); otherwise it is left out, with a warning")
-        .param("pose_timeout_s", 5.0, "a pose not settled and averaged within this of its start: failure").range(0.1, 1000).unit("s");
+        .param("pose_timeout_s", 5.0, "a pose not settled and averaged within this of the ramp reaching it: failure").range(0.1, 1000).unit("s");
   }
   explicit CalibrationPoses(const Config& c)
       : finger_(c.resource<FingerBelief>("finger")->believedFinger()), tip_(c.param<std::string>("tip_feature")),
@@ -83,7 +83,7 @@ class CalibrationPoses : public Stage {
 
   void process(Frame& f) override {
     const Eigen::Vector3d& q = f.in<JointState>("joints").position_rad;
-    if (!setpoint_) setpoint_ = q, pose_started_s_ = f.time_s();
+    if (!setpoint_) setpoint_ = q;
     if (next_ < poses_.size()) step(f, q);
     f.out("command", JointCommand{JointCommandMode::Position, *setpoint_, GripAction::None});
     last_time_s_ = f.time_s();
@@ -137,9 +137,12 @@ class CalibrationPoses : public Stage {
       average_.add(q, features.find(tip_));
       if (average_.frames == average_frames_) return record(f);
     }
-    if (f.time_s() - pose_started_s_ > timeout_s_)
-      fail(f, poseName(next_) + " " + joints(goal) + formatted(" not recorded within %.2f s: the joints read ", timeout_s_) +
-                  joints(q) + formatted(", tolerance %.4f rad", tolerance_rad_));
+    if (!at_goal) reached_s_.reset();
+    else if (!reached_s_) reached_s_ = f.time_s();
+    if (reached_s_ && f.time_s() - *reached_s_ > timeout_s_)
+      fail(f, poseName(next_) + " " + joints(goal) +
+                  formatted(" not recorded within %.2f s of the command reaching it: the joints read ", timeout_s_) + joints(q) +
+                  formatted(", tolerance %.4f rad", tolerance_rad_));
   }
   void record(Frame& f) {
     FingertipObservation o = average_.observation(poseName(next_), min_seen_fraction_);
@@ -155,7 +158,7 @@ class CalibrationPoses : public Stage {
     } else {
       f.log().warn(o.pose + " left out: a camera did not see the " + tip_);
     }
-    average_ = {}, settled_frames_ = 0, pose_started_s_ = f.time_s();
+    average_ = {}, settled_frames_ = 0, reached_s_.reset();
     if (++next_ == poses_.size()) f.endOfStream();
   }
   void fail(Frame& f, const std::string& why) {
@@ -176,7 +179,7 @@ class CalibrationPoses : public Stage {
   std::size_t next_ = 0, recorded_ = 0, unseen_ = 0;
   std::optional<Eigen::Vector3d> setpoint_;
   std::optional<double> last_time_s_;
-  double pose_started_s_ = 0;
+  std::optional<double> reached_s_;  ///< when the ramp reached the current pose
   int settled_frames_ = 0;
   RestAverage average_;
   std::string failure_;
