@@ -1,7 +1,8 @@
 // io.pose_log: the system calibration's recording, FOLDER/poses.csv (the format of
 // rhecs/domain/system_calibration.hpp: what `rhecs calibrate system FOLDER` reads), a row per
-// rest pose, each written whole and flushed (OutputFile: a stop at any instant leaves the last
-// committed file, and poses.csv.partial with every row recorded so far).
+// rest pose, each written whole and flushed (OutputFile). The run's end, interrupted or failed
+// included, commits the rows so far; a kill at any instant leaves poses.csv as it was and
+// poses.csv.partial with every row written.
 #include "rhecs/domain/system_calibration.hpp"
 #include "rhecs/domain/types.hpp"
 #include "rhecs/rhecs.hpp"
