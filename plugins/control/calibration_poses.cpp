@@ -51,7 +51,8 @@ class CalibrationPoses : public Stage {
                          "each, once the measured joints are within settle_tolerance_rad of the pose for settle_frames "
                          "frames, the joints and the fingertip's pixels are averaged over average_frames frames and "
                          "emitted (a pose a camera did not see: left out, unless record_unseen). Ends the run after the last "
-                         "pose; fails when a pose is not recorded within pose_timeout_s of the ramp reaching it.")
+                         "pose; fails when a pose is not recorded within pose_timeout_s of the ramp reaching it, or when "
+                         "fewer than min_poses were recorded.")
         .input<JointState>("joints", "the measured joint readings")
         .input<PixelFeatures>("features", "the detected features, distorted pixels")
         .output<JointCommand>("command", "joint position targets")
@@ -67,6 +68,8 @@ class CalibrationPoses : public Stage {
         .param("settle_frames", 10, "settled: that many frames in a row").range(1, 10000)
         .param("average_frames", 10, "frames averaged at each rest").range(1, 10000)
         .param("min_seen_fraction", 0.8, "a camera that saw the tip on fewer of the averaged frames records no pixel").range(0, 1)
+        .param("min_poses", 8, "fewer poses recorded (seen by both cameras) at the end: failure (calibrateSystem's "
+               "minimum)").range(1, 10000)
         .param("record_unseen", false, "emit a pose a camera did not see, with no pixel for that camera (the calibration "
                "refuses it by name); otherwise it is left out, with a warning")
         .param("pose_timeout_s", 5.0, "a pose not settled and averaged within this of the ramp reaching it: failure").range(0.1, 1000).unit("s");
@@ -75,7 +78,8 @@ class CalibrationPoses : public Stage {
       : finger_(c.resource<FingerBelief>("finger")->believedFinger()), tip_(c.param<std::string>("tip_feature")),
         speed_fraction_(c.param<double>("speed_fraction")), tolerance_rad_(c.param<double>("settle_tolerance_rad")),
         settle_frames_(c.param<int>("settle_frames")), average_frames_(c.param<int>("average_frames")),
-        min_seen_fraction_(c.param<double>("min_seen_fraction")), record_unseen_(c.param<bool>("record_unseen")),
+        min_seen_fraction_(c.param<double>("min_seen_fraction")), min_poses_(static_cast<std::size_t>(c.param<int>("min_poses"))),
+        record_unseen_(c.param<bool>("record_unseen")),
         timeout_s_(c.param<double>("pose_timeout_s")) {
     poses_ = posesOf(c);
     c.log().info(formatted("%zu rest poses", poses_.size()));
@@ -95,7 +99,7 @@ class CalibrationPoses : public Stage {
   Metrics summary() const override {
     return {{"poses", static_cast<double>(poses_.size())},
             {"poses_recorded", static_cast<double>(recorded_)},
-            {"poses_unseen", static_cast<double>(unseen_)},  // recorded only with record_unseen
+            {"poses_unseen", static_cast<double>(unseen_)},  // left out, or recorded with record_unseen
             {"success", next_ == poses_.size() && failure_.empty() ? 1.0 : 0.0}};
   }
 
@@ -159,7 +163,11 @@ class CalibrationPoses : public Stage {
       f.log().warn(o.pose + " left out: a camera did not see the " + tip_);
     }
     average_ = {}, settled_frames_ = 0, reached_s_.reset();
-    if (++next_ == poses_.size()) f.endOfStream();
+    if (++next_ < poses_.size()) return;
+    if (recorded_ < min_poses_)
+      return fail(f, formatted("%zu of the %zu poses recorded (the others unseen), fewer than min_poses %zu", recorded_,
+                               poses_.size(), min_poses_));
+    f.endOfStream();
   }
   void fail(Frame& f, const std::string& why) {
     failure_ = why;
@@ -173,6 +181,7 @@ class CalibrationPoses : public Stage {
   double speed_fraction_, tolerance_rad_;
   int settle_frames_, average_frames_;
   double min_seen_fraction_;
+  std::size_t min_poses_;
   bool record_unseen_;
   double timeout_s_;
   std::vector<Eigen::Vector3d> poses_;

@@ -198,13 +198,24 @@ TEST(SystemCalibrationPoses, GivenPosesAreVisitedInOrder) {
   auto r = runPipelineFile("sim_calibrate_system.yaml", {"stages.log.params.folder=" + folder.string(),
                                                          "resources.world.params.write_belief_rig=",
                                                          "resources.world.params.write_belief_finger=",
-                                                         "stages.poses.params.poses_rad=[0, 0.6, -0.9, 0.3, 0.2, -0.5]"});
+                                                         "stages.poses.params.poses_rad=[0, 0.6, -0.9, 0.3, 0.2, -0.5]",
+                                                         "stages.poses.params.min_poses=2"});
   ASSERT_EQ(r.status, rhecs::RunStatus::Completed) << r.error;
   const auto rows = rhecs::observationsFromCsv(slurp(folder / "poses.csv"), "poses.csv");
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_EQ(rows[0].pose, "p01");
   EXPECT_NEAR((rows[0].joints_rad - Eigen::Vector3d(0, 0.6, -0.9)).norm(), 0, 0.002 * std::sqrt(3.0));
   EXPECT_NEAR((rows[1].joints_rad - Eigen::Vector3d(0.3, 0.2, -0.5)).norm(), 0, 0.002 * std::sqrt(3.0));
+}
+
+TEST(SystemCalibrationPoses, FewerPosesThanMinPosesFailTheRun) {
+  auto r = runPipelineFile("sim_calibrate_system.yaml", {"stages.log.params.folder=" + (scratch() / "two").string(),
+                                                         "resources.world.params.write_belief_rig=",
+                                                         "resources.world.params.write_belief_finger=",
+                                                         "stages.poses.params.poses_rad=[0, 0.6, -0.9, 0.3, 0.2, -0.5]"});
+  EXPECT_EQ(r.status, rhecs::RunStatus::TaskFailed) << r.error;
+  EXPECT_NE(r.error.find("2 of the 2 poses recorded"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("min_poses 8"), std::string::npos) << r.error;
 }
 
 TEST(SystemCalibrationTool, AMissingRecordingIsNamed) {
