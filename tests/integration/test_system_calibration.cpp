@@ -218,6 +218,22 @@ TEST(SystemCalibrationPoses, FewerPosesThanMinPosesFailTheRun) {
   EXPECT_NE(r.error.find("min_poses 8"), std::string::npos) << r.error;
 }
 
+TEST(SystemCalibrationPipelines, TheCalibratedReachIsTheModelBasedOneWithFiles) {
+  // sim_reach_calibrated.yaml is a copy: its stages and run must stay those of
+  // sim_reach_model_based.yaml but for the rig and finger they take.
+  auto stagesOf = [](const std::string& file) {
+    const std::string text = slurp(fs::path(RHECS_SOURCE_DIR) / "pipelines" / file);
+    const std::size_t from = text.find("\nstages:");
+    return from == std::string::npos ? std::string() : text.substr(from);
+  };
+  std::string model_based = stagesOf("sim_reach_model_based.yaml");
+  ASSERT_FALSE(model_based.empty());
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"rig: world", "rig: rig"}, {"finger: world", "finger: finger"}})
+    for (std::size_t at = model_based.find(from); at != std::string::npos; at = model_based.find(from, at + to.size()))
+      model_based.replace(at, from.size(), to);
+  EXPECT_EQ(stagesOf("sim_reach_calibrated.yaml"), model_based);
+}
+
 TEST(SystemCalibrationTool, AMissingRecordingIsNamed) {
   const Result r = runTool({"calibrate", "system", (scratch() / "nowhere").string(), "--rig", "rig.yaml", "--finger", "finger.yaml"});
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
