@@ -61,7 +61,7 @@ is the last line) and nothing is written; 2 bad usage.
   c.system->add_option("--finger", a.finger, "the believed finger file")->option_text("FINGER")->required();
   c.system->add_option("--out-rig", a.out_rig, "the corrected rig file to write")->option_text("F");
   c.system->add_option("--out-finger", a.out_finger, "the corrected finger file to write")->option_text("F");
-  c.system->add_flag("--links", a.links, "also refine the link lengths l1..l4");
+  c.system->add_flag("--links", a.links, "also refine the link lengths l2..l4 (l1 moves the tip as the base does)");
   c.system->add_flag("--extrinsics", a.extrinsics, "also refine the right camera's pose relative to the left");
   c.system->add_flag("--intrinsics", a.intrinsics, "also refine each camera's focal length and image centre");
 }
