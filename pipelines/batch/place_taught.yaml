@@ -1,6 +1,6 @@
 # The place point taught (paper §3; domain/README.md §5.6) against the offset from the pad mapped
 # through the believed rig (the reference, sim_pick_place.yaml's way), at the three calibration
-# levels, 30 seeds each (180 runs): the box's true distance from the place point at the end
+# levels and at `large` after the system calibration, 30 seeds each (240 runs): the box's true distance from the place point at the end
 # (object_on_pad_error_mm) and whether the task was done. Teach once, then run the batch:
 #   build/bin/rhecs run pipelines/sim_teach_place.yaml      # → recording/taught_place.yaml
 #   nice build/bin/rhecs batch pipelines/batch/place_taught.yaml --jobs 2
@@ -12,8 +12,12 @@ vary:
       taught: { stages.task.params.place_file: recording/taught_place.yaml }
       offset: { stages.task.params.place_file: "" }
   - name: calibration
-    path: resources.world.params.calibration_error
-    values: [none, moderate, large]
+    alternatives:
+      none:       { resources.world.params.calibration_error: none }
+      moderate:   { resources.world.params.calibration_error: moderate }
+      large:      { resources.world.params.calibration_error: large }
+      # large, then the system calibration from the finger's motions, simulated (domain/README.md §8.2)
+      calibrated: { resources.world.params.calibration_error: large, resources.world.params.system_calibration: true }
 repeat: { path: resources.world.params.seed, count: 30 }
 metrics: [errors.object_on_pad_error_mm, errors.place_error_mm, errors.reach_error_mm, task.success, task.frames]
 output: ../../recording/batch/place_taught
