@@ -1,5 +1,6 @@
 #include "calibration_error.hpp"
 
+#include <cstdio>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -58,8 +59,9 @@ Nominal systemCalibrated(const Nominal& believed, const StereoRig& true_rig, con
   std::vector<FingertipObservation> poses;
   for (const Eigen::Vector3d& q : calibrationPoses(believed.finger, believed.rig)) {
     FingertipObservation o;
-    o.pose = std::to_string(poses.size() + 1);
-    o.pose.insert(0, "p");  // not "p" + …: GCC 12's false -Wrestrict
+    char name[24];
+    std::snprintf(name, sizeof name, "p%02zu", poses.size() + 1);  // control.calibration_poses's names
+    o.pose = name;
     o.joints_rad = q;
     // The readings are the commanded pose; the truth is where the true finger is for them.
     const Eigen::Vector3d tip = true_finger.forward(q);

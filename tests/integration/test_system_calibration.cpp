@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -132,6 +133,52 @@ TEST_F(SystemCalibration, TheCalibratedReachIsWithinAMillimetreAndTheBelievedOne
   EXPECT_LE(after_mm, 1.0);
   EXPECT_GT(before_mm, 2 * after_mm);
   EXPECT_GT(before_mm, 1.0);
+}
+
+// The paper's whole procedure (paper §2, §9): the cameras first, by a stereo calibration of
+// rendered chessboard views (its world is the left camera's); then the finger, from a finger
+// file that knows nothing of that world (its base at 0, where the simulator's room has it, about
+// 1 m in front of the left camera): calibrateSystem aligns it to the triangulated tips, then
+// refines it.
+TEST_F(SystemCalibration, ThePapersProcedureStereoFirstThenTheFingerFromAFileThatKnowsNothingOfTheRig) {
+  ASSERT_EQ(run_.status, rhecs::RunStatus::Completed) << run_.error;
+  const fs::path views = scratch() / "views", stereo = scratch() / "stereo_rig.yaml";
+  fs::remove_all(views);
+  auto shown = runPipelineFile("sim_calibration_views.yaml", {"stages.record.params.directory=" + views.string()});
+  ASSERT_EQ(shown.status, rhecs::RunStatus::Completed) << shown.error;
+  std::vector<std::string> args = {"calibrate", "stereo", "--size", "9x6", "--square", "0.028", "--output", stereo.string(), "--left"};
+  for (const char* side : {"left", "right"}) {
+    if (std::string(side) == "right") args.push_back("--right");
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(views / side)) files.push_back(e.path().string());
+    std::sort(files.begin(), files.end());
+    args.insert(args.end(), files.begin(), files.end());
+  }
+  const Result cameras = runTool(args);
+  ASSERT_EQ(cameras.exit_code, 0) << cameras.out << cameras.err;
+
+  const fs::path rig = scratch() / "paper_rig.yaml", finger = scratch() / "paper_finger.yaml";
+  const Result system = runTool({"calibrate", "system", recording().string(), "--rig", stereo.string(), "--finger",
+                                 (recording() / "belief_finger.yaml").string(), "--links", "--out-rig", rig.string(),
+                                 "--out-finger", finger.string()});
+  ASSERT_EQ(system.exit_code, 0) << system.out << system.err;
+  if (std::getenv("RHECS_TEST_VERBOSE")) std::printf("%s", system.out.c_str());
+  // Found from nothing: the base is ~1 m from the left camera, where the file said 0.
+  EXPECT_GT(rhecs::loadFingerKinematics(finger.string()).geometry().base_m.norm(), 0.5);
+
+  const std::vector<std::string> files = {seed(), "resources.rig.params.file=" + rig.string(),
+                                          "resources.finger.params.file=" + finger.string()};
+  std::vector<std::string> reach_args = files;
+  reach_args.push_back(kCentre);
+  auto reach = runPipelineFile("sim_reach_calibrated.yaml", reach_args);
+  ASSERT_EQ(reach.status, rhecs::RunStatus::Completed) << reach.error;
+  auto place = runPipelineFile("sim_pick_place_calibrated.yaml", files);
+  ASSERT_EQ(place.status, rhecs::RunStatus::Completed) << place.error;
+  auto r = summaries(reach), p = summaries(place);
+  if (std::getenv("RHECS_TEST_VERBOSE"))
+    std::printf("reach %.3f mm, box on the pad %.3f mm\n", r["errors.reach_error_mm"], p["errors.object_on_pad_error_mm"]);
+  EXPECT_LE(r["errors.reach_error_mm"], 0.5);
+  EXPECT_LE(p["errors.object_on_pad_error_mm"], 0.5);  // the offset through the rig, mm off with the belief
 }
 
 TEST_F(SystemCalibration, APoseACameraDidNotSeeIsRefusedByNameAndNothingIsWritten) {

@@ -181,7 +181,9 @@ TEST(SystemCalibration, BaseRzIsTheGaugeOfTheFirstOffset) {
   g.base_rotation_rad.z() = 2 * kDeg;
   const FingerKinematics start(g, trueFinger().limits());
   const SystemCalibration c = calibrateSystem(standardObservations(0.0), trueRig(), start);
-  EXPECT_EQ(c.finger.geometry().base_rotation_rad.z(), 2 * kDeg);
+  // The tilt turns the base about the start's own x and y axes, never about its θ1 axis: the
+  // rotation vector's z moves only at second order (1° × 2°).
+  EXPECT_NEAR(c.finger.geometry().base_rotation_rad.z(), 2 * kDeg, 1e-3);
   EXPECT_NEAR(c.finger.geometry().joint_offset_rad[0], -2 * kDeg, 1e-3);
   for (const auto& q : calibrationPoses(trueFinger(), trueRig(), 4, 0.2))
     EXPECT_LT((c.finger.forward(q) - trueFinger().forward(q)).norm(), 1e-9);
@@ -298,11 +300,31 @@ TEST(SystemCalibration, RefusesInvalidInput) {
   EXPECT_EQ(refusal(obs).code(), SystemCalibrationErrorCode::InvalidInput);
 }
 
-TEST(SystemCalibration, RefusesAStartThatDoesNotProject) {
+// A finger file that knows nothing of the rig's world (a stereo calibration's world is the left
+// camera's): the start is first aligned to the triangulated tips (Umeyama), then refined.
+TEST(SystemCalibration, AStartFarFromTheCamerasIsFirstAlignedToThem) {
+  const FingerKinematics truth = trueFinger();
+  FingerGeometry g = truth.geometry();
+  g.base_m = Eigen::Vector3d(2.0, -0.5, 0.3);           // behind both cameras (at x = 1.0)
+  g.base_rotation_rad = Eigen::Vector3d(0.4, -0.2, 1.6);  // and turned by 1.7 rad
+  g.joint_offset_rad = Eigen::Vector3d(0.02, -0.015, 0.01);
+  const SystemCalibration c = calibrateSystem(standardObservations(0.0), trueRig(), FingerKinematics(g, truth.limits()));
+  EXPECT_TRUE(std::isinf(c.initial_rms_px));  // the given start does not project
+  EXPECT_LT(c.rms_px, 1e-6);
+  const Eigen::Vector3d q(0.3, 0.4, -0.5);
+  EXPECT_LT((c.finger.forward(q) - truth.forward(q)).norm(), 1e-9);
+  // θ1's offset takes the base's turn about its own axis (the gauge): the tip is the truth's.
+  EXPECT_LT((c.finger.geometry().base_m - truth.geometry().base_m).norm(), 1e-9);
+}
+
+TEST(SystemCalibration, RefusesAStartThatDoesNotProjectWhereNoAlignmentHelps) {
   FingerGeometry g = trueFinger().geometry();
   g.base_m.x() = 2.0;  // behind both cameras (at x = 1.0)
+  StereoRig twins = trueRig();
+  twins.camera[1] = twins.camera[0];  // one camera twice: parallel rays, nothing triangulates
+  auto poses = observe(calibrationPoses(trueFinger(), twins), twins, trueFinger(), 0.0, 7);
   try {
-    calibrateSystem(standardObservations(), trueRig(), FingerKinematics(g, JointLimits{}));
+    calibrateSystem(poses, twins, FingerKinematics(g, JointLimits{}));
     FAIL() << "not refused";
   } catch (const SystemCalibrationError& e) {
     EXPECT_EQ(e.code(), SystemCalibrationErrorCode::NoConvergence);

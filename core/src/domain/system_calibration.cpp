@@ -7,11 +7,13 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <sstream>
 
 #include "../engine/text.hpp"
 #include "least_squares.hpp"
+#include "rhecs/domain/triangulation.hpp"
 
 namespace rhecs {
 
@@ -82,7 +84,7 @@ void relativePose(const StereoRig& rig, Eigen::Matrix3d& R_rel, Eigen::Vector3d&
 Eigen::VectorXd startVector(const Layout& L, const FingerKinematics& finger, const StereoRig& rig) {
   const FingerGeometry& g = finger.geometry();
   Eigen::VectorXd p(L.size());
-  p << g.base_m, g.base_rotation_rad.head<2>(), g.joint_offset_rad, Eigen::VectorXd::Zero(L.size() - 8);
+  p << g.base_m, 0.0, 0.0, g.joint_offset_rad, Eigen::VectorXd::Zero(L.size() - 8);
   if (L.links) p.segment<3>(8) << g.l2_m, g.l3_m, g.l4_m;
   if (L.extrinsics) {
     Eigen::Matrix3d R_rel;
@@ -110,7 +112,10 @@ Eigen::VectorXd scales(const Layout& L, const StereoRig& rig) {
 FingerKinematics fingerOf(const Eigen::VectorXd& p, const Layout& L, const FingerKinematics& start) {
   FingerGeometry g = start.geometry();
   g.base_m = p.head<3>();
-  g.base_rotation_rad.head<2>() = p.segment<2>(3);
+  // The tilt (base_rx, base_ry) turns the base about its own x and y axes from the start's
+  // orientation, never about its θ1 axis (the gauge). A level start takes the tilt as it is.
+  const Eigen::Vector3d tilt(p[3], p[4], 0.0);
+  g.base_rotation_rad = start.geometry().base_rotation_rad.isZero() ? tilt : logSo3(start.geometry().baseRotation() * expSo3(tilt));
   g.joint_offset_rad = p.segment<3>(5);
   if (L.links) g.l2_m = p[8], g.l3_m = p[9], g.l4_m = p[10];
   return FingerKinematics(g, start.limits());
@@ -130,6 +135,8 @@ StereoRig rigOf(const Eigen::VectorXd& p, const Layout& L, const StereoRig& star
   }
   return rig;
 }
+
+double rmsPx(const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / std::max<double>(1.0, r.size() / 2.0)); }
 
 /// Projected − measured, (u1, v1, u2, v2) per pose; false where a fingertip does not project.
 bool residuals(const std::vector<FingertipObservation>& poses, const FingerKinematics& finger, const StereoRig& rig,
@@ -240,7 +247,6 @@ std::string unprojectable(const std::vector<FingertipObservation>& poses, const 
   return "the starting model cannot be evaluated";
 }
 
-double rmsPx(const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / std::max<double>(1.0, r.size() / 2.0)); }
 
 /// Everything reported at the solution: the model, σ per parameter, the residual per pose.
 SystemCalibration report(const std::vector<FingertipObservation>& poses, const Layout& L, const Eigen::VectorXd& p,
@@ -253,6 +259,9 @@ SystemCalibration report(const std::vector<FingertipObservation>& poses, const L
   const std::vector<std::string> names = parameterNames(L);
   for (Eigen::Index k = 0; k < p.size(); ++k)
     out.parameters.push_back({names[static_cast<size_t>(k)], p[k], scale[k] * std::sqrt(std::max(0.0, cov(k, k)))});
+  // The tilt is solved about the start's own axes; reported is the finger file's base_rotation_rad.
+  out.parameters[3].value = out.finger.geometry().base_rotation_rad.x();
+  out.parameters[4].value = out.finger.geometry().base_rotation_rad.y();
   for (size_t i = 0; i < poses.size(); ++i) {
     const Eigen::Index at = 4 * static_cast<Eigen::Index>(i);
     out.residuals.push_back({poses[i].pose, {r.segment<2>(at), r.segment<2>(at + 2)}});
@@ -263,9 +272,46 @@ SystemCalibration report(const std::vector<FingertipObservation>& poses, const L
 
 }  // namespace
 
+/// The starting finger moved to the base pose that maps its fingertips (its own base frame) best
+/// onto the fingertips triangulated through the rig: Umeyama's rigid alignment (no scale). None
+/// where a pose does not triangulate.
+std::optional<FingerKinematics> alignedToTheCameras(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
+                                                    const FingerKinematics& finger) {
+  FingerGeometry local = finger.geometry();
+  local.base_m.setZero(), local.base_rotation_rad.setZero();
+  const FingerKinematics in_base(local, finger.limits());
+  Eigen::Matrix3Xd from(3, static_cast<Eigen::Index>(poses.size())), to(3, from.cols());
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const Triangulated t = triangulateMidpoint(rig.camera[0].backProject(*poses[i].pixel_px[0]),
+                                               rig.camera[1].backProject(*poses[i].pixel_px[1]));
+    if (!t.ok()) return std::nullopt;
+    from.col(static_cast<Eigen::Index>(i)) = in_base.forward(poses[i].joints_rad);
+    to.col(static_cast<Eigen::Index>(i)) = *t.point_m;
+  }
+  const Eigen::Matrix4d T = Eigen::umeyama(from, to, false);
+  local.base_m = T.block<3, 1>(0, 3);
+  local.base_rotation_rad = logSo3(T.block<3, 3>(0, 0));
+  return FingerKinematics(local, finger.limits());
+}
+
+/// The start: the finger as given, unless its tips do not project or land over
+/// options.align_above_px (RMS) from where they were seen, i.e. a finger file that knows nothing
+/// of the rig's world (a stereo calibration's world is the left camera's). Then the finger
+/// aligned to the cameras, where that does better. The given start keeps its gauge (base_rz).
+FingerKinematics startingFinger(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
+                                const FingerKinematics& finger, const SystemCalibrationOptions& options) {
+  Eigen::VectorXd given, moved;
+  const bool projects = residuals(poses, finger, rig, given);
+  if (projects && rmsPx(given) <= options.align_above_px) return finger;
+  const auto aligned = alignedToTheCameras(poses, rig, finger);
+  if (!aligned || !residuals(poses, *aligned, rig, moved)) return finger;
+  return !projects || moved.norm() < given.norm() ? *aligned : finger;
+}
+
 SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses, const StereoRig& rig,
-                                  const FingerKinematics& finger, const SystemCalibrationOptions& options) {
+                                  const FingerKinematics& given_finger, const SystemCalibrationOptions& options) {
   checkInput(poses, options);
+  const FingerKinematics finger = startingFinger(poses, rig, given_finger, options);
   const Layout L{options.refine_links, options.refine_extrinsics, options.refine_intrinsics};
   checkCount(poses.size(), L.size(), options);
   const std::vector<std::string> names = parameterNames(L);
@@ -286,7 +332,8 @@ SystemCalibration calibrateSystem(const std::vector<FingertipObservation>& poses
                                   " iterations (options.max_iterations " + std::to_string(options.max_iterations) + ")");
   const double relative = checkConstrained(J, names, poses, options, "at the solution");
   SystemCalibration out = report(poses, L, lm.p, scale, J, r1, finger, rig);
-  out.initial_rms_px = rmsPx(r0);
+  Eigen::VectorXd r_given;
+  out.initial_rms_px = residuals(poses, given_finger, rig, r_given) ? rmsPx(r_given) : std::numeric_limits<double>::infinity();
   out.iterations = lm.iterations;
   out.relative_eigenvalue = relative;
   return out;

@@ -73,6 +73,11 @@ struct SystemCalibrationOptions {
   /// the largest is unconstrained by the poses (Degenerate, naming the parameter it loads most).
   double min_relative_eigenvalue = 1e-10;
   int max_iterations = 200;
+  /// A starting finger whose tips land over this (pixel RMS) from where they were seen, or not in
+  /// the images at all, is first moved to the base pose that aligns its tips with the tips
+  /// triangulated through the rig (Umeyama, rigid): a finger file made without the rig (the world
+  /// of `rhecs calibrate stereo` is the left camera's) needs no hand-made guess of its base.
+  double align_above_px = 50.0;
 };
 
 /// One estimated parameter: its name ("base_x_m", "base_rx_rad", "joint_offset_2_rad", "l3_m",
