@@ -1,8 +1,12 @@
 # The paper's experiment, answered (§9: 4 mm at the centre of the workspace, 6 mm at its edges):
 # the fingertip to the box's grasp tab with the box at 9 places over the finger's reachable
 # workspace (the middle one near its centre; "far" places have the finger almost stretched),
-# at each calibration error level (and `large` after the system calibration), by each controller,
-# 5 seeds each (360 runs):
+# at each calibration error level (and `large` after the system calibration, and after the paper's
+# whole procedure), by each controller,
+# 5 seeds each (450 runs); the cameras calibrated first for `stereo_then_system`:
+#   build/bin/rhecs run pipelines/sim_calibration_views.yaml
+#   build/bin/rhecs calibrate stereo --left recording/sim_calibration/left/*.png \
+#     --right recording/sim_calibration/right/*.png --size 9x6 --square 0.028 --output recording/sim_rig.yaml
 #   build/bin/rhecs batch pipelines/batch/accuracy.yaml
 base: ../sim_reach.yaml
 vary:
@@ -25,6 +29,11 @@ vary:
       # large, then the system calibration from the finger's own motions (domain/README.md §8.2),
       # simulated: the base pose, joint offsets, links and both cameras' focal lengths and centres
       calibrated: { resources.world.params.calibration_error: large, resources.world.params.system_calibration: true }
+      # the paper's whole procedure: the cameras by a stereo calibration of rendered views first
+      # (recording/sim_rig.yaml, its world the left camera's), then the finger's base, offsets
+      # and links by the system calibration, from a finger belief with large errors
+      stereo_then_system: { resources.world.params.calibration_error: large, resources.world.params.belief_rig_file: recording/sim_rig.yaml,
+                            resources.world.params.system_calibration: true, resources.world.params.system_calibration_intrinsics: false }
   - name: controller
     alternatives:
       visual_servo: { base: ../sim_reach.yaml }

@@ -57,7 +57,11 @@ Nominal systemCalibrated(const Nominal& believed, const StereoRig& true_rig, con
   std::mt19937_64 rng(seed * 0xbf58476d1ce4e5b9ULL + 0x94d049bb133111ebULL);  // not the error draw's stream
   std::normal_distribution<double> noise(0.0, 1.0);
   std::vector<FingertipObservation> poses;
-  for (const Eigen::Vector3d& q : calibrationPoses(believed.finger, believed.rig)) {
+  // The poses are planned through the belief, as a real rig would; a belief in another world (a
+  // stereo calibration's) sees none of them, and the person running it would list them.
+  std::vector<Eigen::Vector3d> plan = calibrationPoses(believed.finger, believed.rig);
+  if (plan.empty()) plan = calibrationPoses(true_finger, true_rig);
+  for (const Eigen::Vector3d& q : plan) {
     FingertipObservation o;
     char name[24];
     std::snprintf(name, sizeof name, "p%02zu", poses.size() + 1);  // control.calibration_poses's names

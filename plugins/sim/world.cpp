@@ -27,6 +27,10 @@ ResourceContract SimWorld::contract() {
       .param("system_calibration_links", true, "the system calibration also refines the link lengths")
       .param("system_calibration_intrinsics", true, "... and each camera's focal length and image centre")
       .param("system_calibration_extrinsics", false, "... and the right camera's pose relative to the left")
+      .param("belief_rig_file", std::string(),
+             "the believed rig from this rig file instead of the drawn one (the finger's belief is still drawn), e.g. "
+             "`rhecs calibrate stereo`'s from sim_calibration_views.yaml, whose world is the left camera's: then with "
+             "system_calibration, which finds the finger in it")
       .param("system_calibration_noise_px", 0.1, "σ of the fingertip's pixels at each calibration pose").range(0, 5).unit("px")
       .param("finger_file", std::string(), "finger geometry, limits and speeds (YAML); empty: the paper's Table 2")
       .param("kappa_per_m2", 1200.0, "true lens distortion q of both cameras").range(-5000, 5000).unit("1/m^2")
@@ -96,6 +100,7 @@ SimWorld::SimWorld(const Config& c)
   for (auto [name, bound] : explicit_bounds)
     if (const double v = c.param<double>(name); v >= 0) *bound = v;
   nominal_ = drawNominal(true_rig_, true_finger_, bounds, seed_);
+  if (const std::string file = c.param<std::string>("belief_rig_file"); !file.empty()) nominal_.rig = loadStereoRig(file);
   if (c.param<bool>("system_calibration")) {
     SystemCalibrationOptions options;
     options.refine_links = c.param<bool>("system_calibration_links");
