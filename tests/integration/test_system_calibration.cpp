@@ -35,20 +35,8 @@ const char* kCentre = "resources.world.params.object_xy_m=[0.075, 0.0]";
 fs::path scratch() { return rhecs::test::scratchDir("system_calibration"); }
 std::string seed() { return "resources.world.params.seed=" + std::to_string(kSeed); }
 
-struct Result {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-Result runTool(const std::vector<std::string>& args) {
-  static int counter = 0;
-  const fs::path out = scratch() / ("out" + std::to_string(counter)), err = scratch() / ("err" + std::to_string(counter++));
-  std::string command = std::string("'") + RHECS_BINARY + "'";
-  for (const std::string& a : args) command += " '" + a + "'";
-  command += " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(command.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+using Result = rhecs::test::ToolResult;
+Result runTool(const std::vector<std::string>& args) { return rhecs::test::runTool(scratch(), args); }
 
 std::string lastLine(const std::string& text) {
   const std::size_t end = text.find_last_not_of('\n');
