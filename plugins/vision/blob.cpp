@@ -1,5 +1,6 @@
 #include "blob.hpp"
 
+#include "component_fill.hpp"
 #include "rim_fit.hpp"
 
 #include <algorithm>
@@ -199,105 +200,23 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
 }
 
 /// The grey fast path: the 8-connected component of pixels in [lo, hi] within `roi` that the
-/// rules pick.
-/// Seeds are looked for on a grid of step `step` (any component with an inscribed disc of
-/// radius ≥ step/√2 has a grid point inside it), then flood-filled a row span at a time. A stamp
-/// image marks the pixels of the component being filled; it is kept between calls so that nothing
-/// is cleared. The fill also counts the grey levels, for the component's median.
-class GreyComponents {
- public:
-  std::optional<Component> pick(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, const ComponentRules& rules,
-                                int step, const std::optional<cv::Point>& near) {
-    if (stamp_.size() != grey.total()) stamp_.assign(grey.total(), 0), generation_ = 0;
-    std::optional<Component> best;
-    filled_.clear();
-    if (near && roi.contains(*near) && grey.at<std::uint8_t>(*near) >= lo && grey.at<std::uint8_t>(*near) <= hi) {
-      Component c = fill(grey, roi, lo, hi, near->x, near->y);
-      if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px) {
-        c.median_grey = median(lo, hi, c.area_px);
-        best_generation_ = generation_;
-        return c;
-      }
-    }
-    for (int y = roi.y + step / 2; y < roi.y + roi.height; y += step) {
-      const std::uint8_t* row = grey.ptr<std::uint8_t>(y);
-      for (int x = roi.x + step / 2; x < roi.x + roi.width; x += step) {
-        if (row[x] < lo || row[x] > hi || seen(static_cast<std::size_t>(y) * grey.cols + x)) continue;
-        Component c = fill(grey, roi, lo, hi, x, y);
-        if (c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px &&
-            (!best || betterPick(rules.pick, c.area_px, c.centroid_px, best->area_px, best->centroid_px))) {
-          c.median_grey = median(lo, hi, c.area_px);
-          best = c, best_generation_ = generation_;
-        }
-      }
-    }
-    return best;
+/// rules pick, flood-filled from the component under `near` or from a grid of seeds
+/// (component_fill.hpp).
+std::optional<FilledComponent> pickComponent(ComponentFill& fill, const cv::Mat& grey, const cv::Rect& roi, int lo, int hi,
+                                             const ComponentRules& rules, const std::optional<cv::Point>& near) {
+  const cv::Mat view = grey(roi);
+  fill.begin(grey.size());
+  auto withinLimits = [&](const FilledComponent& c) { return c.area_px >= rules.min_area_px && c.area_px <= rules.max_area_px; };
+  if (near && fill.isSeed(view, roi, lo, hi, near->x, near->y)) {
+    FilledComponent c = fill.fill(view, roi, grey.size(), lo, hi, near->x, near->y);
+    if (withinLimits(c)) return c;
   }
-  /// Whether (x, y) belongs to the component last returned by pick().
-  bool inBest(const cv::Mat& grey, int x, int y) const {
-    return x >= 0 && y >= 0 && x < grey.cols && y < grey.rows && stamp_[static_cast<std::size_t>(y) * grey.cols + x] == best_generation_;
-  }
-
- private:
-  /// The 8-connected component of pixels in [lo, hi] within `roi` that holds (x, y), its pixels
-  /// stamped with a new generation and their grey levels counted.
-  Component fill(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int x, int y) {
-    if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;  // wrapped round
-    filled_.push_back(generation_);
-    std::fill(histogram_.begin() + lo, histogram_.begin() + hi + 1, 0);
-    const int W = grey.cols, left = roi.x, right = roi.x + roi.width - 1;
-    auto inRange = [&](const std::uint8_t* row, int at) { return row[at] >= lo && row[at] <= hi; };
-    Component c;
-    int x0 = x, x1 = x, y0 = y, y1 = y;
-    double sx = 0, sy = 0;
-    stack_.assign(1, {x, y});
-    while (!stack_.empty()) {
-      const auto [px, py] = stack_.back();
-      stack_.pop_back();
-      std::uint32_t* stamps = &stamp_[static_cast<std::size_t>(py) * W];
-      if (stamps[px] == generation_) continue;  // reached by another span since it was pushed
-      const std::uint8_t* row = grey.ptr<std::uint8_t>(py);
-      // The span of the row through (px, py).
-      int a = px, b = px;
-      while (a > left && inRange(row, a - 1)) --a;
-      while (b < right && inRange(row, b + 1)) ++b;
-      for (int i = a; i <= b; ++i) stamps[i] = generation_, ++histogram_[row[i]];
-      const int n = b - a + 1;
-      c.area_px += n, sx += 0.5 * (a + b) * n, sy += static_cast<double>(py) * n;
-      x0 = std::min(x0, a), x1 = std::max(x1, b), y0 = std::min(y0, py), y1 = std::max(y1, py);
-      // One seed for each run of the rows above and below that touches the span (8-connected:
-      // one pixel beyond each end). A run is stamped whole or not at all.
-      for (const int ny : {py - 1, py + 1}) {
-        if (ny < roi.y || ny >= roi.y + roi.height) continue;
-        const std::uint8_t* next = grey.ptr<std::uint8_t>(ny);
-        const std::uint32_t* next_stamps = &stamp_[static_cast<std::size_t>(ny) * W];
-        for (int i = std::max(a - 1, left); i <= std::min(b + 1, right); ++i) {
-          if (!inRange(next, i)) continue;
-          if (next_stamps[i] != generation_) stack_.push_back({i, ny});
-          while (i + 1 <= std::min(b + 1, right) && inRange(next, i + 1)) ++i;
-        }
-      }
-    }
-    c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
-    c.centroid_px = {sx / c.area_px, sy / c.area_px};
-    return c;
-  }
-  /// The median grey level of the component last filled, of `area_px` pixels in [lo, hi].
-  double median(int lo, int hi, int area_px) const {
-    int below = 0;
-    for (int v = lo; v <= hi; ++v)
-      if ((below += histogram_[v]) * 2 > area_px) return v;
-    return hi;
-  }
-  /// Whether the pixel belongs to a component already filled in this call.
-  bool seen(std::size_t at) const { return std::find(filled_.begin(), filled_.end(), stamp_[at]) != filled_.end(); }
-
-  std::vector<std::uint32_t> stamp_;
-  std::uint32_t generation_ = 0, best_generation_ = 0;
-  std::vector<std::uint32_t> filled_;  // the generations given out in this call
-  std::vector<std::pair<int, int>> stack_;
-  std::array<int, 256> histogram_{};
-};
+  std::optional<FilledComponent> best;
+  for (FilledComponent& c : fill.all(view, roi, grey.size(), lo, hi, gridStepFor(rules.min_area_px)))
+    if (withinLimits(c) && (!best || betterPick(rules.pick, c.area_px, c.centroid_px, best->area_px, best->centroid_px)))
+      best = c;
+  return best;
+}
 
 }  // namespace
 
@@ -317,22 +236,22 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
     cv::inRange(view, cv::Scalar(lo), cv::Scalar(rules.intensity_max), mask);
     return blobFromMask<1>(grey, mask, roi, c, near);
   }
-  // A grid fine enough to hit every component of min_area_px that is roughly round (a disc of
-  // that area has radius √(A/π) and holds a grid point if the step is ≤ √2 times that).
-  const int step = std::max(1, static_cast<int>(std::floor(std::sqrt(2.0 * c.min_area_px / std::numbers::pi))));
-  thread_local GreyComponents components;
+  thread_local ComponentFill fill;
   std::optional<cv::Point> near_px;
   if (near) near_px = cv::Point(static_cast<int>(std::lround(near->x())), static_cast<int>(std::lround(near->y())));
-  const auto comp = components.pick(grey, roi, lo, rules.intensity_max, c, step, near_px);
-  if (!comp) return std::nullopt;
-  return measure<1>(grey, *comp, [&](int x, int y) { return components.inBest(grey, x, y); }, c.centre);
+  const auto found = pickComponent(fill, grey, roi, lo, rules.intensity_max, c, near_px);
+  if (!found) return std::nullopt;
+  Component comp;
+  comp.box = found->box, comp.area_px = found->area_px, comp.centroid_px = found->centroid_px, comp.median_grey = found->median_level;
+  return measure<1>(grey, comp, [&](int x, int y) { return fill.in(*found, x, y); }, c.centre);
 }
 
-std::optional<Blob> measureComponent(const cv::Mat& grey, const cv::Rect& box, int area_px, const Eigen::Vector2d& centroid_px,
-                                     const std::function<bool(int, int)>& inComponent, CentreMethod method) {
+std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
+                                  bool raw_levels) {
   Component comp;
-  comp.box = box, comp.area_px = area_px, comp.centroid_px = centroid_px;
-  return measure<1>(grey, comp, inComponent, method);
+  comp.box = c.box, comp.area_px = c.area_px, comp.centroid_px = c.centroid_px;
+  if (raw_levels) comp.median_grey = c.median_level;
+  return measure<1>(grey, comp, [&](int x, int y) { return fill.in(c, x, y); }, method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

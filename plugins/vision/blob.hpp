@@ -83,11 +83,13 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules,
                              const std::optional<Eigen::Vector2d>& near = std::nullopt);
 
-/// The centre of a component of a grey image already segmented (e.g. on a smoothed copy): the
-/// pixels for which `inComponent(x, y)` holds, within `box`, of `area_px` and plain centroid
-/// `centroid_px`; by `method`, reading the grey levels of `grey` as findBlob does.
-std::optional<Blob> measureComponent(const cv::Mat& grey, const cv::Rect& box, int area_px, const Eigen::Vector2d& centroid_px,
-                                     const std::function<bool(int, int)>& inComponent, CentreMethod method);
+class ComponentFill;
+struct FilledComponent;
+/// The centre, by `method`, of a component that `fill` holds (component_fill.hpp), reading the grey
+/// levels of `grey` as findBlob does; `raw_levels`: it was
+/// segmented on the raw grey levels, so that its median level is theirs.
+std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
+                                  bool raw_levels);
 
 /// The parameters every blob detector shares: area limits, opening, centre method, tracking window,
 /// where to start, and the shape a tracked blob must keep.

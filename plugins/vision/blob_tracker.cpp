@@ -1,5 +1,7 @@
 #include "blob_tracker.hpp"
 
+#include "component_fill.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -15,6 +17,7 @@ struct BlobTracker::Candidate {
   cv::Point pixel;  ///< one pixel of it (image coordinates): where findBlob starts its fill
   bool cut = false;  ///< touches the search window's edge inside the image: not all of it was seen
   double fill = 0, level = 0, surround = 0, noise = 0;
+  FilledComponent pixels;  ///< its pixels, in the thread's ComponentFill until the next search
 };
 
 namespace {
@@ -31,81 +34,58 @@ double medianOf(std::vector<std::uint8_t>& v) {
   return v[v.size() / 2];
 }
 
-/// The component's fill of its moment ellipse, and the medians of its interior's grey levels and
-/// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
-void describe(const cv::Mat& grey, const cv::Mat& labels, const cv::Rect& roi, int label, BlobTracker::Candidate& c) {
-  const cv::Mat own = labels(c.box - roi.tl()) == label;
-  const cv::Moments m = cv::moments(own, true);
-  const double det = (m.mu20 * m.mu02 - m.mu11 * m.mu11) / (m.m00 * m.m00);  // of the covariance, px⁴
-  // A filled ellipse of second moments μ has semi-axes 2√λ: area 4π√det(μ/m00).
-  c.fill = det > 0 ? m.m00 / (4 * std::numbers::pi * std::sqrt(det)) : 0;
-  const cv::Rect frame(0, 0, grey.cols, grey.rows);
-  const cv::Rect outer = cv::Rect(c.box.x - 6, c.box.y - 6, c.box.width + 12, c.box.height + 12) & frame;
-  cv::Mat in(outer.size(), CV_8U, cv::Scalar(0)), near, core;
-  own.copyTo(in(c.box - outer.tl()));
-  cv::dilate(in, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {7, 7}));
-  // The blob's level from its interior with the holes filled: a component segmented from noisy
-  // pixels holds only those above the threshold, and their median would be biased upwards.
-  std::vector<std::vector<cv::Point>> contour;
-  cv::findContours(in.clone(), contour, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
-  cv::Mat filled(in.size(), CV_8U, cv::Scalar(0));
-  cv::drawContours(filled, contour, -1, cv::Scalar(255), cv::FILLED);
-  cv::erode(filled, core, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
-  if (cv::countNonZero(core) < 4) core = filled;
-  thread_local std::vector<std::uint8_t> inside, ring, steps;
-  inside.clear(), ring.clear(), steps.clear();
-  auto inRing = [&](int x, int y) { return !in.at<std::uint8_t>(y, x) && !near.at<std::uint8_t>(y, x); };
-  for (int y = 0; y < outer.height; ++y)
-    for (int x = 0; x < outer.width; ++x) {
-      const std::uint8_t g = grey.at<std::uint8_t>(outer.y + y, outer.x + x);
-      if (core.at<std::uint8_t>(y, x)) inside.push_back(g);
-      else if (!near.at<std::uint8_t>(y, x)) ring.push_back(g);
-      if (x + 1 < outer.width && inRing(x, y) && inRing(x + 1, y))
-        steps.push_back(static_cast<std::uint8_t>(std::abs(grey.at<std::uint8_t>(outer.y + y, outer.x + x + 1) - g)));
-    }
-  c.level = medianOf(inside), c.surround = medianOf(ring);
-  // The surround's pixel noise from its neighbours' differences (so that a surround of several
-  // flat surfaces, table and finger, is not taken for noise): σ = 1.4826 · median|Δ| / √2.
-  c.noise = 1.4826 * medianOf(steps) / std::numbers::sqrt2;
+/// The thread's components: valid from one components() call until the next.
+ComponentFill& threadFill() {
+  thread_local ComponentFill fill;
+  return fill;
 }
 
-/// The connected components (8-connected) of the pixels of `roi` in [lo, hi], smoothed and opened if asked.
+/// The component's fill of its moment ellipse, and the medians of its interior's grey levels and
+/// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
+void describe(const cv::Mat& grey, BlobTracker::Candidate& c) {
+  const FilledComponent& p = c.pixels;
+  const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11,
+                                            [&](int x, int y) { return threadFill().in(p, x, y); });
+  c.fill = l.fill, c.level = l.level, c.surround = l.surround, c.noise = l.noise;
+}
+
+/// The connected components (8-connected) of the pixels of `roi` in [lo, hi], smoothed and opened
+/// if asked: first those holding the pixels `firsts`, then those that a grid of `step` meets (0: none).
 std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Rect& roi, int lo, int hi, int smooth_radius_px,
-                                               int open_radius_px, cv::Mat& labels) {
-  cv::Mat mask, stats, centroids, smoothed;
+                                               int open_radius_px, int step, const std::vector<cv::Point>& firsts) {
+  // What is segmented: a view of the image itself, or a new image (never written into the view).
+  cv::Mat seg = grey(roi);
   if (smooth_radius_px > 0) {
     // Segmented on a box mean: pixel noise shrinks by its width (σ = 16 → 5.3 at 3×3), so that
     // neither the marker's own pixels drop out nor the surround's join it.
     const int k = 2 * smooth_radius_px + 1;
+    cv::Mat smoothed;
     cv::blur(grey(roi), smoothed, {k, k}, {-1, -1}, cv::BORDER_REPLICATE);
-  } else {
-    smoothed = grey(roi);
+    seg = smoothed;
   }
-  cv::inRange(smoothed, cv::Scalar(lo), cv::Scalar(hi), mask);
   if (open_radius_px > 0) {
     const int k = 2 * open_radius_px + 1;
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+    cv::Mat mask, opened;
+    cv::inRange(seg, cv::Scalar(lo), cv::Scalar(hi), mask);
+    cv::morphologyEx(mask, opened, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+    seg = opened, lo = hi = 255;
   }
-  // Wu's sequential labelling: the default may go parallel, whose start-up costs more than a
-  // tracking window's labelling.
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S, cv::CCL_WU);
+  ComponentFill& fill = threadFill();
+  fill.begin(grey.size());
+  std::vector<FilledComponent> found;
+  for (const cv::Point& p : firsts)
+    if (fill.isSeed(seg, roi, lo, hi, p.x, p.y)) found.push_back(fill.fill(seg, roi, grey.size(), lo, hi, p.x, p.y));
+  if (step > 0)
+    for (FilledComponent& c : fill.all(seg, roi, grey.size(), lo, hi, step)) found.push_back(c);
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
-  std::vector<BlobTracker::Candidate> out(static_cast<std::size_t>(std::max(0, n - 1)));
-  for (int i = 1; i < n; ++i) {
-    BlobTracker::Candidate& c = out[static_cast<std::size_t>(i - 1)];
-    c.box = cv::Rect(stats.at<int>(i, cv::CC_STAT_LEFT) + roi.x, stats.at<int>(i, cv::CC_STAT_TOP) + roi.y,
-                     stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
-    c.area_px = stats.at<int>(i, cv::CC_STAT_AREA);
-    c.centroid_px = {centroids.at<double>(i, 0) + roi.x, centroids.at<double>(i, 1) + roi.y};
+  std::vector<BlobTracker::Candidate> out(found.size());
+  for (std::size_t i = 0; i < found.size(); ++i) {
+    BlobTracker::Candidate& c = out[i];
+    c.pixels = found[i];
+    c.box = found[i].box, c.area_px = found[i].area_px, c.centroid_px = found[i].centroid_px, c.pixel = found[i].seed;
     c.cut = (c.box.x == roi.x && roi.x > 0) || (c.box.y == roi.y && roi.y > 0) ||
             (c.box.br().x == roi.br().x && roi.br().x < frame.width) || (c.box.br().y == roi.br().y && roi.br().y < frame.height);
   }
-  // One pixel of each: the first in raster order.
-  std::vector<bool> seen(out.size(), false);
-  for (int y = 0; y < labels.rows; ++y)
-    for (int x = 0; x < labels.cols; ++x)
-      if (const int l = labels.at<int>(y, x); l > 0 && !seen[static_cast<std::size_t>(l - 1)])
-        seen[static_cast<std::size_t>(l - 1)] = true, out[static_cast<std::size_t>(l - 1)].pixel = {x + roi.x, y + roi.y};
   return out;
 }
 
@@ -180,7 +160,7 @@ std::optional<BlobTracker::Candidate> BlobTracker::splitAt(const cv::Mat& grey, 
   const double seed_level = medianOf(v);
   int lo = 0, hi = 255;
   for (int split = 0; split < 3 && hi - lo > rules_.shape.min_contrast; ++split) {
-    cv::Mat levels, ignored, labels;
+    cv::Mat levels, ignored;
     cv::Mat(grey(roi).clone().reshape(1, 1)).copyTo(levels);
     std::vector<std::uint8_t> in;
     for (int k = 0; k < levels.cols; ++k)
@@ -191,17 +171,14 @@ std::optional<BlobTracker::Candidate> BlobTracker::splitAt(const cv::Mat& grey, 
     bright_ = seed_level > t;
     if (bright_) lo = t + 1;
     else hi = t;
-    auto comps = components(grey, roi, lo, hi, 0, rules_.open_radius_px, labels);
-    const Candidate* seed = nullptr;  // the component under the 3×3 pixels around `at`
-    for (int dy = -1; dy <= 1 && !seed; ++dy)
-      for (int dx = -1; dx <= 1 && !seed; ++dx) {
-        const cv::Point p = at + cv::Point(dx, dy) - roi.tl();
-        if (cv::Rect(0, 0, labels.cols, labels.rows).contains(p) && labels.at<int>(p) > 0)
-          seed = &comps[static_cast<std::size_t>(labels.at<int>(p) - 1)];
-      }
-    if (!seed) break;
-    Candidate c = *seed;
-    describe(grey, labels, roi, labels.at<int>(c.pixel - roi.tl()), c);
+    // The component under the 3×3 pixels around `at`, in raster order: the first of them filled.
+    std::vector<cv::Point> around_at;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) around_at.push_back(at + cv::Point(dx, dy));
+    const auto comps = components(grey, roi, lo, hi, 0, rules_.open_radius_px, 0, around_at);
+    if (comps.empty()) break;
+    Candidate c = comps[0];
+    describe(grey, c);
     why = failure(c, false);
     if (why.empty()) return c;
     // Joined to its surround (or cut by the window): split again.
@@ -219,8 +196,9 @@ TrackResult BlobTracker::startSearch(const cv::Mat& grey, const cv::Rect& roi_in
   // a quarter of whose raw pixels fall in 215–240 at σ = 24, mostly leaves it).
   const int smooth =
       smoothingFor(noiseOf(grey, roi), (intensity_max - intensity_min) / 2.0, rules_.smooth_radius_px);
-  cv::Mat labels;
-  const std::vector<Candidate> found = components(grey, roi, intensity_min, intensity_max, smooth, rules_.open_radius_px, labels);
+  // Every pixel a seed: the box mean shrinks a marker to its core, which may be smaller than a
+  // grid of min_area_px would meet (once, at the start).
+  const std::vector<Candidate> found = components(grey, roi, intensity_min, intensity_max, smooth, rules_.open_radius_px, 1, {});
   std::optional<Candidate> best;
   std::string why = "no component of grey levels " + std::to_string(intensity_min) + "–" + std::to_string(intensity_max) +
                     " passes the shape test with its level in that window";
@@ -317,13 +295,14 @@ void BlobTracker::learn(const Candidate& c) {
 }
 
 /// Why `c` is not the blob, or "" if it is.
-std::string BlobTracker::failure(const Candidate& c, bool check_area) const {
+std::string BlobTracker::failure(const Candidate& c, bool check_area, bool described) const {
   const ShapeRules& s = rules_.shape;
   if (c.cut) return "cut by the search window (larger than the window reaches)";
   if (c.area_px < s.min_area_px || c.area_px > s.max_area_px)
     return "area " + std::to_string(c.area_px) + " px outside " + std::to_string(s.min_area_px) + "–" + std::to_string(s.max_area_px);
   if (check_area && last_area_px_ > 0 && (c.area_px * s.area_ratio < last_area_px_ || c.area_px > last_area_px_ * s.area_ratio))
     return "area " + std::to_string(c.area_px) + " px, last " + fmt(last_area_px_) + " px (ratio limit " + fmt(s.area_ratio) + ")";
+  if (!described) return {};
   if (c.fill < s.min_fill) return "fill of its moment ellipse " + fmt(c.fill) + " < " + fmt(s.min_fill) + " (not blob-shaped)";
   if (std::abs(c.level - c.surround) < s.min_contrast)
     return "contrast to its surround " + fmt(std::abs(c.level - c.surround)) + " < " + fmt(s.min_contrast) + " grey levels";
@@ -339,8 +318,10 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
     const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
     lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
   }
-  cv::Mat labels;
-  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, labels);
+  // The component under the predicted pixel, and those a grid as fine as the smallest blob meets.
+  const cv::Point predicted_px(static_cast<int>(std::lround(at.x())), static_cast<int>(std::lround(at.y())));
+  std::vector<Candidate> comps =
+      components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, gridStepFor(rules_.shape.min_area_px), {predicted_px});
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };
@@ -349,15 +330,11 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
   for (const std::size_t i : order) {
     Candidate& c = comps[i];
     if (c.area_px < std::min(3, rules_.shape.min_area_px)) continue;  // a noise speck says nothing
-    describe(grey, labels, roi, static_cast<int>(i) + 1, c);
-    std::string why = failure(c, check_area);
+    // The area first: only a component that passes it is worth its levels.
+    std::string why = failure(c, check_area, false);
+    if (why.empty()) describe(grey, c), why = failure(c, check_area);
     if (why.empty()) {
-      const int label = static_cast<int>(i) + 1;
-      auto inComponent = [&](int x, int y) {
-        const cv::Point p = cv::Point(x, y) - roi.tl();
-        return p.x >= 0 && p.y >= 0 && p.x < labels.cols && p.y < labels.rows && labels.at<int>(p) == label;
-      };
-      if (auto blob = measureComponent(grey, c.box, c.area_px, c.centroid_px, inComponent, rules_.centre)) {
+      if (auto blob = measureFilled(grey, threadFill(), c.pixels, rules_.centre, smooth_px_ == 0 && rules_.open_radius_px == 0)) {
         accept(c, *blob);
         return {true, *blob, {}, false};
       }

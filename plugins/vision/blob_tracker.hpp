@@ -96,7 +96,9 @@ class BlobTracker {
   TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
   std::optional<Candidate> splitAt(const cv::Mat& grey, const cv::Rect& roi, const cv::Point& at, std::string& why);
   TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area);
-  std::string failure(const Candidate& c, bool check_area) const;
+  /// Why `c` is not the blob, or "" if it is; `described`: its fill and levels are known (else
+  /// only its extent and area are tested).
+  std::string failure(const Candidate& c, bool check_area, bool described = true) const;
   void learn(const Candidate& c);
   void accept(const Candidate& c, const Blob& blob);
 

@@ -14,6 +14,7 @@
 #endif
 
 #include "blob.hpp"
+#include "blob_tracker.hpp"
 #include "dlt.hpp"
 #include "edge_tracker.hpp"
 #include "rim_fit.hpp"
@@ -124,6 +125,34 @@ void TrackingAlongASequence(benchmark::State& state) {
   state.SetLabel(std::string(centreLabel(state)) + ", 32 frames per iteration");
 }
 BENCHMARK(TrackingAlongASequence)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+void BlobTrackerAlongASequence(benchmark::State& state) {
+  // What vision.threshold's stage does per camera and frame (feature_tracker.hpp): a BlobTracker
+  // started on the first frame, then track() on each, with its shape test and learned window.
+  const Sequence& seq = sequence();
+  vision::BlobTrackerRules rules;
+  rules.level = vision::Level::Window;
+  rules.intensity_min = 241, rules.intensity_max = 255;
+  rules.shape.min_area_px = 20;
+  rules.centre = state.range(0) == 0 ? vision::CentreMethod::Moments : vision::CentreMethod::RimFit;
+  double sum_sq = 0;
+  long n = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    vision::BlobTracker tracker(rules);
+    if (!tracker.start(asMat(seq.frames[0]), seq.truth[0]).found) state.SkipWithError("not started");
+    state.ResumeTiming();
+    for (std::size_t f = 1; f < seq.frames.size(); ++f) {
+      const vision::TrackResult r = tracker.track(asMat(seq.frames[f]));
+      if (!r.found) state.SkipWithError("lost");
+      sum_sq += (r.blob.centre_px - seq.truth[f]).squaredNorm(), ++n;
+    }
+  }
+  state.SetItemsProcessed(n);
+  state.counters["rms_px"] = std::sqrt(sum_sq / static_cast<double>(n));
+  state.SetLabel(std::string(centreLabel(state)) + ", 31 tracked frames per iteration");
+}
+BENCHMARK(BlobTrackerAlongASequence)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 #ifdef RHECS_HAVE_VISP
 void VispDot2AlongASequence(benchmark::State& state) {
