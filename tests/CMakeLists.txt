@@ -79,6 +79,12 @@ target_link_libraries(bench_engine PRIVATE rhecs_core benchmark::benchmark)
 target_compile_definitions(bench_engine PRIVATE ${RHECS_TEST_DEFINITIONS})
 add_dependencies(bench_engine rhecs_test)
 
+# The pick-and-place's perception and control on a recording: the engine against a plain loop.
+add_executable(bench_loop bench/bench_loop.cpp)
+target_link_libraries(bench_loop PRIVATE rhecs_core benchmark::benchmark)
+target_compile_definitions(bench_loop PRIVATE ${RHECS_TEST_DEFINITIONS})
+add_dependencies(bench_loop rhecs_sim rhecs_vision rhecs_geometry rhecs_eval rhecs_control rhecs_io)
+
 add_executable(bench_sim bench/bench_sim.cpp)
 target_link_libraries(bench_sim PRIVATE rhecs_sim_model TBB::tbb benchmark::benchmark)
 

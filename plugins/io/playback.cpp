@@ -113,7 +113,10 @@ class Playback : public Stage {
         .output<Image>("image", "the view of a one-camera recording, stamp_s as recorded")
         .output<GroundTruth>("truth", "the recorded ground truth (frames that have it)")
         .output<JointState>("joints", "the recorded joint readings (frames that have them)")
-        .requiredParam<std::string>("directory", "the recording's folder");
+        .requiredParam<std::string>("directory", "the recording's folder")
+        .param("preload", false, "decode every view at the start and keep them in memory (about 0.3 MB per grey "
+               "640×480 view): a replay then costs what follows the camera only, for benchmarks and latency "
+               "measurements; false: each view is read and decoded as it is played (2–3 ms)");
   }
 
   explicit Playback(const Config& c)
@@ -127,6 +130,7 @@ class Playback : public Stage {
     readCsv(dir_ / rec::kTruthFile, rec::kTruthHeader, true, [this](const auto& f) { addTruth(f); });
     readCsv(dir_ / rec::kJointsFile, rec::kJointsHeader, true, [this](const auto& f) { addJoints(f); });
     checkImagesExist();
+    if (c.param<bool>("preload")) preload();
     c.log().info(formatted("replaying %zu frames (recorded frames %llu to %llu, %.3f s) from '%s'; truth for %zu, joints for %zu",
                            frames_.size(), static_cast<unsigned long long>(frames_.front().frame),
                            static_cast<unsigned long long>(frames_.back().frame), offset_s(frames_.size() - 1),
@@ -154,7 +158,7 @@ class Playback : public Stage {
       while (k + 1 < frames_.size() && offset_s(k + 1) <= elapsed_s) ++k;
       skipped_ += k - next_;
     }
-    emit(f, frames_[k]);
+    emit(f, frames_[k], k);
     next_ = k + 1;
     ++played_;
   }
@@ -251,8 +255,25 @@ class Playback : public Stage {
     return toImage(m, r.stamp_s[i]);
   }
 
-  void emit(Frame& f, const RecordedFrame& r) {
-    if (r.mono()) {
+  /// Every frame's views decoded now, two at a time, and shared with the packets played later.
+  void preload() {
+    views_.resize(frames_.size());
+    for (std::size_t k = 0; k < frames_.size(); ++k) {
+      const RecordedFrame& r = frames_[k];
+      if (r.mono()) {
+        views_[k] = Packet::of(loadView(r, 0));
+        continue;
+      }
+      StereoImages s;
+      tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
+      views_[k] = Packet::of(std::move(s));
+    }
+  }
+
+  void emit(Frame& f, const RecordedFrame& r, std::size_t k) {
+    if (!views_.empty()) {
+      f.outPacket(r.mono() ? "image" : "images", views_[k]);
+    } else if (r.mono()) {
       f.out("image", loadView(r, 0));
     } else {
       StereoImages s;
@@ -272,6 +293,7 @@ class Playback : public Stage {
   std::vector<RecordedFrame> frames_;
   std::map<std::uint64_t, GroundTruth> truth_;
   std::map<std::uint64_t, JointState> joints_;
+  std::vector<Packet> views_;  // preload: each frame's views, decoded
   std::size_t next_ = 0;
   bool started_ = false;
   std::chrono::steady_clock::time_point first_tick_;

@@ -469,8 +469,8 @@ TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
   const auto ordered = nlohmann::ordered_json::parse(rhecs::json(r));
   std::vector<std::string> keys;
   for (const auto& [key, value] : ordered.items()) keys.push_back(key);
-  EXPECT_EQ(keys, (std::vector<std::string>{"pipeline", "status", "error", "frames", "dropped_frames", "wall_s", "frames_per_s",
-                                            "frame_latency_p50_us", "frame_latency_p99_us", "stages"}));
+  EXPECT_EQ(keys, (std::vector<std::string>{"pipeline", "status", "error", "frames", "dropped_frames", "wall_s", "run_s",
+                                            "frames_per_s", "frame_latency_p50_us", "frame_latency_p99_us", "stages"}));
   r.status = RunStatus::Completed, r.error.clear();
   EXPECT_FALSE(nlohmann::json::parse(rhecs::json(r)).contains("error"));
 }

@@ -189,6 +189,7 @@ struct Engine::Impl {
   std::atomic<int> in_flight{0};
   std::atomic<bool> source_ended{false};
   Clock::time_point run_start = Clock::now();  ///< when the graph started (clock: source stamps frames from it)
+  std::optional<Clock::time_point> run_end;    ///< when it ended (none: it never ran)
   std::atomic<std::uint64_t> entered{0};
   std::uint64_t dropped = 0;
   LatencyHistogram frame_latency_us;
@@ -420,7 +421,8 @@ struct Engine::Impl {
     st.frames = entered;
     st.dropped_frames = dropped;
     st.wall_s = wall_s;
-    st.frames_per_s = st.wall_s > 0 ? static_cast<double>(st.frames) / st.wall_s : 0;
+    st.run_s = run_end ? std::chrono::duration<double>(*run_end - run_start).count() : 0;
+    st.frames_per_s = st.run_s > 0 ? static_cast<double>(st.frames) / st.run_s : 0;
     const LatencySummary fl = frame_latency_us.summary();
     st.frame_latency_p50_us = fl.p50;
     st.frame_latency_p99_us = fl.p99;
@@ -545,6 +547,7 @@ struct Engine::Impl {
   void runGraph() {
     tbb::task_arena arena;
     arena.execute([this] { runGraphInArena(); });
+    run_end = Clock::now();
   }
 
   void runGraphInArena() {

@@ -80,8 +80,8 @@ std::string RunStats::table() const {
     o << line;
   }
   std::snprintf(line, sizeof line,
-                "%llu frames in %.3f s (%.1f frames/s), %llu dropped; frame latency p50 %.1f us, p99 %.1f us\n",
-                static_cast<unsigned long long>(frames), wall_s, frames_per_s,
+                "%llu frames in %.3f s (%.1f frames/s; %.3f s with start-up), %llu dropped; frame latency p50 %.1f us, p99 %.1f us\n",
+                static_cast<unsigned long long>(frames), run_s, frames_per_s, wall_s,
                 static_cast<unsigned long long>(dropped_frames), frame_latency_p50_us, frame_latency_p99_us);
   o << line;
   for (auto& s : stages)
@@ -109,6 +109,7 @@ Json statsJson(const RunStats& r) {
           {"frames", r.frames},
           {"dropped_frames", r.dropped_frames},
           {"wall_s", number(r.wall_s)},
+          {"run_s", number(r.run_s)},
           {"frames_per_s", number(r.frames_per_s)},
           {"frame_latency_p50_us", number(r.frame_latency_p50_us)},
           {"frame_latency_p99_us", number(r.frame_latency_p99_us)},

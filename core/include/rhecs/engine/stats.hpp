@@ -21,13 +21,14 @@ struct RunStats {
   std::string pipeline;
   std::uint64_t frames = 0;          ///< frames that entered the graph
   std::uint64_t dropped_frames = 0;  ///< frames the realtime clock dropped at the source
-  double wall_s = 0;
-  double frames_per_s = 0;
+  double wall_s = 0;      ///< the whole run: start-up (stages constructed, plugins' set-up), frames, shutdown
+  double run_s = 0;       ///< from the first frame's start to the last frame's end
+  double frames_per_s = 0;  ///< frames / run_s: the frames' own pace, start-up and shutdown left out
   double frame_latency_p50_us = 0, frame_latency_p99_us = 0;  ///< source start to last sink
   std::vector<StageStats> stages;
 
   std::string table() const;  ///< human-readable, for the end of a run
-  /// {pipeline, frames, dropped_frames, wall_s, frames_per_s, frame_latency_p50_us,
+  /// {pipeline, frames, dropped_frames, wall_s, run_s, frames_per_s, frame_latency_p50_us,
   /// frame_latency_p99_us, stages: [{name, type, frames, skipped, mean_us, p50_us, p99_us,
   /// max_us, busy_s, summary: {KEY: value}}]}; a figure that is not finite is null.
   std::string json() const;
