@@ -266,6 +266,29 @@ TEST(Playback, ReplayingSimTrackGivesTheLiveRunsFeaturesBitForBitAndItsErrors) {
   EXPECT_GT(errors.at("errors.fingertip.cam1.detected"), 0.9);  // the comparison is about something
 }
 
+TEST(Playback, ReplayingThePickAndPlaceGivesTheLiveTargetsAndCommandsBitForBit) {
+  // The first 150 frames (the approach, and the reach begun): what bench_loop times, checked.
+  // The task is left unfinished in both runs (run.frames), a failed task by design.
+  const fs::path dir = kScratch / "sim_pick_place";
+  fs::remove_all(dir);
+  const RunResult live = runFile("sim_pick_place_record.yaml", {"run.frames=150", "stages.record.params.directory=" + dir.string(),
+                                                                "stages.log.params.csv=" + (dir / "live.csv").string()});
+  ASSERT_EQ(live.status, RunStatus::TaskFailed) << live.error;
+  for (const bool preload : {true, false}) {
+    SCOPED_TRACE(preload ? "preload" : "decoded as played");
+    const fs::path csv = dir / (preload ? "replay_preload.csv" : "replay.csv");
+    const RunResult replayed = runFile("replay_pick_place.yaml", {"stages.play.params.directory=" + dir.string(),
+                                                                 "stages.play.params.preload=" + std::string(preload ? "true" : "false"),
+                                                                 "stages.log.params.csv=" + csv.string()});
+    ASSERT_EQ(replayed.status, RunStatus::TaskFailed) << replayed.error;  // the recording ends before the task
+    EXPECT_EQ(replayed.stats.frames, 150u);
+    const std::string log = slurp(dir / "live.csv");
+    EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1 + 150);
+    EXPECT_NE(log.find(",reach,"), std::string::npos) << "the task began the reach";
+    EXPECT_EQ(slurp(csv), log);
+  }
+}
+
 TEST(Playback, ReplayIsDeterministic) {
   const fs::path dir = kScratch / "determinism";
   ASSERT_EQ(recordLive(dir, "grey", 20, 1).status, RunStatus::Completed);
