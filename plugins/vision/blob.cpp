@@ -79,6 +79,22 @@ std::optional<Blob> regionCentre(const Component& comp, InComponent&& inComponen
   return Blob{{m.m10 / m.m00 + box.x - 1, m.m01 / m.m00 + box.y - 1}, static_cast<double>(comp.area_px), box};
 }
 
+/// The first pixel outside the region along the ray from (x, y) in direction (ux, uy), 1 to 6 px
+/// out in steps of ½ px (rounded by truncation); none if the ray leaves the image first.
+template <int C, class InRegion>
+std::optional<Eigen::Matrix<double, C, 1>> backgroundAlongRay(const cv::Mat& image, int x, int y, double ux, double uy,
+                                                              const InRegion& inRegion, const cv::Rect& near) {
+  for (double t = 1.0; t <= 6.0; t += 0.5) {
+    const double fx = x + t * ux + 0.5, fy = y + t * uy + 0.5;  // ≥ 0 until it leaves the image
+    if (fx < 0 || fy < 0) break;
+    const int bx = static_cast<int>(fx), by = static_cast<int>(fy);
+    if (bx >= image.cols || by >= image.rows) break;
+    if (inRegion(bx - near.x, by - near.y)) continue;
+    return pixelAt<C>(image, bx, by);
+  }
+  return std::nullopt;
+}
+
 /// The component's sub-pixel centre. Rim fit: see rim_fit.hpp. Moments: each pixel of the
 /// component and of the ring touching it is weighted by c = (p − b)·(L − b) / |L − b|², clamped
 /// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
@@ -133,28 +149,31 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
   auto inRegion = [&](int x, int y) {
     return x >= -1 && y >= -1 && x <= near.width && y <= near.height && region[static_cast<std::size_t>(y + 1) * W + x + 1];
   };
+  // A pixel's coverage against background b: (p − b)·(L − b) / |L − b|², clamped to [0, 1].
+  auto coverage = [&](const Colour& p, const Colour& b) {
+    const Colour span = level - b;
+    return std::clamp((p - b).dot(span) / span.squaredNorm(), 0.0, 1.0);
+  };
+  // Against the ring's median (the core, and where the ray finds no other background), grey: once
+  // per grey level, the same arithmetic.
+  std::array<double, 256> on_background{};
+  if constexpr (C == 1)
+    for (int v = 0; v < 256; ++v) on_background[static_cast<std::size_t>(v)] = coverage(Colour::Constant(v), background);
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
       const std::size_t at = static_cast<std::size_t>(y - near.y + 1) * W + (x - near.x + 1);
       if (!region[at]) continue;
-      Colour b = background;
-      const double dx = x - cx, dy = y - cy, r = std::sqrt(dx * dx + dy * dy);
-      if (!core[at] && r > 0.5) {
-        const double ux = dx / r, uy = dy / r;
-        for (double t = 1.0; t <= 6.0; t += 0.5) {
-          const double fx = x + t * ux + 0.5, fy = y + t * uy + 0.5;  // rounded by truncation, ≥ 0
-          if (fx < 0 || fy < 0) break;
-          const int bx = static_cast<int>(fx), by = static_cast<int>(fy);
-          if (bx >= image.cols || by >= image.rows) break;
-          if (inRegion(bx - near.x, by - near.y)) continue;
-          b = pixelAt<C>(image, bx, by);
-          break;
-        }
+      std::optional<Colour> b;  // none: the ring's median
+      const double dx = x - cx, dy = y - cy;
+      if (!core[at]) {
+        const double r = std::sqrt(dx * dx + dy * dy);
+        if (r > 0.5) b = backgroundAlongRay<C>(image, x, y, dx / r, dy / r, inRegion, near);
       }
-      if ((level - b).norm() < 8) b = background;  // the sample fell on the blob itself
-      const Colour span = level - b;
-      const double w = std::clamp((pixelAt<C>(image, x, y) - b).dot(span) / span.squaredNorm(), 0.0, 1.0);
+      if (b && (level - *b).norm() < 8) b.reset();  // the sample fell on the blob itself
+      double w;
+      if constexpr (C == 1) w = b ? coverage(pixelAt<C>(image, x, y), *b) : on_background[image.at<std::uint8_t>(y, x)];
+      else w = coverage(pixelAt<C>(image, x, y), b ? *b : background);
       m00 += w, m10 += w * x, m01 += w * y;
     }
   if (m00 <= 0) return std::nullopt;
