@@ -155,10 +155,13 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
     return std::clamp((p - b).dot(span) / span.squaredNorm(), 0.0, 1.0);
   };
   // Against the ring's median (the core, and where the ray finds no other background), grey: once
-  // per grey level, the same arithmetic.
-  std::array<double, 256> on_background{};
-  if constexpr (C == 1)
-    for (int v = 0; v < 256; ++v) on_background[static_cast<std::size_t>(v)] = coverage(Colour::Constant(v), background);
+  // per grey level met, the same arithmetic.
+  std::array<double, 256> on_background;
+  std::array<bool, 256> known{};
+  auto onBackground = [&](std::uint8_t v) {
+    if (!known[v]) on_background[v] = coverage(Colour::Constant(v), background), known[v] = true;
+    return on_background[v];
+  };
   double m00 = 0, m10 = 0, m01 = 0;
   for (int y = near.y; y < near.y + near.height; ++y)
     for (int x = near.x; x < near.x + near.width; ++x) {
@@ -172,7 +175,7 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
       }
       if (b && (level - *b).norm() < 8) b.reset();  // the sample fell on the blob itself
       double w;
-      if constexpr (C == 1) w = b ? coverage(pixelAt<C>(image, x, y), *b) : on_background[image.at<std::uint8_t>(y, x)];
+      if constexpr (C == 1) w = b ? coverage(pixelAt<C>(image, x, y), *b) : onBackground(image.at<std::uint8_t>(y, x));
       else w = coverage(pixelAt<C>(image, x, y), b ? *b : background);
       m00 += w, m10 += w * x, m01 += w * y;
     }

@@ -318,10 +318,30 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
     const int t = static_cast<int>(cv::threshold(grey(roi), ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU));
     lo = bright_ ? t + 1 : 0, hi = bright_ ? 255 : t;
   }
-  // The component under the predicted pixel, and those a grid as fine as the smallest blob meets.
-  const cv::Point predicted_px(static_cast<int>(std::lround(at.x())), static_cast<int>(std::lround(at.y())));
-  std::vector<Candidate> comps =
-      components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, gridStepFor(rules_.shape.min_area_px), {predicted_px});
+  // Why a component is not the blob, or "" once it has been accepted as the blob.
+  auto consider = [&](Candidate& c, std::optional<Blob>& blob) {
+    // The area first: only a component that passes it is worth its levels.
+    std::string why = failure(c, check_area, false);
+    if (why.empty()) describe(grey, c), why = failure(c, check_area);
+    if (!why.empty()) return why;
+    blob = measureFilled(grey, threadFill(), c.pixels, rules_.centre, smooth_px_ == 0 && rules_.open_radius_px == 0);
+    if (!blob) return std::string("no sub-pixel centre");
+    accept(c, *blob);
+    return std::string();
+  };
+  std::optional<Blob> blob;
+  // The component under the predicted pixel (or the 3×3 around it) first: when it is the blob, as
+  // it is while tracking goes well, nothing else in the window is filled.
+  const cv::Point p(static_cast<int>(std::lround(at.x())), static_cast<int>(std::lround(at.y())));
+  std::vector<cv::Point> under{p};
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx)
+      if (dx || dy) under.push_back(p + cv::Point(dx, dy));
+  std::vector<Candidate> first = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, 0, under);
+  if (!first.empty() && first[0].area_px >= std::min(3, rules_.shape.min_area_px) && consider(first[0], blob).empty())
+    return {true, *blob, {}, false};
+  // Else every component a grid as fine as the smallest blob meets, the nearest first.
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, gridStepFor(rules_.shape.min_area_px), under);
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };
@@ -330,16 +350,8 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
   for (const std::size_t i : order) {
     Candidate& c = comps[i];
     if (c.area_px < std::min(3, rules_.shape.min_area_px)) continue;  // a noise speck says nothing
-    // The area first: only a component that passes it is worth its levels.
-    std::string why = failure(c, check_area, false);
-    if (why.empty()) describe(grey, c), why = failure(c, check_area);
-    if (why.empty()) {
-      if (auto blob = measureFilled(grey, threadFill(), c.pixels, rules_.centre, smooth_px_ == 0 && rules_.open_radius_px == 0)) {
-        accept(c, *blob);
-        return {true, *blob, {}, false};
-      }
-      why = "no sub-pixel centre";
-    }
+    const std::string why = consider(c, blob);
+    if (why.empty()) return {true, *blob, {}, false};
     if (nearest_failure.empty())
       nearest_failure = "nearest component (" + fmt(c.centroid_px.x()) + ", " + fmt(c.centroid_px.y()) + "): " + why;
   }
