@@ -140,7 +140,7 @@ if(VISP_FOUND)
   target_link_libraries(bench_vision PRIVATE bench_visp_dot2)
 endif()
 
-rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp unit/test_vision_real.cpp)
+rhecs_test(test_vision unit/test_vision.cpp unit/test_corner_tracker.cpp unit/test_vision_real.cpp unit/test_component_fill.cpp)
 target_link_libraries(test_vision PRIVATE rhecs_vision_model rhecs_sim_model)
 # Issue 13: tracking on real sequences (visp-images-data), against vpDot2 where ViSP is found.
 target_compile_definitions(test_vision PRIVATE RHECS_VISP_IMAGES="${visp_image_dir}")
