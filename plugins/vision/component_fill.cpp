@@ -58,8 +58,8 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
   filled_.push_back(generation_);
   std::fill(histogram_.begin() + lo, histogram_.begin() + hi + 1, 0);
   const int left = roi.x, right = roi.x + roi.width - 1;
-  auto row = [&](int image_y) { return seg.ptr<std::uint8_t>(image_y - roi.y) - roi.x; };  // indexed by image x
-  auto inRange = [&](const std::uint8_t* r, int at) { return r[at] >= lo && r[at] <= hi; };
+  auto row = [&](int image_y) { return seg.ptr<std::uint8_t>(image_y - roi.y); };  // indexed by image x − roi.x
+  auto inRange = [&](const std::uint8_t* r, int at) { return r[at - roi.x] >= lo && r[at - roi.x] <= hi; };
   int x0 = x, x1 = x, y0 = y, y1 = y;
   std::int64_t n = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
   stack_.assign(1, {x, y});
@@ -72,7 +72,7 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
     int a = px, b = px;  // the span of the row through (px, py)
     while (a > left && inRange(r, a - 1)) --a;
     while (b < right && inRange(r, b + 1)) ++b;
-    for (int i = a; i <= b; ++i) stamps[i] = generation_, ++histogram_[r[i]];
+    for (int i = a; i <= b; ++i) stamps[i] = generation_, ++histogram_[r[i - roi.x]];
     const std::int64_t len = b - a + 1, span_x = sum1(b) - sum1(a - 1);
     n += len, sx += span_x, sy += len * py, sxx += sum2(b) - sum2(a - 1), syy += len * py * py, sxy += span_x * py;
     x0 = std::min(x0, a), x1 = std::max(x1, b), y0 = std::min(y0, py), y1 = std::max(y1, py);
