@@ -30,69 +30,95 @@ struct Hit {
   const Shade* shade = nullptr;
 };
 
-/// Cheap rejection: does the ray (d unit) pass within r of c, ahead of o?
-inline bool nearSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
-  const Eigen::Vector3d oc = c - o;
-  const double along = oc.dot(d);
-  return along > -r && oc.squaredNorm() - along * along <= r * r;
-}
+/// The ray-primitive tests, split into what depends only on the ray's origin (the camera centre,
+/// the same for every ray of a frame: computed once per frame) and what depends on its
+/// direction. The arithmetic is the same, in the same order, as testing each ray from scratch,
+/// so the images are bit-identical to that.
 
-double hitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& c, double r) {
-  const Eigen::Vector3d oc = o - c;
-  const double b = oc.dot(d), cc = oc.squaredNorm() - r * r, h = b * b - cc;
-  if (h < 0) return kNoHit;
-  const double t = -b - std::sqrt(h);
-  return t > 0 ? t : kNoHit;
-}
+/// Cheap rejection: does the ray (d unit) pass within r of c, ahead of o?
+struct NearSphere {
+  Eigen::Vector3d oc;  // c - o
+  double ocsq = 0, r = 0;
+  NearSphere() = default;
+  NearSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& c, double radius) : oc(c - o), ocsq(oc.squaredNorm()), r(radius) {}
+  bool operator()(const Eigen::Vector3d& d) const {
+    const double along = oc.dot(d);
+    return along > -r && ocsq - along * along <= r * r;
+  }
+};
+
+struct SphereHit {
+  Eigen::Vector3d oc;  // o - c
+  double cc = 0;
+  SphereHit() = default;
+  SphereHit(const Eigen::Vector3d& o, const Eigen::Vector3d& c, double r) : oc(o - c), cc(oc.squaredNorm() - r * r) {}
+  double operator()(const Eigen::Vector3d& d) const {
+    const double b = oc.dot(d), h = b * b - cc;
+    if (h < 0) return kNoHit;
+    const double t = -b - std::sqrt(h);
+    return t > 0 ? t : kNoHit;
+  }
+};
 
 // Ray against a capsule (segment a–b, radius r); d is unit. After Inigo Quilez's formulation.
-double hitCapsule(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                  double r) {
-  const Eigen::Vector3d ba = b - a, oa = o - a;
-  const double baba = ba.dot(ba), bard = ba.dot(d), baoa = ba.dot(oa), rdoa = d.dot(oa), oaoa = oa.dot(oa);
-  const double A = baba - bard * bard, B = baba * rdoa - baoa * bard, C = baba * oaoa - baoa * baoa - r * r * baba;
-  double h = B * B - A * C;
-  if (h < 0) return kNoHit;
-  if (A > 1e-18) {
-    const double t = (-B - std::sqrt(h)) / A, y = baoa + t * bard;
-    if (y > 0 && y < baba) return t > 0 ? t : kNoHit;
+struct CapsuleHit {
+  Eigen::Vector3d ba, oa, ob;  // b - a, o - a, o - b
+  double baba = 0, baoa = 0, C = 0, cc_a = 0, cc_b = 0;
+  CapsuleHit() = default;
+  CapsuleHit(const Eigen::Vector3d& o, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r)
+      : ba(b - a), oa(o - a), ob(o - b), baba(ba.dot(ba)), baoa(ba.dot(oa)) {
+    C = baba * oa.dot(oa) - baoa * baoa - r * r * baba;
+    cc_a = oa.dot(oa) - r * r, cc_b = ob.dot(ob) - r * r;
   }
-  const double y = baoa + ((A > 1e-18) ? (-B - std::sqrt(h)) / A : 0) * bard;
-  const Eigen::Vector3d oc = (y <= 0) ? oa : Eigen::Vector3d(o - b);
-  const double bb = d.dot(oc), cc = oc.dot(oc) - r * r;
-  h = bb * bb - cc;
-  if (h < 0) return kNoHit;
-  const double t = -bb - std::sqrt(h);
-  return t > 0 ? t : kNoHit;
-}
+  double operator()(const Eigen::Vector3d& d) const {
+    const double bard = ba.dot(d), rdoa = d.dot(oa);
+    const double A = baba - bard * bard, B = baba * rdoa - baoa * bard;
+    double h = B * B - A * C;
+    if (h < 0) return kNoHit;
+    if (A > 1e-18) {
+      const double t = (-B - std::sqrt(h)) / A, y = baoa + t * bard;
+      if (y > 0 && y < baba) return t > 0 ? t : kNoHit;
+    }
+    const double y = baoa + ((A > 1e-18) ? (-B - std::sqrt(h)) / A : 0) * bard;
+    const bool cap_a = y <= 0;
+    const double bb = d.dot(cap_a ? oa : ob), cc = cap_a ? cc_a : cc_b;
+    h = bb * bb - cc;
+    if (h < 0) return kNoHit;
+    const double t = -bb - std::sqrt(h);
+    return t > 0 ? t : kNoHit;
+  }
+};
 
 // Ray against an axis-aligned box; `face` gets 0..5 = −x, +x, −y, +y, −z, +z.
-double hitBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
-              int& face) {
-  double tmin = -kNoHit, tmax = kNoHit;
-  int enter = -1;
-  for (int i = 0; i < 3; ++i) {
-    if (std::abs(d[i]) < 1e-15) {
-      if (o[i] < lo[i] || o[i] > hi[i]) return kNoHit;
-      continue;
-    }
-    double t0 = (lo[i] - o[i]) / d[i], t1 = (hi[i] - o[i]) / d[i];
-    int f = 2 * i;  // entering through the low face
-    if (t0 > t1) std::swap(t0, t1), f = 2 * i + 1;
-    if (t0 > tmin) tmin = t0, enter = f;
-    tmax = std::min(tmax, t1);
-    if (tmin > tmax) return kNoHit;
+struct BoxHit {
+  Eigen::Vector3d lo_o, hi_o;  // lo - o, hi - o
+  std::array<bool, 3> outside{};  // o outside the slab of axis i (a ray parallel to it misses)
+  BoxHit() = default;
+  BoxHit(const Eigen::Vector3d& o, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) : lo_o(lo - o), hi_o(hi - o) {
+    for (int i = 0; i < 3; ++i) outside[i] = o[i] < lo[i] || o[i] > hi[i];
   }
-  if (tmin <= 0) return kNoHit;
-  face = enter;
-  return tmin;
-}
-
-struct Rect {
-  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // inclusive
-  bool empty() const { return x1 < x0 || y1 < y0; }
-  bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+  double operator()(const Eigen::Vector3d& d, int& face) const {
+    double tmin = -kNoHit, tmax = kNoHit;
+    int enter = -1;
+    for (int i = 0; i < 3; ++i) {
+      if (std::abs(d[i]) < 1e-15) {
+        if (outside[i]) return kNoHit;
+        continue;
+      }
+      double t0 = lo_o[i] / d[i], t1 = hi_o[i] / d[i];
+      int f = 2 * i;  // entering through the low face
+      if (t0 > t1) std::swap(t0, t1), f = 2 * i + 1;
+      if (t0 > tmin) tmin = t0, enter = f;
+      tmax = std::min(tmax, t1);
+      if (tmin > tmax) return kNoHit;
+    }
+    if (tmin <= 0) return kNoHit;
+    face = enter;
+    return tmin;
+  }
 };
+
+using Rect = CameraRenderer::Rect;
 
 /// Pixel rectangle covering the projection of an axis-aligned box (with a margin for distortion).
 Rect screenBox(const CameraModel& cam, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
@@ -183,20 +209,33 @@ struct CameraRenderer::Primitives {
     rect[2] = links ? screenBox(cam, elbow.cwiseMin(link_end) - r, elbow.cwiseMax(link_end) + r) : Rect{};
     rect[3] = screenBox(cam, box_lo, box_hi + Eigen::Vector3d(standoff, 0, 0));
   }
-  /// Nearest hit among the primitives in `mask` (bit i: rect i).
-  Hit cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned mask) const {
+  /// The per-frame half of the ray tests, for rays from `o` (the camera's centre).
+  Eigen::Vector3d eye;
+  SphereHit tip_hit;
+  NearSphere link1_near, link2_near, box_near;
+  CapsuleHit link1_hit, link2_hit;
+  BoxHit box_hit;
+  void from(const Eigen::Vector3d& o) {
+    eye = o;
+    tip_hit = SphereHit(o, tip, L.marker_radius_m);
+    link1_near = NearSphere(o, link1_centre, link1_reach), link2_near = NearSphere(o, link2_centre, link2_reach);
+    box_near = NearSphere(o, box_centre, box_reach);
+    link1_hit = CapsuleHit(o, joint2, elbow, L.link_radius_m), link2_hit = CapsuleHit(o, elbow, link_end, L.link_radius_m);
+    box_hit = BoxHit(o, box_lo, box_hi);
+  }
+  /// Nearest hit among the primitives in `mask` (bit i: rect i) along d from the eye (`from`).
+  Hit cast(const Eigen::Vector3d& d, unsigned mask) const {
     Hit best;
     auto consider = [&](double t, int id, const Shade* shade) {
       if (t < best.t) best = {t, id, shade};
     };
-    if (mask & 1) consider(hitSphere(o, d, tip, L.marker_radius_m), 0, &L.tip_marker);
-    if ((mask & 2) && nearSphere(o, d, link1_centre, link1_reach))
-      consider(hitCapsule(o, d, joint2, elbow, L.link_radius_m), 1, &L.finger);
-    if ((mask & 4) && nearSphere(o, d, link2_centre, link2_reach))
-      consider(hitCapsule(o, d, elbow, link_end, L.link_radius_m), 1, &L.finger);
-    if ((mask & 8) && nearSphere(o, d, box_centre, box_reach)) {
+    const Eigen::Vector3d& o = eye;
+    if (mask & 1) consider(tip_hit(d), 0, &L.tip_marker);
+    if ((mask & 2) && link1_near(d)) consider(link1_hit(d), 1, &L.finger);
+    if ((mask & 4) && link2_near(d)) consider(link2_hit(d), 1, &L.finger);
+    if ((mask & 8) && box_near(d)) {
       int face = -1;
-      const double t = hitBox(o, d, box_lo, box_hi, face);
+      const double t = box_hit(d, face);
       if (t < best.t) {
         const Shade* shade = face == 1 ? &L.box_front : face == 5 ? &L.box_top : &L.box_side;
         int id = 2 + face;
@@ -210,6 +249,12 @@ struct CameraRenderer::Primitives {
       }
     }
     return best;
+  }
+  /// The columns of row y that any primitive's rect covers (x1 < x0: none).
+  void rowSpan(int y, int& x0, int& x1) const {
+    x0 = std::numeric_limits<int>::max(), x1 = -1;
+    for (const Rect& r : rect)
+      if (!r.empty() && y >= r.y0 && y <= r.y1) x0 = std::min(x0, r.x0), x1 = std::max(x1, r.x1);
   }
   unsigned maskAt(int x, int y) const {
     unsigned m = 0;
@@ -235,7 +280,14 @@ const Shade& backgroundShade(const SceneLayout& L, const SceneState& s, const Ei
   return id = 1, L.table;
 }
 
-inline std::uint8_t toByte(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
+// std::lround clamped to a byte, without the library call (a hot spot): v − ⌊v⌋ is exact, and
+// a half rounds up, away from zero, as lround does.
+inline std::uint8_t toByte(double v) {
+  if (!(v > 0)) return 0;
+  if (v >= 255) return 255;
+  const int f = static_cast<int>(v);
+  return static_cast<std::uint8_t>(f + (v - f >= 0.5 ? 1 : 0));
+}
 
 }  // namespace
 
@@ -294,60 +346,107 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
     renderBackground(cam, opt.colour);
   }
   out = background_;
-  const int ch = out.channels;
   Primitives prims(layout_, finger, state, opt.render_finger);
   prims.bound(cam);
+  prims.from(cam.pose().centre());
   Rect u{k.width_px, k.height_px, -1, -1};
   for (const Rect& r : prims.rect)
     if (!r.empty()) u = {std::min(u.x0, r.x0), std::min(u.y0, r.y0), std::max(u.x1, r.x1), std::max(u.y1, r.y1)};
-  const Eigen::Vector3d o = cam.pose().centre();
   if (!u.empty()) {
-    const int uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
-    std::vector<signed char> ids(static_cast<std::size_t>(uw) * uh, -1);
-    std::vector<const Shade*> shades(ids.size(), nullptr);
-    for (int y = u.y0; y <= u.y1; ++y)
-      for (int x = u.x0; x <= u.x1; ++x) {
-        const unsigned mask = prims.maskAt(x, y);
-        if (!mask) continue;
-        const Hit hit = prims.cast(o, rayDirection(cam, x, y), mask);
-        const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
-        ids[i] = static_cast<signed char>(hit.id);
-        shades[i] = hit.shade;
-      }
-    const int n = std::max(1, opt.antialias);
-    for (int y = u.y0; y <= u.y1; ++y)
-      for (int x = u.x0; x <= u.x1; ++x) {
-        const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
-        const int id = ids[i];
-        const int lx = x - u.x0, ly = y - u.y0;
-        const bool edge = (lx > 0 && ids[i - 1] != id) || (lx + 1 < uw && ids[i + 1] != id) ||
-                          (ly > 0 && ids[i - uw] != id) || (ly + 1 < uh && ids[i + uw] != id);
-        if (!edge) {
-          if (id < 0) continue;  // background, already there
-          for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = opt.colour ? shades[i]->bgr[c] : toByte(shades[i]->grey);
-          continue;
-        }
-        // Only what the neighbouring centre rays met can show in this pixel: test just those.
-        unsigned near = 0;
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int nx = lx + dx, ny = ly + dy;
-            if (nx < 0 || ny < 0 || nx >= uw || ny >= uh) continue;
-            const int nid = ids[static_cast<std::size_t>(ny) * uw + nx];
-            near |= nid < 0 ? 0u : nid == 0 ? 1u : nid == 1 ? 6u : 8u;  // sphere, links, box
-          }
-        const unsigned mask = prims.maskAt(x, y) & near;
-        double acc[3] = {0, 0, 0};
-        for (int sy = 0; sy < n; ++sy)
-          for (int sx = 0; sx < n; ++sx) {
-            const Hit hit = prims.cast(o, rayDirection(cam, x - 0.5 + (sx + 0.5) / n, y - 0.5 + (sy + 0.5) / n), mask);
-            for (int c = 0; c < ch; ++c)
-              acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : background_.row(y)[x * ch + c];
-          }
-        for (int c = 0; c < ch; ++c) out.row(y)[x * ch + c] = toByte(acc[c] / (n * n));
-      }
+    prepareRays(k, std::max(1, opt.antialias));
+    castCentres(cam, prims, u);
+    shadeMoving(cam, prims, u, opt, out);
   }
   addNoise(out, opt.noise_sigma, frame);
+}
+
+void CameraRenderer::prepareRays(const TsaiIntrinsics& k, int n) {
+  const TsaiIntrinsics& p = rays_intrinsics_;
+  if (rays_n_ == n && p.centre_x_px == k.centre_x_px && p.centre_y_px == k.centre_y_px && p.pitch_x_m == k.pitch_x_m &&
+      p.pitch_y_m == k.pitch_y_m && p.scale_x == k.scale_x && p.width_px == k.width_px && p.height_px == k.height_px)
+    return;
+  const int w = k.width_px, h = k.height_px;
+  centre_xd_.resize(w), centre_yd_.resize(h), sub_xd_.resize(static_cast<std::size_t>(w) * n), sub_yd_.resize(static_cast<std::size_t>(h) * n);
+  // The sub-sample positions as the anti-aliasing loops have always computed them.
+  for (int x = 0; x < w; ++x) {
+    centre_xd_[x] = sensorX(k, x);
+    for (int sx = 0; sx < n; ++sx) sub_xd_[static_cast<std::size_t>(x) * n + sx] = sensorX(k, x - 0.5 + (sx + 0.5) / n);
+  }
+  for (int y = 0; y < h; ++y) {
+    centre_yd_[y] = sensorY(k, y);
+    for (int sy = 0; sy < n; ++sy) sub_yd_[static_cast<std::size_t>(y) * n + sy] = sensorY(k, y - 0.5 + (sy + 0.5) / n);
+  }
+  rays_intrinsics_ = k;
+  rays_n_ = n;
+}
+
+void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims, const Rect& u) {
+  const int uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
+  ids_.assign(static_cast<std::size_t>(uw) * uh, -1);
+  shades_.resize(ids_.size());  // read only where an id is set
+  const Eigen::Matrix3d& R = cam.pose().R;
+  const TsaiIntrinsics& k = cam.intrinsics();
+  for (int y = u.y0; y <= u.y1; ++y) {
+    int x0, x1;
+    prims.rowSpan(y, x0, x1);  // columns outside every rect would be culled pixel by pixel
+    const double yd = centre_yd_[y];
+    for (int x = x0; x <= x1; ++x) {
+      const unsigned mask = prims.maskAt(x, y);
+      if (!mask) continue;
+      const Hit hit = prims.cast(sensorRay(R, k, centre_xd_[x], yd), mask);
+      const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
+      ids_[i] = static_cast<signed char>(hit.id);
+      shades_[i] = hit.shade;
+    }
+  }
+}
+
+void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims, const Rect& u, const RenderOptions& opt,
+                                 Image& out) const {
+  const int ch = out.channels, n = rays_n_, uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
+  const Eigen::Matrix3d& R = cam.pose().R;
+  const TsaiIntrinsics& k = cam.intrinsics();
+  const signed char* ids = ids_.data();
+  for (int y = u.y0; y <= u.y1; ++y) {
+    // A pixel outside every rect is background, or an edge pixel whose sub-rays test nothing
+    // (all n×n of them the background's value): it is right as it is.
+    int x0, x1;
+    prims.rowSpan(y, x0, x1);
+    std::uint8_t* row = out.row(y);
+    const std::uint8_t* back = background_.row(y);
+    for (int x = x0; x <= x1; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
+      const int id = ids[i];
+      const int lx = x - u.x0, ly = y - u.y0;
+      const bool edge = (lx > 0 && ids[i - 1] != id) || (lx + 1 < uw && ids[i + 1] != id) ||
+                        (ly > 0 && ids[i - uw] != id) || (ly + 1 < uh && ids[i + uw] != id);
+      if (!edge) {
+        if (id < 0) continue;  // background, already there
+        for (int c = 0; c < ch; ++c) row[x * ch + c] = opt.colour ? shades_[i]->bgr[c] : toByte(shades_[i]->grey);
+        continue;
+      }
+      // Only what the neighbouring centre rays met can show in this pixel: test just those.
+      unsigned near = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = lx + dx, ny = ly + dy;
+          if (nx < 0 || ny < 0 || nx >= uw || ny >= uh) continue;
+          const int nid = ids[static_cast<std::size_t>(ny) * uw + nx];
+          near |= nid < 0 ? 0u : nid == 0 ? 1u : nid == 1 ? 6u : 8u;  // sphere, links, box
+        }
+      const unsigned mask = prims.maskAt(x, y) & near;
+      if (!mask) continue;  // every sub-ray shows the background
+      double acc[3] = {0, 0, 0};
+      for (int sy = 0; sy < n; ++sy) {
+        const double yd = sub_yd_[static_cast<std::size_t>(y) * n + sy];
+        for (int sx = 0; sx < n; ++sx) {
+          const Hit hit = prims.cast(sensorRay(R, k, sub_xd_[static_cast<std::size_t>(x) * n + sx], yd), mask);
+          for (int c = 0; c < ch; ++c) acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : back[x * ch + c];
+        }
+      }
+      for (int c = 0; c < ch; ++c) row[x * ch + c] = toByte(acc[c] / (n * n));
+    }
+  }
 }
 
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
@@ -391,7 +490,8 @@ bool CameraRenderer::visible(const CameraModel& cam, const FingerKinematics& fin
   if (!px || !cam.inImage(*px)) return false;
   Primitives prims(layout_, finger, state, true);
   const Eigen::Vector3d o = cam.pose().centre(), d = (point - o).normalized();
-  const Hit hit = prims.cast(o, d, 0xF);
+  prims.from(o);
+  const Hit hit = prims.cast(d, 0xF);
   return hit.t >= (point - o).norm() - tolerance_m;
 }
 

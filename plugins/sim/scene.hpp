@@ -16,13 +16,21 @@
 
 namespace rhecs::sim {
 
+/// Distorted sensor coordinates (metres) of a pixel column or row of a camera with Tsai's lens.
+inline double sensorX(const TsaiIntrinsics& k, double u) { return (u - k.centre_x_px) * k.pitch_x_m / k.scale_x; }
+inline double sensorY(const TsaiIntrinsics& k, double v) { return (v - k.centre_y_px) * k.pitch_y_m; }
+
+/// World ray direction through the distorted sensor point (xd, yd) of a camera rotated by R.
+inline Eigen::Vector3d sensorRay(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, double xd, double yd) {
+  const double s = 1 + k.kappa_per_m2 * (xd * xd + yd * yd);
+  return (R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
+}
+
 /// World ray direction through a (continuous) pixel of a camera with Tsai's lens (the
 /// simulator's true cameras); pixel centres are at integer coordinates.
 inline Eigen::Vector3d rayDirection(const CameraModel& cam, double u, double v) {
   const TsaiIntrinsics& k = cam.intrinsics();
-  const double xd = (u - k.centre_x_px) * k.pitch_x_m / k.scale_x, yd = (v - k.centre_y_px) * k.pitch_y_m;
-  const double s = 1 + k.kappa_per_m2 * (xd * xd + yd * yd);
-  return (cam.pose().R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
+  return sensorRay(cam.pose().R, k, sensorX(k, u), sensorY(k, v));
 }
 
 struct Shade {
@@ -68,6 +76,12 @@ struct RenderOptions {
 /// Renders one camera. Keeps a cache of the static background (table, pad) per camera pose.
 class CameraRenderer {
  public:
+  /// A pixel rectangle, corners inclusive.
+  struct Rect {
+    int x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+    bool empty() const { return x1 < x0 || y1 < y0; }
+    bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+  };
   CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed);
   void render(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
               const RenderOptions& options, std::uint64_t frame, Image& out);
@@ -80,6 +94,10 @@ class CameraRenderer {
  private:
   struct Primitives;
   void renderBackground(const CameraModel& camera, bool colour);
+  void prepareRays(const TsaiIntrinsics& k, int n);
+  void castCentres(const CameraModel& camera, const Primitives& prims, const Rect& u);
+  void shadeMoving(const CameraModel& camera, const Primitives& prims, const Rect& u, const RenderOptions& options,
+                   Image& out) const;
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
@@ -92,6 +110,14 @@ class CameraRenderer {
   bool background_colour_ = false;
   bool background_valid_ = false;
   Eigen::Vector3d background_state_pad_ = Eigen::Vector3d::Zero();
+  // Sensor coordinates of the pixel centres (column x, row y) and of the N×N anti-aliasing
+  // sub-samples (x * N + sx, y * N + sy): the same numbers rayDirection computes, once per camera.
+  std::vector<double> centre_xd_, centre_yd_, sub_xd_, sub_yd_;
+  TsaiIntrinsics rays_intrinsics_;
+  int rays_n_ = 0;
+  // What each centre ray met in the moving parts' rectangle (kept to save allocating per frame).
+  std::vector<signed char> ids_;
+  std::vector<const Shade*> shades_;
 };
 
 }  // namespace rhecs::sim
