@@ -389,11 +389,15 @@ void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims
   for (int y = u.y0; y <= u.y1; ++y) {
     int x0, x1;
     prims.rowSpan(y, x0, x1);  // columns outside every rect would be culled pixel by pixel
+    if (x1 < x0) continue;
     const double yd = centre_yd_[y];
+    // The row's directions first, for the same reason as the sub-rays' in shadeMoving.
+    row_dirs_.resize(static_cast<std::size_t>(x1 - x0) + 1);
+    for (int x = x0; x <= x1; ++x) row_dirs_[x - x0] = sensorRay(R, k, centre_xd_[x], yd);
     for (int x = x0; x <= x1; ++x) {
       const unsigned mask = prims.maskAt(x, y);
       if (!mask) continue;
-      const Hit hit = prims.cast(sensorRay(R, k, centre_xd_[x], yd), mask);
+      const Hit hit = prims.cast(row_dirs_[x - x0], mask);
       const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
       ids_[i] = static_cast<signed char>(hit.id);
       shades_[i] = hit.shade;
@@ -402,11 +406,13 @@ void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims
 }
 
 void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims, const Rect& u, const RenderOptions& opt,
-                                 Image& out) const {
+                                 Image& out) {
   const int ch = out.channels, n = rays_n_, uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
   const Eigen::Matrix3d& R = cam.pose().R;
   const TsaiIntrinsics& k = cam.intrinsics();
   const signed char* ids = ids_.data();
+  std::vector<Eigen::Vector3d>& dirs = sub_dirs_;
+  dirs.resize(static_cast<std::size_t>(n) * n);
   for (int y = u.y0; y <= u.y1; ++y) {
     // A pixel outside every rect is background, or an edge pixel whose sub-rays test nothing
     // (all n×n of them the background's value): it is right as it is.
@@ -436,13 +442,16 @@ void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims
         }
       const unsigned mask = prims.maskAt(x, y) & near;
       if (!mask) continue;  // every sub-ray shows the background
-      double acc[3] = {0, 0, 0};
-      for (int sy = 0; sy < n; ++sy) {
+      // All the directions first: their square roots and divisions, independent of each other,
+      // overlap in the pipeline instead of waiting behind the casts' branches.
+      for (int sy = 0, j = 0; sy < n; ++sy) {
         const double yd = sub_yd_[static_cast<std::size_t>(y) * n + sy];
-        for (int sx = 0; sx < n; ++sx) {
-          const Hit hit = prims.cast(sensorRay(R, k, sub_xd_[static_cast<std::size_t>(x) * n + sx], yd), mask);
-          for (int c = 0; c < ch; ++c) acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : back[x * ch + c];
-        }
+        for (int sx = 0; sx < n; ++sx, ++j) dirs[j] = sensorRay(R, k, sub_xd_[static_cast<std::size_t>(x) * n + sx], yd);
+      }
+      double acc[3] = {0, 0, 0};
+      for (int j = 0; j < n * n; ++j) {
+        const Hit hit = prims.cast(dirs[j], mask);
+        for (int c = 0; c < ch; ++c) acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : back[x * ch + c];
       }
       for (int c = 0; c < ch; ++c) row[x * ch + c] = toByte(acc[c] / (n * n));
     }

@@ -97,7 +97,7 @@ class CameraRenderer {
   void prepareRays(const TsaiIntrinsics& k, int n);
   void castCentres(const CameraModel& camera, const Primitives& prims, const Rect& u);
   void shadeMoving(const CameraModel& camera, const Primitives& prims, const Rect& u, const RenderOptions& options,
-                   Image& out) const;
+                   Image& out);
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
@@ -118,6 +118,7 @@ class CameraRenderer {
   // What each centre ray met in the moving parts' rectangle (kept to save allocating per frame).
   std::vector<signed char> ids_;
   std::vector<const Shade*> shades_;
+  std::vector<Eigen::Vector3d> row_dirs_, sub_dirs_;  // scratch: the directions of a row or of a pixel's sub-rays
 };
 
 }  // namespace rhecs::sim
