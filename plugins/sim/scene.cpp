@@ -291,6 +291,37 @@ inline std::uint8_t toByte(double v) {
 
 }  // namespace
 
+// Two at a time in SSE2 where there is SSE2: the same operations in the same order, each
+// rounded the same (IEEE), so the same bits as sensorRay.
+void sensorRays(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, const double* xd, const double* yd, int count,
+                Eigen::Vector3d* out) {
+  int i = 0;
+#if defined(__SSE2__)
+  const __m128d one = _mm_set1_pd(1.0), kappa = _mm_set1_pd(k.kappa_per_m2), f = _mm_set1_pd(k.focal_m);
+  __m128d r[3][3];
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r[a][b] = _mm_set1_pd(R(a, b));
+  for (; i + 2 <= count; i += 2) {
+    const __m128d x = _mm_loadu_pd(xd + i), y = _mm_loadu_pd(yd + i);
+    const __m128d s = _mm_add_pd(one, _mm_mul_pd(kappa, _mm_add_pd(_mm_mul_pd(x, x), _mm_mul_pd(y, y))));
+    const __m128d v0 = _mm_mul_pd(x, s), v1 = _mm_mul_pd(y, s);
+    __m128d d[3];
+    // Eigen's 3×3 product sums rows 0 and 1 (a packet) left to right, row 2 (the scalar tail) as
+    // p0 + (p1 + p2); its squared norm sums left to right (test_sim_scene checks every bit).
+    for (int a = 0; a < 2; ++a)
+      d[a] = _mm_add_pd(_mm_add_pd(_mm_mul_pd(r[a][0], v0), _mm_mul_pd(r[a][1], v1)), _mm_mul_pd(r[a][2], f));
+    d[2] = _mm_add_pd(_mm_mul_pd(r[2][0], v0), _mm_add_pd(_mm_mul_pd(r[2][1], v1), _mm_mul_pd(r[2][2], f)));
+    const __m128d z = _mm_add_pd(_mm_add_pd(_mm_mul_pd(d[0], d[0]), _mm_mul_pd(d[1], d[1])), _mm_mul_pd(d[2], d[2]));
+    const __m128d norm = _mm_sqrt_pd(z);
+    alignas(16) double c[3][2];
+    for (int a = 0; a < 3; ++a) _mm_store_pd(c[a], _mm_div_pd(d[a], norm));
+    out[i] = Eigen::Vector3d(c[0][0], c[1][0], c[2][0]);
+    out[i + 1] = Eigen::Vector3d(c[0][1], c[1][1], c[2][1]);
+  }
+#endif
+  for (; i < count; ++i) out[i] = sensorRay(R, k, xd[i], yd[i]);
+}
+
 CameraRenderer::CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed) : layout_(layout), noise_seed_(noise_seed) {
   std::mt19937_64 rng(noise_seed ^ 0x5eedf00dULL);
   std::normal_distribution<double> n(0, 1);
@@ -393,7 +424,8 @@ void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims
     const double yd = centre_yd_[y];
     // The row's directions first, for the same reason as the sub-rays' in shadeMoving.
     row_dirs_.resize(static_cast<std::size_t>(x1 - x0) + 1);
-    for (int x = x0; x <= x1; ++x) row_dirs_[x - x0] = sensorRay(R, k, centre_xd_[x], yd);
+    row_yd_.assign(row_dirs_.size(), yd);
+    sensorRays(R, k, centre_xd_.data() + x0, row_yd_.data(), x1 - x0 + 1, row_dirs_.data());
     for (int x = x0; x <= x1; ++x) {
       const unsigned mask = prims.maskAt(x, y);
       if (!mask) continue;
@@ -413,6 +445,7 @@ void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims
   const signed char* ids = ids_.data();
   std::vector<Eigen::Vector3d>& dirs = sub_dirs_;
   dirs.resize(static_cast<std::size_t>(n) * n);
+  std::vector<double> sub_x(dirs.size()), sub_y(dirs.size());
   for (int y = u.y0; y <= u.y1; ++y) {
     // A pixel outside every rect is background, or an edge pixel whose sub-rays test nothing
     // (all n×n of them the background's value): it is right as it is.
@@ -444,10 +477,10 @@ void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims
       if (!mask) continue;  // every sub-ray shows the background
       // All the directions first: their square roots and divisions, independent of each other,
       // overlap in the pipeline instead of waiting behind the casts' branches.
-      for (int sy = 0, j = 0; sy < n; ++sy) {
-        const double yd = sub_yd_[static_cast<std::size_t>(y) * n + sy];
-        for (int sx = 0; sx < n; ++sx, ++j) dirs[j] = sensorRay(R, k, sub_xd_[static_cast<std::size_t>(x) * n + sx], yd);
-      }
+      for (int sy = 0, j = 0; sy < n; ++sy)
+        for (int sx = 0; sx < n; ++sx, ++j)
+          sub_x[j] = sub_xd_[static_cast<std::size_t>(x) * n + sx], sub_y[j] = sub_yd_[static_cast<std::size_t>(y) * n + sy];
+      sensorRays(R, k, sub_x.data(), sub_y.data(), n * n, dirs.data());
       double acc[3] = {0, 0, 0};
       for (int j = 0; j < n * n; ++j) {
         const Hit hit = prims.cast(dirs[j], mask);

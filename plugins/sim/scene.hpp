@@ -26,6 +26,10 @@ inline Eigen::Vector3d sensorRay(const Eigen::Matrix3d& R, const TsaiIntrinsics&
   return (R * Eigen::Vector3d(xd * s, yd * s, k.focal_m)).normalized();
 }
 
+/// sensorRay for `count` points (xd[i], yd[i]), bit for bit, several at a time.
+void sensorRays(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, const double* xd, const double* yd, int count,
+                Eigen::Vector3d* out);
+
 /// World ray direction through a (continuous) pixel of a camera with Tsai's lens (the
 /// simulator's true cameras); pixel centres are at integer coordinates.
 inline Eigen::Vector3d rayDirection(const CameraModel& cam, double u, double v) {
@@ -119,6 +123,7 @@ class CameraRenderer {
   std::vector<signed char> ids_;
   std::vector<const Shade*> shades_;
   std::vector<Eigen::Vector3d> row_dirs_, sub_dirs_;  // scratch: the directions of a row or of a pixel's sub-rays
+  std::vector<double> row_yd_;
 };
 
 }  // namespace rhecs::sim
