@@ -223,6 +223,14 @@ struct CameraRenderer::Primitives {
     link1_hit = CapsuleHit(o, joint2, elbow, L.link_radius_m), link2_hit = CapsuleHit(o, elbow, link_end, L.link_radius_m);
     box_hit = BoxHit(o, box_lo, box_hi);
   }
+  /// (p − centre).norm() ≤ radius, the square root taken only where the squares are too close
+  /// to tell (its latency was a hot spot): away from the rim the answer is the same.
+  bool onDisc(const Eigen::Vector3d& p) const {
+    const double q = (p - marker_centre).squaredNorm(), r2 = L.object_marker_radius_m * L.object_marker_radius_m;
+    if (q < r2 * (1 - 1e-9)) return true;
+    if (q > r2 * (1 + 1e-9)) return false;
+    return std::sqrt(q) <= L.object_marker_radius_m;
+  }
   /// Nearest hit among the primitives in `mask` (bit i: rect i) along d from the eye (`from`).
   Hit cast(const Eigen::Vector3d& d, unsigned mask) const {
     Hit best;
@@ -239,13 +247,13 @@ struct CameraRenderer::Primitives {
       if (t < best.t) {
         const Shade* shade = face == 1 ? &L.box_front : face == 5 ? &L.box_top : &L.box_side;
         int id = 2 + face;
-        if (standoff == 0 && face == 1 && ((o + t * d) - marker_centre).norm() <= L.object_marker_radius_m)
+        if (standoff == 0 && face == 1 && onDisc(o + t * d))
           shade = &L.object_marker, id = 9;
         best = {t, id, shade};
       }
       if (standoff > 0 && d.x() != 0) {  // the disc in front of the face, facing +x
         const double td = (marker_centre.x() - o.x()) / d.x();
-        if (td > 0 && ((o + td * d) - marker_centre).norm() <= L.object_marker_radius_m) consider(td, 9, &L.object_marker);
+        if (td > 0 && onDisc(o + td * d)) consider(td, 9, &L.object_marker);
       }
     }
     return best;
