@@ -4,6 +4,9 @@
 #include <cmath>
 #include <limits>
 #include <random>
+
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/parallel_for.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -297,6 +300,20 @@ inline std::uint8_t toByte(double v) {
   return static_cast<std::uint8_t>(f + (v - f >= 0.5 ? 1 : 0));
 }
 
+
+/// Which primitives the centre rays around (lx, ly) met: only those can show in its sub-pixels.
+unsigned nearIds(const signed char* ids, int lx, int ly, int uw, int uh) {
+  unsigned near = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int nx = lx + dx, ny = ly + dy;
+      if (nx < 0 || ny < 0 || nx >= uw || ny >= uh) continue;
+      const int nid = ids[static_cast<std::size_t>(ny) * uw + nx];
+      near |= nid < 0 ? 0u : nid == 0 ? 1u : nid == 1 ? 6u : 8u;  // sphere, links, box
+    }
+  return near;
+}
+
 }  // namespace
 
 // Two at a time in SSE2 where there is SSE2: the same operations in the same order, each
@@ -393,8 +410,21 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
     if (!r.empty()) u = {std::min(u.x0, r.x0), std::min(u.y0, r.y0), std::max(u.x1, r.x1), std::max(u.y1, r.y1)};
   if (!u.empty()) {
     prepareRays(k, std::max(1, opt.antialias));
-    castCentres(cam, prims, u);
-    shadeMoving(cam, prims, u, opt, out);
+    ids_.assign(static_cast<std::size_t>(u.x1 - u.x0 + 1) * (u.y1 - u.y0 + 1), -1);
+    shades_.resize(ids_.size());  // read only where an id is set
+    // Rows in parallel (the other view is usually on the other core; this one's rows fill the
+    // gap when it finishes first). Shading reads the ids of the rows around, so it waits for
+    // all the centre rays.
+    const View v{cam, prims, u, opt, out};
+    const tbb::blocked_range<int> rows(u.y0, u.y1 + 1, 8);
+    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+      RowScratch scratch;
+      castCentreRows(v, r.begin(), r.end(), scratch);
+    });
+    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+      RowScratch scratch;
+      shadeRows(v, r.begin(), r.end(), scratch);
+    });
   }
   addNoise(out, opt.noise_sigma, frame);
 }
@@ -419,25 +449,24 @@ void CameraRenderer::prepareRays(const TsaiIntrinsics& k, int n) {
   rays_n_ = n;
 }
 
-void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims, const Rect& u) {
-  const int uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
-  ids_.assign(static_cast<std::size_t>(uw) * uh, -1);
-  shades_.resize(ids_.size());  // read only where an id is set
-  const Eigen::Matrix3d& R = cam.pose().R;
-  const TsaiIntrinsics& k = cam.intrinsics();
-  for (int y = u.y0; y <= u.y1; ++y) {
+void CameraRenderer::castCentreRows(const View& v, int y0, int y1, RowScratch& scratch) {
+  const Rect& u = v.u;
+  const int uw = u.x1 - u.x0 + 1;
+  const Eigen::Matrix3d& R = v.cam.pose().R;
+  const TsaiIntrinsics& k = v.cam.intrinsics();
+  for (int y = y0; y < y1; ++y) {
     int x0, x1;
-    prims.rowSpan(y, x0, x1);  // columns outside every rect would be culled pixel by pixel
+    v.prims.rowSpan(y, x0, x1);  // columns outside every rect would be culled pixel by pixel
     if (x1 < x0) continue;
-    const double yd = centre_yd_[y];
-    // The row's directions first, for the same reason as the sub-rays' in shadeMoving.
-    row_dirs_.resize(static_cast<std::size_t>(x1 - x0) + 1);
-    row_yd_.assign(row_dirs_.size(), yd);
-    sensorRays(R, k, centre_xd_.data() + x0, row_yd_.data(), x1 - x0 + 1, row_dirs_.data());
+    // The row's directions first, for the same reason as the sub-rays' in shadeRows.
+    const int count = x1 - x0 + 1;
+    scratch.dirs.resize(count);
+    scratch.yd.assign(count, centre_yd_[y]);
+    sensorRays(R, k, centre_xd_.data() + x0, scratch.yd.data(), count, scratch.dirs.data());
     for (int x = x0; x <= x1; ++x) {
-      const unsigned mask = prims.maskAt(x, y);
+      const unsigned mask = v.prims.maskAt(x, y);
       if (!mask) continue;
-      const Hit hit = prims.cast(row_dirs_[x - x0], mask);
+      const Hit hit = v.prims.cast(scratch.dirs[x - x0], mask);
       const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
       ids_[i] = static_cast<signed char>(hit.id);
       shades_[i] = hit.shade;
@@ -445,21 +474,20 @@ void CameraRenderer::castCentres(const CameraModel& cam, const Primitives& prims
   }
 }
 
-void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims, const Rect& u, const RenderOptions& opt,
-                                 Image& out) {
-  const int ch = out.channels, n = rays_n_, uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
-  const Eigen::Matrix3d& R = cam.pose().R;
-  const TsaiIntrinsics& k = cam.intrinsics();
+void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const {
+  const Rect& u = v.u;
+  const int ch = v.out.channels, n = rays_n_, uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
+  const bool colour = v.opt.colour;
+  const Eigen::Matrix3d& R = v.cam.pose().R;
+  const TsaiIntrinsics& k = v.cam.intrinsics();
   const signed char* ids = ids_.data();
-  std::vector<Eigen::Vector3d>& dirs = sub_dirs_;
-  dirs.resize(static_cast<std::size_t>(n) * n);
-  std::vector<double> sub_x(dirs.size()), sub_y(dirs.size());
-  for (int y = u.y0; y <= u.y1; ++y) {
+  scratch.dirs.resize(static_cast<std::size_t>(n) * n), scratch.xd.resize(n * n), scratch.yd.resize(n * n);
+  for (int y = y0; y < y1; ++y) {
     // A pixel outside every rect is background, or an edge pixel whose sub-rays test nothing
     // (all n×n of them the background's value): it is right as it is.
     int x0, x1;
-    prims.rowSpan(y, x0, x1);
-    std::uint8_t* row = out.row(y);
+    v.prims.rowSpan(y, x0, x1);
+    std::uint8_t* row = v.out.row(y);
     const std::uint8_t* back = background_.row(y);
     for (int x = x0; x <= x1; ++x) {
       const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
@@ -469,30 +497,21 @@ void CameraRenderer::shadeMoving(const CameraModel& cam, const Primitives& prims
                         (ly > 0 && ids[i - uw] != id) || (ly + 1 < uh && ids[i + uw] != id);
       if (!edge) {
         if (id < 0) continue;  // background, already there
-        for (int c = 0; c < ch; ++c) row[x * ch + c] = opt.colour ? shades_[i]->bgr[c] : toByte(shades_[i]->grey);
+        for (int c = 0; c < ch; ++c) row[x * ch + c] = colour ? shades_[i]->bgr[c] : toByte(shades_[i]->grey);
         continue;
       }
-      // Only what the neighbouring centre rays met can show in this pixel: test just those.
-      unsigned near = 0;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int nx = lx + dx, ny = ly + dy;
-          if (nx < 0 || ny < 0 || nx >= uw || ny >= uh) continue;
-          const int nid = ids[static_cast<std::size_t>(ny) * uw + nx];
-          near |= nid < 0 ? 0u : nid == 0 ? 1u : nid == 1 ? 6u : 8u;  // sphere, links, box
-        }
-      const unsigned mask = prims.maskAt(x, y) & near;
+      const unsigned mask = v.prims.maskAt(x, y) & nearIds(ids, lx, ly, uw, uh);
       if (!mask) continue;  // every sub-ray shows the background
       // All the directions first: their square roots and divisions, independent of each other,
       // overlap in the pipeline instead of waiting behind the casts' branches.
       for (int sy = 0, j = 0; sy < n; ++sy)
         for (int sx = 0; sx < n; ++sx, ++j)
-          sub_x[j] = sub_xd_[static_cast<std::size_t>(x) * n + sx], sub_y[j] = sub_yd_[static_cast<std::size_t>(y) * n + sy];
-      sensorRays(R, k, sub_x.data(), sub_y.data(), n * n, dirs.data());
+          scratch.xd[j] = sub_xd_[static_cast<std::size_t>(x) * n + sx], scratch.yd[j] = sub_yd_[static_cast<std::size_t>(y) * n + sy];
+      sensorRays(R, k, scratch.xd.data(), scratch.yd.data(), n * n, scratch.dirs.data());
       double acc[3] = {0, 0, 0};
       for (int j = 0; j < n * n; ++j) {
-        const Hit hit = prims.cast(dirs[j], mask);
-        for (int c = 0; c < ch; ++c) acc[c] += hit.shade ? (opt.colour ? hit.shade->bgr[c] : hit.shade->grey) : back[x * ch + c];
+        const Hit hit = v.prims.cast(scratch.dirs[j], mask);
+        for (int c = 0; c < ch; ++c) acc[c] += hit.shade ? (colour ? hit.shade->bgr[c] : hit.shade->grey) : back[x * ch + c];
       }
       for (int c = 0; c < ch; ++c) row[x * ch + c] = toByte(acc[c] / (n * n));
     }

@@ -99,9 +99,21 @@ class CameraRenderer {
   struct Primitives;
   void renderBackground(const CameraModel& camera, bool colour);
   void prepareRays(const TsaiIntrinsics& k, int n);
-  void castCentres(const CameraModel& camera, const Primitives& prims, const Rect& u);
-  void shadeMoving(const CameraModel& camera, const Primitives& prims, const Rect& u, const RenderOptions& options,
-                   Image& out);
+  /// One frame of one camera: the moving parts in the rect u.
+  struct View {
+    const CameraModel& cam;
+    const Primitives& prims;
+    Rect u;
+    const RenderOptions& opt;
+    Image& out;
+  };
+  struct RowScratch {
+    std::vector<Eigen::Vector3d> dirs;
+    std::vector<double> xd, yd;
+  };
+  /// Rows [y0, y1) of the centre rays' ids and shades, then of the image.
+  void castCentreRows(const View& v, int y0, int y1, RowScratch& scratch);
+  void shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const;
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
@@ -122,8 +134,6 @@ class CameraRenderer {
   // What each centre ray met in the moving parts' rectangle (kept to save allocating per frame).
   std::vector<signed char> ids_;
   std::vector<const Shade*> shades_;
-  std::vector<Eigen::Vector3d> row_dirs_, sub_dirs_;  // scratch: the directions of a row or of a pixel's sub-rays
-  std::vector<double> row_yd_;
 };
 
 }  // namespace rhecs::sim
