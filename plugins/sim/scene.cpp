@@ -518,39 +518,63 @@ void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratc
   }
 }
 
+namespace {
+
+/// p[i] = clamp(p[i] + t[i], 0, 255) for a span of pixels.
+template <typename T>
+void addSpan(std::uint8_t* p, const T* t, std::size_t span) {
+  std::size_t i = 0;
+#if defined(__SSE2__)
+  // 16 pixels at a time: widen to 16 bits, saturating add, saturating pack back to bytes.
+  const __m128i zero = _mm_setzero_si128();
+  for (; i + 16 <= span; i += 16) {
+    const __m128i px = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + i));
+    __m128i n_lo, n_hi;
+    if constexpr (sizeof(T) == 1) {  // sign-extend the 16 noise bytes
+      const __m128i n = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i)), sign = _mm_cmpgt_epi8(zero, n);
+      n_lo = _mm_unpacklo_epi8(n, sign), n_hi = _mm_unpackhi_epi8(n, sign);
+    } else {
+      n_lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i));
+      n_hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i + 8));
+    }
+    const __m128i lo = _mm_adds_epi16(_mm_unpacklo_epi8(px, zero), n_lo);
+    const __m128i hi = _mm_adds_epi16(_mm_unpackhi_epi8(px, zero), n_hi);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(p + i), _mm_packus_epi16(lo, hi));
+  }
+#endif
+  for (; i < span; ++i) p[i] = static_cast<std::uint8_t>(std::clamp(p[i] + t[i], 0, 255));
+}
+
+/// The table from `at` over the image, as two contiguous spans (it wraps) so that the add vectorises.
+template <typename T>
+void addTable(std::uint8_t* p, std::size_t size, const std::vector<T>& table, std::size_t at) {
+  while (size > 0) {
+    const std::size_t span = std::min(size, table.size() - at);
+    addSpan(p, table.data() + at, span);
+    p += span, size -= span, at = 0;
+  }
+}
+
+}  // namespace
+
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
   if (sigma <= 0) return;
   if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ
-    scaled_noise_.resize(noise_.size());
-    for (std::size_t i = 0; i < noise_.size(); ++i)
-      scaled_noise_[i] = static_cast<std::int16_t>(std::lround(sigma * noise_[i] / 256.0));
+    // In bytes when it fits (the table is ±8 σ): half the memory to stream through per frame.
+    const bool bytes = 8 * sigma <= 127;
+    scaled_noise_.assign(bytes ? 0 : noise_.size(), 0), scaled_noise8_.assign(bytes ? noise_.size() : 0, 0);
+    for (std::size_t i = 0; i < noise_.size(); ++i) {
+      const long v = std::lround(sigma * noise_[i] / 256.0);
+      if (bytes) scaled_noise8_[i] = static_cast<std::int8_t>(v);
+      else scaled_noise_[i] = static_cast<std::int16_t>(v);
+    }
     scaled_sigma_ = sigma;
   }
-  // Gaussian noise: the table read from a per-frame (seeded) offset, as two contiguous spans so
-  // that the saturating add vectorises.
+  // Gaussian noise: the table read from a per-frame (seeded) offset.
   const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
-  const std::size_t n = scaled_noise_.size(), offset = static_cast<std::size_t>(key >> 20) % n;
-  std::uint8_t* p = out.pixels.data();
-  std::size_t remaining = out.pixels.size(), at = offset;
-  while (remaining > 0) {
-    const std::size_t span = std::min(remaining, n - at);
-    const std::int16_t* t = scaled_noise_.data() + at;
-    std::size_t i = 0;
-#if defined(__SSE2__)
-    // 16 pixels at a time: widen to 16 bits, saturating add, saturating pack back to bytes.
-    const __m128i zero = _mm_setzero_si128();
-    for (; i + 16 <= span; i += 16) {
-      const __m128i px = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + i));
-      const __m128i lo = _mm_adds_epi16(_mm_unpacklo_epi8(px, zero), _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i)));
-      const __m128i hi = _mm_adds_epi16(_mm_unpackhi_epi8(px, zero), _mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i + 8)));
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(p + i), _mm_packus_epi16(lo, hi));
-    }
-#endif
-    for (; i < span; ++i) p[i] = static_cast<std::uint8_t>(std::clamp(p[i] + t[i], 0, 255));
-    p += span;
-    remaining -= span;
-    at = 0;
-  }
+  const std::size_t offset = static_cast<std::size_t>(key >> 20) % noise_.size();
+  if (!scaled_noise8_.empty()) addTable(out.pixels.data(), out.pixels.size(), scaled_noise8_, offset);
+  else addTable(out.pixels.data(), out.pixels.size(), scaled_noise_, offset);
 }
 
 bool CameraRenderer::visible(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,

@@ -117,7 +117,8 @@ class CameraRenderer {
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
-  std::vector<std::int16_t> scaled_noise_;  // the same in grey levels for scaled_sigma_
+  std::vector<std::int16_t> scaled_noise_;  // the same in grey levels for scaled_sigma_ (this one
+  std::vector<std::int8_t> scaled_noise8_;  // when they fit in a byte, else this one)
   double scaled_sigma_ = -1;
   // background cache
   Image background_;
