@@ -1,7 +1,9 @@
 // The simulator against its own ground truth and against analytic expectations.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "calibration_error.hpp"
@@ -147,6 +149,129 @@ TEST(Renderer, TheSameFrameIsBitIdenticalAndNoiseChangesFrameToFrame) {
   a.render(rig.camera[0], finger, s, opt, 13, z);
   EXPECT_EQ(x.pixels, y.pixels);
   EXPECT_NE(x.pixels, z.pixels);
+}
+
+TEST(Renderer, BatchedRayDirectionsEqualRayDirectionBitForBit) {
+  // The renderer computes its rays several at a time (SSE2); they must be rayDirection's exactly
+  // for its images to be those of casting each ray on its own.
+  StereoRig rig = DefaultRig::rig();
+  CameraPose turned = rig.camera[1].pose();
+  turned.R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix() * turned.R;
+  CameraModel odd = rig.camera[1];
+  odd.setPose(turned);
+  const int n = 4;
+  for (const CameraModel& cam : {rig.camera[0], rig.camera[1], odd}) {
+    const TsaiIntrinsics& k = cam.intrinsics();
+    std::vector<double> xd, yd;
+    std::vector<Eigen::Vector3d> want;
+    for (int y = 0; y < k.height_px; y += 3)
+      for (int x = 0; x < k.width_px; ++x)
+        for (int s = 0; s < n * n; ++s) {  // the sub-samples of the anti-aliasing
+          const double u = x - 0.5 + (s % n + 0.5) / n, v = y - 0.5 + (s / n + 0.5) / n;
+          xd.push_back(sensorX(k, u)), yd.push_back(sensorY(k, v)), want.push_back(rayDirection(cam, u, v));
+        }
+    std::vector<Eigen::Vector3d> got(want.size());
+    sensorRays(cam.pose().R, k, xd.data(), yd.data(), static_cast<int>(xd.size()), got.data());
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < want.size(); ++i) differ += got[i] != want[i];
+    EXPECT_EQ(differ, 0u) << "of " << want.size();
+  }
+}
+
+namespace {
+
+// A straightforward renderer of the tip marker and the box (the links left out), to check the
+// optimised one against: every pixel's centre ray against every object, edge pixels (a
+// 4-neighbour met something else) averaged over n×n rays, textbook intersections.
+struct Reference {
+  const CameraModel& cam;
+  SceneLayout L;
+  Eigen::Vector3d tip, lo, hi, disc;
+  bool standoff;
+  // What the ray from the camera's centre along d meets first: -1 nothing, 0 the ball, 2 + face
+  // of the box (0..5 = −x, +x, −y, +y, −z, +z), 9 the disc; `grey` its shade.
+  int cast(const Eigen::Vector3d& d, double& grey) const {
+    const Eigen::Vector3d o = cam.pose().centre();
+    double best = std::numeric_limits<double>::infinity();
+    int id = -1;
+    const Eigen::Vector3d oc = o - tip;
+    const double b = oc.dot(d), disc2 = b * b - (oc.dot(oc) - L.marker_radius_m * L.marker_radius_m);
+    if (disc2 >= 0 && -b - std::sqrt(disc2) > 0) best = -b - std::sqrt(disc2), id = 0;
+    double t_in = -1e300, t_out = 1e300;
+    int face = -1;
+    for (int a = 0; a < 3; ++a) {
+      const double t0 = (lo[a] - o[a]) / d[a], t1 = (hi[a] - o[a]) / d[a];
+      if (std::min(t0, t1) > t_in) t_in = std::min(t0, t1), face = 2 * a + (t0 > t1);
+      t_out = std::min(t_out, std::max(t0, t1));
+    }
+    if (t_in <= t_out && t_in > 0 && t_in < best) {
+      best = t_in, id = 2 + face;
+      if (!standoff && face == 1 && (o + t_in * d - disc).norm() <= L.object_marker_radius_m) id = 9;
+    }
+    const double td = (disc.x() - o.x()) / d.x();
+    if (standoff && td > 0 && td < best && (o + td * d - disc).norm() <= L.object_marker_radius_m) best = td, id = 9;
+    const Shade* shade[] = {&L.tip_marker, nullptr, &L.box_side, &L.box_front, &L.box_side, &L.box_side, &L.box_side, &L.box_top};
+    grey = id == 9 ? L.object_marker.grey : id >= 0 ? shade[id]->grey : 0;
+    return id;
+  }
+  Image render(const Image& background, int n) const {
+    const int w = background.width, h = background.height;
+    std::vector<int> ids(static_cast<std::size_t>(w) * h);
+    std::vector<double> grey(ids.size());
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) ids[y * w + x] = cast(rayDirection(cam, x, y), grey[y * w + x]);
+    Image out = background;
+    for (int y = 1; y + 1 < h; ++y)
+      for (int x = 1; x + 1 < w; ++x) {
+        const int i = y * w + x, id = ids[i];
+        if (ids[i - 1] == id && ids[i + 1] == id && ids[i - w] == id && ids[i + w] == id) {
+          if (id >= 0) out.at(x, y) = static_cast<std::uint8_t>(std::lround(grey[i]));
+          continue;
+        }
+        double sum = 0, g;
+        for (int s = 0; s < n * n; ++s)
+          sum += cast(rayDirection(cam, x - 0.5 + (s % n + 0.5) / n, y - 0.5 + (s / n + 0.5) / n), g) >= 0 ? g : background.at(x, y);
+        out.at(x, y) = static_cast<std::uint8_t>(std::lround(sum / (n * n)));
+      }
+    return out;
+  }
+};
+
+}  // namespace
+
+TEST(Renderer, EqualsAStraightforwardFullImageRayCast) {
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  RenderOptions opt;
+  opt.noise_sigma = 0;
+  opt.antialias = 4;  // as pipelines/sim_pick_place.yaml
+  opt.render_finger = false;
+  std::size_t differ = 0, pixels = 0;
+  for (double standoff : {0.0, 0.004})
+    for (int i = 0; i < 2; ++i) {
+      CameraRenderer r(SceneLayout{}, 1);
+      SceneLayout no_ball;  // the background alone: a ball of no size, the box out of the view
+      no_ball.marker_radius_m = 0;
+      SceneState away;
+      away.object_centre_m = {0.3, 0.6, 0.01};
+      Image background;
+      CameraRenderer(no_ball, 1).render(rig.camera[i], finger, away, opt, 0, background);
+      for (const Eigen::Vector3d& q : {Eigen::Vector3d(0.1, 0.6, -0.9), Eigen::Vector3d(-0.2, 0.8, -1.3)}) {
+        SceneState s;
+        s.joints_rad = q, s.marker_standoff_m = standoff;
+        Image got;
+        r.render(rig.camera[i], finger, s, opt, 0, got);
+        const double half = s.object_size_m / 2;
+        const Reference ref{rig.camera[i], SceneLayout{}, finger.forward(q), s.object_centre_m - Eigen::Vector3d::Constant(half),
+                            s.object_centre_m + Eigen::Vector3d::Constant(half),
+                            s.object_centre_m + Eigen::Vector3d(half + standoff, 0, 0), standoff > 0};
+        const Image want = ref.render(background, opt.antialias);
+        for (std::size_t p = 0; p < want.pixels.size(); ++p) differ += want.pixels[p] != got.pixels[p];
+        pixels += want.pixels.size();
+        ASSERT_NE(want.pixels, background.pixels);  // the objects are in view
+      }
+    }
+  EXPECT_EQ(differ, 0u) << "of " << pixels << " pixels";
 }
 
 TEST(Renderer, PixelNoiseHasTheRequestedSigma) {
