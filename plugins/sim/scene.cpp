@@ -10,6 +10,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace rhecs::sim {
 
@@ -316,11 +319,44 @@ unsigned nearIds(const signed char* ids, int lx, int ly, int uw, int uh) {
 
 }  // namespace
 
+#if defined(__x86_64__) && defined(__GNUC__)
+// Four at a time where the CPU has AVX (chosen at run time; the build targets plain x86-64). No
+// FMA: a fused multiply-add rounds once where sensorRay rounds twice.
+__attribute__((target("avx"))) int sensorRaysAvx(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, const double* xd,
+                                                 const double* yd, int count, Eigen::Vector3d* out) {
+  const __m256d one = _mm256_set1_pd(1.0), kappa = _mm256_set1_pd(k.kappa_per_m2), f = _mm256_set1_pd(k.focal_m);
+  __m256d r[3][3];
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r[a][b] = _mm256_set1_pd(R(a, b));
+  int i = 0;
+  for (; i + 4 <= count; i += 4) {
+    const __m256d x = _mm256_loadu_pd(xd + i), y = _mm256_loadu_pd(yd + i);
+    const __m256d s = _mm256_add_pd(one, _mm256_mul_pd(kappa, _mm256_add_pd(_mm256_mul_pd(x, x), _mm256_mul_pd(y, y))));
+    const __m256d v0 = _mm256_mul_pd(x, s), v1 = _mm256_mul_pd(y, s);
+    __m256d d[3];  // in Eigen's order, as in sensorRays
+    for (int a = 0; a < 2; ++a)
+      d[a] = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(r[a][0], v0), _mm256_mul_pd(r[a][1], v1)), _mm256_mul_pd(r[a][2], f));
+    d[2] = _mm256_add_pd(_mm256_mul_pd(r[2][0], v0), _mm256_add_pd(_mm256_mul_pd(r[2][1], v1), _mm256_mul_pd(r[2][2], f)));
+    const __m256d z =
+        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])), _mm256_mul_pd(d[2], d[2]));
+    const __m256d norm = _mm256_sqrt_pd(z);
+    alignas(32) double c[3][4];
+    for (int a = 0; a < 3; ++a) _mm256_store_pd(c[a], _mm256_div_pd(d[a], norm));
+    for (int j = 0; j < 4; ++j) out[i + j] = Eigen::Vector3d(c[0][j], c[1][j], c[2][j]);
+  }
+  return i;
+}
+#endif
+
 // Two at a time in SSE2 where there is SSE2: the same operations in the same order, each
 // rounded the same (IEEE), so the same bits as sensorRay.
 void sensorRays(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, const double* xd, const double* yd, int count,
                 Eigen::Vector3d* out) {
   int i = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool avx = __builtin_cpu_supports("avx");
+  if (avx) i = sensorRaysAvx(R, k, xd, yd, count, out);
+#endif
 #if defined(__SSE2__)
   const __m128d one = _mm_set1_pd(1.0), kappa = _mm_set1_pd(k.kappa_per_m2), f = _mm_set1_pd(k.focal_m);
   __m128d r[3][3];

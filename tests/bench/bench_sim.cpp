@@ -1,4 +1,6 @@
 // bench_sim: rendering one 640×480 stereo pair, and one step of the simulated joint loop.
+// "Views one after the other" renders the two views in turn; each view still spreads the rows of
+// its moving parts over the cores (oneTBB), as in sim.stereo_camera.
 //
 //   build/bin/bench_sim
 #include <benchmark/benchmark.h>
@@ -22,6 +24,7 @@ void RenderStereoPair(benchmark::State& state) {
   sim::RenderOptions opt;
   opt.colour = state.range(0) != 0;
   opt.noise_sigma = 2.0;
+  opt.antialias = static_cast<int>(state.range(2));
   sim::CameraRenderer r0(sim::SceneLayout{}, 1), r1(sim::SceneLayout{}, 2);
   Image a, b;
   std::uint64_t frame = 0;
@@ -38,9 +41,17 @@ void RenderStereoPair(benchmark::State& state) {
     benchmark::DoNotOptimize(b.pixels.data());
     ++frame;
   }
-  state.SetLabel(std::string(opt.colour ? "bgr" : "grey") + ", noise 2, " + (state.range(1) ? "views in parallel" : "one thread"));
+  state.SetLabel(std::string(opt.colour ? "bgr" : "grey") + ", noise 2, antialias " + std::to_string(opt.antialias) + ", " +
+                 (state.range(1) ? "views in parallel" : "views one after the other"));
 }
-BENCHMARK(RenderStereoPair)->ArgsProduct({{0, 1}, {0, 1}})->ArgNames({"bgr", "parallel"})->Unit(benchmark::kMicrosecond)->UseRealTime();
+// Antialias 3 (the stage's default) in both formats; 4 (what pipelines/sim_pick_place.yaml uses) in grey.
+BENCHMARK(RenderStereoPair)
+    ->ArgsProduct({{0, 1}, {0, 1}, {3}})
+    ->Args({0, 0, 4})
+    ->Args({0, 1, 4})
+    ->ArgNames({"bgr", "parallel", "aa"})
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 
 void HandStep(benchmark::State& state) {
   sim::HandModelParams p;
