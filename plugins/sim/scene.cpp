@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <deque>
+#include <mutex>
 #include <random>
+#include <string>
 
 #include <oneapi/tbb/blocked_range.h>
 #include <oneapi/tbb/parallel_for.h>
@@ -383,19 +386,50 @@ void sensorRays(const Eigen::Matrix3d& R, const TsaiIntrinsics& k, const double*
   for (; i < count; ++i) out[i] = sensorRay(R, k, xd[i], yd[i]);
 }
 
-CameraRenderer::CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed) : layout_(layout), noise_seed_(noise_seed) {
-  std::mt19937_64 rng(noise_seed ^ 0x5eedf00dULL);
-  std::normal_distribution<double> n(0, 1);
-  noise_.resize(1 << 20);
-  for (auto& v : noise_) v = static_cast<std::int16_t>(std::lround(std::clamp(n(rng), -8.0, 8.0) * 256));
+namespace {
+
+/// Values made once per key and shared by every renderer in the process that asks for the same:
+/// a batch makes hundreds of worlds of a few seeds and the same cameras, each of whose tables and
+/// background would otherwise cost more than its run's frames. The last `kept` are kept.
+template <class Value>
+class SharedByKey {
+ public:
+  explicit SharedByKey(std::size_t kept) : kept_(kept) {}
+  template <class Make>
+  std::shared_ptr<const Value> get(const std::string& key, Make&& make) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [k, v] : entries_)
+      if (k == key) return v;
+    auto value = std::make_shared<const Value>(make());
+    entries_.emplace_back(key, value);
+    if (entries_.size() > kept_) entries_.pop_front();
+    return value;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::size_t kept_;
+  std::deque<std::pair<std::string, std::shared_ptr<const Value>>> entries_;
+};
+
+/// The bytes of values, for a key that is equal exactly when they are.
+template <class... T>
+std::string bytesOf(const T&... values) {
+  std::string key;
+  (key.append(reinterpret_cast<const char*>(&values), sizeof values), ...);
+  return key;
 }
 
-void CameraRenderer::renderBackground(const CameraModel& cam, bool colour) {
+}  // namespace
+
+CameraRenderer::CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed) : layout_(layout), noise_seed_(noise_seed) {}
+
+Image CameraRenderer::renderBackground(const CameraModel& cam, bool colour, const Eigen::Vector3d& pad_centre_m) const {
   const TsaiIntrinsics& k = cam.intrinsics();
   const int w = k.width_px, h = k.height_px, ch = colour ? 3 : 1;
-  background_ = Image(w, h, ch);
+  Image background(w, h, ch);
   SceneState pad_only;  // the background holds the static pad (its position is fixed per run)
-  pad_only.pad_centre_m = background_state_pad_;
+  pad_only.pad_centre_m = pad_centre_m;
   const Eigen::Vector3d o = cam.pose().centre();
   std::vector<int> ids(static_cast<std::size_t>(w) * h);
   for (int y = 0; y < h; ++y)
@@ -417,27 +451,27 @@ void CameraRenderer::renderBackground(const CameraModel& cam, bool colour) {
           else acc[0] += s.grey;
         }
       const double inv = 1.0 / (samples * samples);
-      for (int c = 0; c < ch; ++c) background_.at(x, y, c) = toByte(acc[c] * inv);
+      for (int c = 0; c < ch; ++c) background.at(x, y, c) = toByte(acc[c] * inv);
     }
-  background_pose_ = cam.pose();
-  background_intrinsics_ = k;
-  background_colour_ = colour;
-  background_valid_ = true;
+  return background;
 }
 
 void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
                             const RenderOptions& opt, std::uint64_t frame, Image& out) {
   const TsaiIntrinsics& k = cam.intrinsics();
-  const bool same_camera = background_valid_ && background_colour_ == opt.colour &&
-                           background_pose_.R == cam.pose().R && background_pose_.T == cam.pose().T &&
-                           background_intrinsics_.centre_x_px == k.centre_x_px &&
-                           background_intrinsics_.kappa_per_m2 == k.kappa_per_m2 && background_intrinsics_.focal_m == k.focal_m &&
-                           background_state_pad_ == state.pad_centre_m;
-  if (!same_camera) {
-    background_state_pad_ = state.pad_centre_m;
-    renderBackground(cam, opt.colour);
+  // Everything the background is made of: the camera's pose and its lens (what rayDirection
+  // reads), the colour mode, the pad, and the layout's table, pad and shades.
+  const SceneLayout& L = layout_;
+  const std::string key = bytesOf(cam.pose().R, cam.pose().T, k.focal_m, k.scale_x, k.pitch_x_m, k.pitch_y_m, k.centre_x_px,
+                                  k.centre_y_px, k.kappa_per_m2, k.width_px, k.height_px, opt.colour, state.pad_centre_m,
+                                  L.table_half_x_m, L.table_half_y_m, L.table_centre_m, L.pad_half_m) +
+                          bytesOf(L.table.grey, L.table.bgr, L.far.grey, L.far.bgr, L.pad.grey, L.pad.bgr);
+  if (!background_ || key != background_key_) {
+    static SharedByKey<Image> backgrounds(16);
+    background_ = backgrounds.get(key, [&] { return renderBackground(cam, opt.colour, state.pad_centre_m); });
+    background_key_ = key;
   }
-  out = background_;
+  out = *background_;
   Primitives prims(layout_, finger, state, opt.render_finger);
   prims.bound(cam);
   prims.from(cam.pose().centre());
@@ -524,7 +558,7 @@ void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratc
     int x0, x1;
     v.prims.rowSpan(y, x0, x1);
     std::uint8_t* row = v.out.row(y);
-    const std::uint8_t* back = background_.row(y);
+    const std::uint8_t* back = background_->row(y);
     for (int x = x0; x <= x1; ++x) {
       const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
       const int id = ids[i];
@@ -593,24 +627,35 @@ void addTable(std::uint8_t* p, std::size_t size, const std::vector<T>& table, st
 
 }  // namespace
 
+CameraRenderer::NoiseTable CameraRenderer::noiseTable(std::uint64_t seed, double sigma) {
+  // N(0, 1) · 256, clamped to ±8 σ, then in grey levels; in bytes when it fits (±8 σ ≤ 127):
+  // half the memory to stream through per frame.
+  std::mt19937_64 rng(seed ^ 0x5eedf00dULL);
+  std::normal_distribution<double> n(0, 1);
+  const bool bytes = 8 * sigma <= 127;
+  NoiseTable t;
+  (bytes ? t.bytes.resize(1 << 20) : t.wide.resize(1 << 20));
+  for (std::size_t i = 0; i < (1u << 20); ++i) {
+    const auto unit = static_cast<std::int16_t>(std::lround(std::clamp(n(rng), -8.0, 8.0) * 256));
+    const long v = std::lround(sigma * unit / 256.0);
+    if (bytes) t.bytes[i] = static_cast<std::int8_t>(v);
+    else t.wide[i] = static_cast<std::int16_t>(v);
+  }
+  return t;
+}
+
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
   if (sigma <= 0) return;
-  if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ
-    // In bytes when it fits (the table is ±8 σ): half the memory to stream through per frame.
-    const bool bytes = 8 * sigma <= 127;
-    scaled_noise_.assign(bytes ? 0 : noise_.size(), 0), scaled_noise8_.assign(bytes ? noise_.size() : 0, 0);
-    for (std::size_t i = 0; i < noise_.size(); ++i) {
-      const long v = std::lround(sigma * noise_[i] / 256.0);
-      if (bytes) scaled_noise8_[i] = static_cast<std::int8_t>(v);
-      else scaled_noise_[i] = static_cast<std::int16_t>(v);
-    }
+  if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ (and seed, in the process)
+    static SharedByKey<NoiseTable> tables(32);
+    noise_ = tables.get(bytesOf(noise_seed_, sigma), [&] { return noiseTable(noise_seed_, sigma); });
     scaled_sigma_ = sigma;
   }
   // Gaussian noise: the table read from a per-frame (seeded) offset.
   const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
-  const std::size_t offset = static_cast<std::size_t>(key >> 20) % noise_.size();
-  if (!scaled_noise8_.empty()) addTable(out.pixels.data(), out.pixels.size(), scaled_noise8_, offset);
-  else addTable(out.pixels.data(), out.pixels.size(), scaled_noise_, offset);
+  const std::size_t offset = static_cast<std::size_t>(key >> 20) % noise_->size();
+  if (!noise_->bytes.empty()) addTable(out.pixels.data(), out.pixels.size(), noise_->bytes, offset);
+  else addTable(out.pixels.data(), out.pixels.size(), noise_->wide, offset);
 }
 
 bool CameraRenderer::visible(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,

@@ -8,6 +8,8 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "rhecs/domain/camera_model.hpp"
@@ -97,7 +99,7 @@ class CameraRenderer {
 
  private:
   struct Primitives;
-  void renderBackground(const CameraModel& camera, bool colour);
+  Image renderBackground(const CameraModel& camera, bool colour, const Eigen::Vector3d& pad_centre_m) const;
   void prepareRays(const TsaiIntrinsics& k, int n);
   /// One frame of one camera: the moving parts in the rect u.
   struct View {
@@ -116,17 +118,20 @@ class CameraRenderer {
   void shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const;
   SceneLayout layout_;
   std::uint64_t noise_seed_;
-  std::vector<std::int16_t> noise_;  // N(0,1) * 256, a table read at a random offset per frame
-  std::vector<std::int16_t> scaled_noise_;  // the same in grey levels for scaled_sigma_ (this one
-  std::vector<std::int8_t> scaled_noise8_;  // when they fit in a byte, else this one)
+  // The noise table in grey levels for scaled_sigma_, read at a random offset per frame: bytes
+  // when they fit, else 16 bits. Shared by every renderer of the seed and σ in the process.
+  struct NoiseTable {
+    std::vector<std::int16_t> wide;
+    std::vector<std::int8_t> bytes;
+    std::size_t size() const { return wide.size() + bytes.size(); }
+  };
+  static NoiseTable noiseTable(std::uint64_t seed, double sigma);
+  std::shared_ptr<const NoiseTable> noise_;
   double scaled_sigma_ = -1;
-  // background cache
-  Image background_;
-  CameraPose background_pose_;
-  TsaiIntrinsics background_intrinsics_;
-  bool background_colour_ = false;
-  bool background_valid_ = false;
-  Eigen::Vector3d background_state_pad_ = Eigen::Vector3d::Zero();
+  // The static background (table, pad) of the camera last rendered, and what it was made of;
+  // shared by every renderer that asks for the same in the process (a batch's runs).
+  std::shared_ptr<const Image> background_;
+  std::string background_key_;
   // Sensor coordinates of the pixel centres (column x, row y) and of the N×N anti-aliasing
   // sub-samples (x * N + sx, y * N + sy): the same numbers rayDirection computes, once per camera.
   std::vector<double> centre_xd_, centre_yd_, sub_xd_, sub_yd_;
