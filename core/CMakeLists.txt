@@ -7,6 +7,7 @@ add_library(rhecs_core SHARED
   src/engine/validate.cpp
   src/engine/engine.cpp
   src/engine/stats.cpp
+  src/engine/memory.cpp
   src/engine/interrupt.cpp
   src/engine/text.cpp
   src/engine/log.cpp

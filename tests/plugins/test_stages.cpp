@@ -5,6 +5,7 @@
 
 #include "probe.hpp"
 #include "rhecs/domain/types.hpp"
+#include "rhecs/engine/memory.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::test {
@@ -207,6 +208,29 @@ class PassSerial : public Stage {
   explicit PassSerial(const Config&) {}
   void process(Frame& f) override { f.outPacket("out", *f.packet("in")); }
 };
+/// A source that keeps nothing (test.source records every frame in the Probe): emits the frame
+/// number, and reads the process's resident memory at frames `early` and `late`.
+class Rss : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.rss", "Emits the frame number; reads the resident memory at frames `early` and `late`.")
+        .output<std::int64_t>("value", "the frame number")
+        .param("early", std::int64_t{0}, "the first frame it reads the RSS at").min(0)
+        .param("late", std::int64_t{1}, "the second").min(0);
+  }
+  explicit Rss(const Config& c) : early_(c.param<std::int64_t>("early")), late_(c.param<std::int64_t>("late")) {}
+  void process(Frame& f) override {
+    const auto at = static_cast<std::int64_t>(f.index());
+    if (at == early_) early_mb_ = residentMemory().now_mb;
+    if (at == late_) late_mb_ = residentMemory().now_mb;
+    f.out("value", at);
+  }
+  Metrics summary() const override { return {{"rss_early_mb", early_mb_}, {"rss_late_mb", late_mb_}}; }
+
+ private:
+  std::int64_t early_, late_;
+  double early_mb_ = NAN, late_mb_ = NAN;
+};
 class Spin : public Stage {
  public:
   static StageContract contract() {
@@ -383,6 +407,7 @@ RHECS_PLUGIN(test_stages) {
   registry.addStage<Pass>();
   registry.addStage<PassSerial>();
   registry.addStage<Spin>();
+  registry.addStage<Rss>();
   registry.addStage<FailStart>();
   registry.addStage<Many>();
   registry.addStage<Actuator>();

@@ -450,6 +450,80 @@ TEST(Engine, StatsCountFramesAndLatency) {
   EXPECT_EQ(json["frames"], 50);
 }
 
+TEST(Engine, CommandLatencyRunsFromTheSourcesOutputToTheLastStageThatIsNotASink) {
+  // work spins 2 ms and feeds the sink, which sleeps 20 ms: the command is out after work, and
+  // neither the source nor the sink is in the figure (the frame latency has the sink's 20 ms).
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  work: { type: test.spin, in: { in: src.value }, params: { spin_us: 2000 } }
+  sink: { type: test.sink, in: { in: work.out }, params: { sleep_us: 20000 } }
+run: { frames: 10 }
+)");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  const rhecs::LatencyDistribution& c = r.stats.command_latency;
+  EXPECT_EQ(c.count, 10u);
+  EXPECT_GE(c.p50_us, 2000.0);
+  EXPECT_LT(c.p50_us, 20000.0);
+  EXPECT_GE(r.stats.frame_latency_p50_us, 22000.0);
+  EXPECT_LE(c.p50_us, c.p99_us);
+  EXPECT_LE(c.p99_us, c.max_us);
+  std::uint64_t binned = 0;
+  for (const rhecs::LatencyBin& b : c.bins) binned += b.count;
+  EXPECT_EQ(binned, c.count);
+  const auto json = nlohmann::json::parse(r.stats.json());
+  EXPECT_EQ(json["command_latency"]["frames"], 10);
+  EXPECT_EQ(json["command_latency"]["p99_us"].get<double>(), c.p99_us);
+  EXPECT_EQ(json["command_latency"]["bins"].size(), c.bins.size());
+  EXPECT_GT(json["peak_rss_mb"].get<double>(), 1.0);
+  EXPECT_GT(json["rss_mb"].get<double>(), 1.0);
+  EXPECT_LE(json["rss_mb"].get<double>(), json["peak_rss_mb"].get<double>());
+}
+
+TEST(Engine, SourceAndSinksOnlyHaveNoCommandLatency) {
+  RunResult r = runWithDeadline("stages:\n  src: { type: test.source }\n  sink: { type: test.sink, in: { in: src.value } }\n"
+                                "run: { frames: 5 }\n");
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.command_latency.count, 0u);
+  EXPECT_TRUE(std::isnan(r.stats.command_latency.p50_us));
+}
+
+// A long run's memory does not grow: the resident set at frame 100 000 against frame 10 000 (by
+// then every pool and thread is made). A leak of 12 bytes a frame would be 1 MB.
+TEST(Engine, ResidentMemoryDoesNotGrowOverAHundredThousandFrames) {
+  std::string yaml = "stages:\n  rss: { type: test.rss, params: { early: 10000, late: 99999 } }\n";
+  for (int i = 1; i <= 4; ++i) {  // the last one's output goes nowhere: it is the sink
+    // Appended piece by piece: GCC 12 warns, wrongly (-Wrestrict), on "literal" + std::string here.
+    yaml.append("  s").append(std::to_string(i)).append(": { type: test.pass, in: { in: ");
+    yaml.append(i == 1 ? std::string("rss.value") : std::string("s").append(std::to_string(i - 1)).append(".out"));
+    yaml.append(" } }\n");
+  }
+  yaml += "run: { frames: 100000 }\n";
+  RunResult r = runWithDeadline(yaml);
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  const auto& m = statsOf(r, "rss").summary;
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_GT(m[0].second, 1.0);  // read at all
+  EXPECT_LT(m[1].second - m[0].second, 1.0) << "MB from frame 10000 (" << m[0].second << ") to 99999 (" << m[1].second << ")";
+}
+
+TEST(Latency, BinsAreTenADecadeWithTheCountsOfTheirSamples) {
+  rhecs::LatencyHistogram h;
+  for (int i = 0; i < 100; ++i) h.add(1.5);  // in [1.26, 1.58): 10^0.1, 10^0.2
+  for (int i = 0; i < 7; ++i) h.add(150);   // in [126, 158)
+  h.add(0.45);                               // in [0.398, 0.501): 10^-0.4, 10^-0.3
+  const std::vector<rhecs::LatencyBin> bins = h.bins(10);
+  ASSERT_EQ(bins.size(), 3u);
+  EXPECT_DOUBLE_EQ(bins[0].lo_us, 0.398);
+  EXPECT_DOUBLE_EQ(bins[0].hi_us, 0.501);
+  EXPECT_EQ(bins[0].count, 1u);
+  EXPECT_DOUBLE_EQ(bins[1].lo_us, 1.26);
+  EXPECT_DOUBLE_EQ(bins[1].hi_us, 1.58);
+  EXPECT_EQ(bins[1].count, 100u);
+  EXPECT_DOUBLE_EQ(bins[2].lo_us, 126);
+  EXPECT_DOUBLE_EQ(bins[2].hi_us, 158);
+  EXPECT_EQ(bins[2].count, 7u);
+}
+
 TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
   RunResult r;
   r.status = RunStatus::TaskFailed;
@@ -470,7 +544,11 @@ TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
   std::vector<std::string> keys;
   for (const auto& [key, value] : ordered.items()) keys.push_back(key);
   EXPECT_EQ(keys, (std::vector<std::string>{"pipeline", "status", "error", "frames", "dropped_frames", "wall_s", "frames_per_s",
-                                            "frame_latency_p50_us", "frame_latency_p99_us", "stages"}));
+                                            "frame_latency_p50_us", "frame_latency_p99_us", "command_latency",
+                                            "peak_rss_mb", "rss_mb", "stages"}));
+  EXPECT_EQ(json["command_latency"]["frames"], 0);  // no samples: the figures are null, no bins
+  EXPECT_TRUE(json["command_latency"]["p99_us"].is_null());
+  EXPECT_TRUE(json["command_latency"]["bins"].empty());
   r.status = RunStatus::Completed, r.error.clear();
   EXPECT_FALSE(nlohmann::json::parse(rhecs::json(r)).contains("error"));
 }

@@ -13,6 +13,7 @@
 #include <unordered_map>
 
 #include "frame_order.hpp"
+#include "rhecs/engine/memory.hpp"
 
 namespace rhecs {
 
@@ -28,33 +29,40 @@ constexpr std::size_t kMaxInputs = 32;
 /// stage did not run on this frame (a required input was absent, or the run is failing);
 /// the message still travels so that joins downstream complete and the frame is accounted for.
 struct Msg : Handover {
-  using Outputs = std::shared_ptr<const std::vector<Packet>>;
+  // One allocation per stage and frame (make_shared of an array): the outputs in the control block.
+  using Outputs = std::shared_ptr<const Packet[]>;
   std::uint64_t seq = 0;    // consecutive, per frame that entered the graph (join key, sequencer order)
   std::uint64_t index = 0;  // the source's frame number (gaps where a realtime clock dropped frames)
   double time_s = 0;
-  Clock::time_point started{};
+  Clock::time_point started{};     // the source stage was called
+  Clock::time_point source_out{};  // the source stage returned its outputs (epoch: it gave none)
+  Clock::time_point command_out{}; // the latest end of a non-sink stage after the source on this path
   Outputs outputs;
 
   Msg() { publish(); }
-  Msg(std::uint64_t seq_, std::uint64_t index_, double time_s_, Clock::time_point started_, Outputs outputs_)
-      : seq(seq_), index(index_), time_s(time_s_), started(started_), outputs(std::move(outputs_)) {
-    publish();
-  }
+  Msg(std::uint64_t seq_, std::uint64_t index_, double time_s_) : seq(seq_), index(index_), time_s(time_s_) { publish(); }
   // Written out for the Handover (frame_order.hpp): the fields are copied between take and publish.
-  Msg(const Msg& o) : Handover(o), seq(o.seq), index(o.index), time_s(o.time_s), started(o.started), outputs(o.outputs) {
-    publish();
-  }
-  Msg(Msg&& o) noexcept
-      : Handover(o), seq(o.seq), index(o.index), time_s(o.time_s), started(o.started), outputs(std::move(o.outputs)) {
-    publish();
-  }
+  Msg(const Msg& o) : Handover(o), outputs(o.outputs) { copyTimes(o), publish(); }
+  Msg(Msg&& o) noexcept : Handover(o), outputs(std::move(o.outputs)) { copyTimes(o), publish(); }
   Msg& operator=(const Msg& o) {
     Handover::operator=(o);
-    seq = o.seq, index = o.index, time_s = o.time_s, started = o.started, outputs = o.outputs;
+    copyTimes(o), outputs = o.outputs;
     return publish(), *this;
   }
   ~Msg() { take(); }
   std::uint64_t key() const { return take(), seq; }
+  /// The same frame, without outputs: what a stage starts from.
+  Msg following() const {
+    Msg m;
+    m.copyTimes(*this);
+    return m.publish(), m;
+  }
+
+ private:
+  void copyTimes(const Msg& o) {
+    seq = o.seq, index = o.index, time_s = o.time_s;
+    started = o.started, source_out = o.source_out, command_out = o.command_out;
+  }
 };
 
 template <std::size_t>
@@ -72,17 +80,29 @@ struct GraphNode {
   virtual flow::sender<Msg>& output() = 0;
 };
 
+/// How a stage's node is built. serial: one call at a time (a stateful stage). ordered: its
+/// frames put back in frame order first (a sequencer), needed only when several are in flight.
+/// inline_body: the body runs in the thread that hands it the frame, without a task of its own
+/// (oneTBB's lightweight policy), when that costs no parallelism: its upstreams feed nothing else.
+struct NodeKind {
+  bool serial = false, ordered = false, inline_body = false;
+};
+
+template <class Policy>
+using StageFn = flow::function_node<Msg, Msg, Policy>;
+
 /// A stage fed by one upstream stage.
+template <class Policy>
 struct SingleInputNode final : GraphNode {
   std::optional<flow::sequencer_node<Msg>> order;
-  flow::function_node<Msg, Msg> fn;
-  SingleInputNode(flow::graph& g, bool serial, Body body)
-      : fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Msg& m) {
+  StageFn<Policy> fn;
+  SingleInputNode(flow::graph& g, NodeKind kind, Body body)
+      : fn(g, kind.serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Msg& m) {
           m.take();  // before the body is touched: see frame_order.hpp
           const Msg* ups[1] = {&m};
           return body(ups);
         }) {
-    if (serial) {
+    if (kind.ordered) {
       order.emplace(g, [](const Msg& m) { return m.key(); });
       flow::make_edge(*order, fn);
     }
@@ -93,29 +113,29 @@ struct SingleInputNode final : GraphNode {
 
 /// A stage fed by N upstream stages: their messages for a frame are joined on the sequence
 /// number (key matching), then, for a stateful stage, put back in frame order.
-template <std::size_t N>
+template <std::size_t N, class Policy>
 struct JoinInputNode final : GraphNode {
   using Tuple = MsgTuple<N>;
   flow::join_node<Tuple, flow::key_matching<std::uint64_t>> join;
   std::optional<flow::sequencer_node<Tuple>> order;
-  flow::function_node<Tuple, Msg> fn;
+  flow::function_node<Tuple, Msg, Policy> fn;
   std::array<flow::receiver<Msg>*, N> ports{};
 
   struct KeyOf {
     std::uint64_t operator()(const Msg& m) const { return m.key(); }
   };
-  JoinInputNode(flow::graph& g, bool serial, Body body)
-      : JoinInputNode(g, serial, std::move(body), std::make_index_sequence<N>{}) {}
+  JoinInputNode(flow::graph& g, NodeKind kind, Body body)
+      : JoinInputNode(g, kind, std::move(body), std::make_index_sequence<N>{}) {}
   template <std::size_t... I>
-  JoinInputNode(flow::graph& g, bool serial, Body body, std::index_sequence<I...>)
-      : join(g, ((void)I, KeyOf{})...), fn(g, serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Tuple& t) {
+  JoinInputNode(flow::graph& g, NodeKind kind, Body body, std::index_sequence<I...>)
+      : join(g, ((void)I, KeyOf{})...), fn(g, kind.serial ? flow::serial : flow::unlimited, [body = std::move(body)](const Tuple& t) {
           return std::apply([&](const auto&... m) {
             (m.take(), ...);  // before the body is touched: see frame_order.hpp
             const Msg* ups[N] = {&m...};
             return body(ups);
           }, t);
         }) {
-    if (serial) {
+    if (kind.ordered) {
       order.emplace(g, [](const Tuple& t) { return std::get<0>(t).key(); });
       flow::make_edge(join, *order);
       flow::make_edge(*order, fn);
@@ -128,16 +148,22 @@ struct JoinInputNode final : GraphNode {
   flow::sender<Msg>& output() override { return fn; }
 };
 
-template <std::size_t... I>
-std::unique_ptr<GraphNode> makeJoin(std::size_t n, flow::graph& g, bool serial, Body body, std::index_sequence<I...>) {
+template <class Policy, std::size_t... I>
+std::unique_ptr<GraphNode> makeJoin(std::size_t n, flow::graph& g, NodeKind kind, Body body, std::index_sequence<I...>) {
   std::unique_ptr<GraphNode> node;
-  ((n == I + 2 ? (node = std::make_unique<JoinInputNode<I + 2>>(g, serial, body), 0) : 0), ...);
+  ((n == I + 2 ? (node = std::make_unique<JoinInputNode<I + 2, Policy>>(g, kind, body), 0) : 0), ...);
   return node;
 }
 
-std::unique_ptr<GraphNode> makeNode(std::size_t upstreams, flow::graph& g, bool serial, Body body) {
-  if (upstreams == 1) return std::make_unique<SingleInputNode>(g, serial, std::move(body));
-  return makeJoin(upstreams, g, serial, std::move(body), std::make_index_sequence<kMaxUpstreams - 1>{});
+template <class Policy>
+std::unique_ptr<GraphNode> makeNodeWith(std::size_t upstreams, flow::graph& g, NodeKind kind, Body body) {
+  if (upstreams == 1) return std::make_unique<SingleInputNode<Policy>>(g, kind, std::move(body));
+  return makeJoin<Policy>(upstreams, g, kind, std::move(body), std::make_index_sequence<kMaxUpstreams - 1>{});
+}
+
+std::unique_ptr<GraphNode> makeNode(std::size_t upstreams, flow::graph& g, NodeKind kind, Body body) {
+  if (kind.inline_body) return makeNodeWith<flow::queueing_lightweight>(upstreams, g, kind, std::move(body));
+  return makeNodeWith<flow::queueing>(upstreams, g, kind, std::move(body));
 }
 
 struct StageRuntime {
@@ -152,19 +178,24 @@ struct StageRuntime {
     bool previous_frame = false;  // upstream is then a stage index (its last frame's outputs), not a join port
   };
   std::vector<std::optional<Slot>> input_slots;  // per contract input
-  bool has_consumers = false;
+  bool reads_back = false;     // an input is another stage's previous frame (@prev)
+  bool has_consumers = false;  // a stage reads its outputs through a graph edge (a sink has none)
+  std::size_t consumers = 0;   // graph edges out of it (one per consuming stage)
+  // Its calls never overlap: the source, a stateful stage, any stage with one frame in flight.
+  // Its counters need no lock, and the calls' order is told to ThreadSanitizer (FrameOrder).
+  bool serial = false;
   // A stage whose outputs feed back (@prev) keeps its last two frames' outputs, by sequence
   // number: with one frame in flight, frame n reads n − 1's while n's is being written.
   struct Delayed {
     std::uint64_t seq = 0;
-    std::shared_ptr<const std::vector<Packet>> outputs;
+    Msg::Outputs outputs;
   };
   bool feeds_back = false;
   std::mutex delayed_mutex;
   Delayed delayed[2];
   std::unique_ptr<GraphNode> node;
 
-  std::mutex stats_mutex;
+  std::mutex stats_mutex;  // a stateless stage's frames may run at once
   LatencyHistogram latency_us;
   std::uint64_t frames = 0, skipped = 0;
   double busy_s = 0;
@@ -192,6 +223,7 @@ struct Engine::Impl {
   std::atomic<std::uint64_t> entered{0};
   std::uint64_t dropped = 0;
   LatencyHistogram frame_latency_us;
+  LatencyHistogram command_latency_us;  // source-out → command-out (RunStats::command_latency)
   FrameOrder order;  // for ThreadSanitizer: the orders oneTBB gives (frame_order.hpp)
   std::size_t clockNode() const { return stages.size(); }
   std::size_t doneNode() const { return stages.size() + 1; }
@@ -239,7 +271,7 @@ struct Engine::Impl {
   }
 
   /// The outputs a feedback edge carries into frame `seq`: its source's of frame seq − 1.
-  std::shared_ptr<const std::vector<Packet>> previousOutputs(StageRuntime& from, std::uint64_t seq) {
+  Msg::Outputs previousOutputs(StageRuntime& from, std::uint64_t seq) {
     if (seq == 0) return nullptr;  // the first frame: an empty packet
     std::lock_guard lock(from.delayed_mutex);
     const auto& d = from.delayed[(seq - 1) & 1];
@@ -253,29 +285,47 @@ struct Engine::Impl {
     return m;
   }
 
-  /// Runs a stage on one frame; never throws.
-  Msg runStage(StageRuntime& rt, const Msg& head, const Msg* const* ups, bool* end_of_stream = nullptr) {
-    Msg out{head.seq, head.index, head.time_s, head.started, nullptr};
-    if (failed.load(std::memory_order_relaxed) || abortRequested()) return out;
-    const Packet* inputs[kMaxInputs];
-    std::shared_ptr<const std::vector<Packet>> fed_back[kMaxInputs];  // held while the stage runs
+  /// Adds to a stage's counters: under its lock only when its frames may run at once.
+  template <class Update>
+  static void count(StageRuntime& rt, Update update) {
+    if (rt.serial) return update();
+    std::lock_guard lock(rt.stats_mutex);
+    update();
+  }
+
+  /// The stage's inputs for this frame into `inputs`; false when a required one is absent.
+  bool gatherInputs(StageRuntime& rt, std::uint64_t seq, const Msg* const* ups, const Packet** inputs,
+                    Msg::Outputs* fed_back) {
     const auto& ins = rt.contract->inputs();
     for (std::size_t i = 0; i < ins.size(); ++i) {
       inputs[i] = nullptr;
       if (const auto& slot = rt.input_slots[i]) {
-        const std::vector<Packet>* from = nullptr;
-        if (slot->previous_frame) from = (fed_back[i] = previousOutputs(*stages[slot->upstream], head.seq)).get();
+        const Packet* from = nullptr;
+        if (slot->previous_frame) from = (fed_back[i] = previousOutputs(*stages[slot->upstream], seq)).get();
         else from = ups[slot->upstream]->outputs.get();
-        if (from && !(*from)[slot->output].empty()) inputs[i] = &(*from)[slot->output];
+        if (from && !from[slot->output].empty()) inputs[i] = &from[slot->output];
       }
-      if (!inputs[i] && !ins[i].optional) {
-        std::lock_guard lock(rt.stats_mutex);
-        ++rt.skipped;
-        return out;
-      }
+      if (!inputs[i] && !ins[i].optional) return false;
     }
-    auto outputs = std::make_shared<std::vector<Packet>>(rt.contract->outputs().size());
-    Frame frame(*rt.contract, head.index, head.time_s, inputs, outputs->data(), rt.log);
+    return true;
+  }
+
+  /// Runs a stage on one frame; never throws. Its message carries the frame's source-out and
+  /// command-out times on (RunStats::command_latency): the two clock reads timing the stage
+  /// give them, no others are made.
+  Msg runStage(StageRuntime& rt, const Msg& head, const Msg* const* ups, bool* end_of_stream = nullptr) {
+    Msg out = head.following();
+    for (std::size_t u = 1; u < rt.upstreams.size(); ++u) out.command_out = std::max(out.command_out, ups[u]->command_out);
+    if (failed.load(std::memory_order_relaxed) || abortRequested()) return out;
+    const Packet* inputs[kMaxInputs];
+    std::optional<std::array<Msg::Outputs, kMaxInputs>> fed_back;  // held while the stage runs
+    if (rt.reads_back) fed_back.emplace();
+    if (!gatherInputs(rt, head.seq, ups, inputs, fed_back ? fed_back->data() : nullptr)) {
+      count(rt, [&] { ++rt.skipped; });
+      return out;
+    }
+    auto outputs = std::make_shared<Packet[]>(rt.contract->outputs().size());
+    Frame frame(*rt.contract, head.index, head.time_s, inputs, outputs.get(), rt.log);
     const auto t0 = Clock::now();
     try {
       rt.stage->process(frame);
@@ -289,13 +339,11 @@ struct Engine::Impl {
       fail(who(rt) + " failed on frame " + std::to_string(head.index) + ": unknown exception");
       return out;
     }
-    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
-    {
-      std::lock_guard lock(rt.stats_mutex);
-      ++rt.frames;
-      rt.busy_s += dt;
-      rt.latency_us.add(dt * 1e6);
-    }
+    const auto t1 = Clock::now();
+    const double dt = std::chrono::duration<double>(t1 - t0).count();
+    count(rt, [&] { ++rt.frames, rt.busy_s += dt, rt.latency_us.add(dt * 1e6); });
+    if (rt.index == 0) out.source_out = t1;
+    else if (rt.has_consumers) out.command_out = t1;  // the latest so far: its upstreams ended before it began
     if (!frame.taskFailure().empty()) failTask(rt, head.index, frame.taskFailure());
     if (end_of_stream) *end_of_stream = frame.isEndOfStream();
     else if (frame.isEndOfStream()) source_ended = true;  // a stage ended the run: no new frames
@@ -354,16 +402,18 @@ struct Engine::Impl {
       const auto& ins = rt->contract->inputs();
       if (ins.size() > kMaxInputs) throw std::logic_error(who(*rt) + " declares more than 32 inputs");
       rt->input_slots.assign(ins.size(), std::nullopt);
+      rt->serial = rt->index == 0 || !rt->contract->isStateless() || pipeline.run.max_in_flight == 1;
       for (const InputBinding& b : rt->spec->inputs) {
         std::size_t port = static_cast<std::size_t>(rt->contract->findInput(b.port) - ins.data());
         if (b.previous_frame) {  // no graph edge: read from the upstream's last frame when this one runs
           rt->input_slots[port] = StageRuntime::Slot{b.from_stage, b.from_output, true};
           stages[b.from_stage]->feeds_back = true;
+          rt->reads_back = true;
           continue;
         }
         auto it = std::find(rt->upstreams.begin(), rt->upstreams.end(), b.from_stage);
         std::size_t slot = static_cast<std::size_t>(it - rt->upstreams.begin());
-        if (it == rt->upstreams.end()) rt->upstreams.push_back(b.from_stage);
+        if (it == rt->upstreams.end()) rt->upstreams.push_back(b.from_stage), ++stages[b.from_stage]->consumers;
         rt->input_slots[port] = StageRuntime::Slot{slot, b.from_output, false};
         stages[b.from_stage]->has_consumers = true;
       }
@@ -424,6 +474,9 @@ struct Engine::Impl {
     const LatencySummary fl = frame_latency_us.summary();
     st.frame_latency_p50_us = fl.p50;
     st.frame_latency_p99_us = fl.p99;
+    st.command_latency = LatencyDistribution::of(command_latency_us);
+    const ResidentMemory rss = residentMemory();
+    st.peak_rss_mb = rss.peak_mb, st.rss_mb = rss.now_mb;
     for (auto& rt : stages) {
       StageStats ss;
       ss.name = rt->spec->name;
@@ -477,7 +530,7 @@ struct Engine::Impl {
           time_s = std::chrono::duration<double>(Clock::now() - start).count();
         }
         e.in_flight.fetch_add(1);
-        return Msg{next_seq++, index, time_s, {}, nullptr};
+        return Msg{next_seq++, index, time_s};
       }
     }
 
@@ -490,6 +543,14 @@ struct Engine::Impl {
       return !e.stopRequested();
     }
   };
+
+  /// A frame has left every sink: its latencies. Source-out → command-out only when the source
+  /// gave outputs and a stage after it, not a sink, ran on them.
+  void frameDone(const Msg& m, Clock::time_point command_out) {
+    frame_latency_us.add(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count());
+    if (m.source_out != Clock::time_point{} && command_out > m.source_out)
+      command_latency_us.add(std::chrono::duration<double, std::micro>(command_out - m.source_out).count());
+  }
 
   /// The source stage on a tick admitted by the limiter.
   Msg runSource(const Msg& tick) {
@@ -519,8 +580,14 @@ struct Engine::Impl {
   void buildStageNodes(flow::graph& g, flow::sender<Msg>& source_node, flow::receiver<Msg>& done) {
     for (std::size_t i = 1; i < stages.size(); ++i) {
       StageRuntime& rt = *stages[i];
-      const bool serial = !rt.contract->isStateless();
-      rt.node = makeNode(rt.upstreams.size(), g, serial, [this, &rt, serial](const Msg* const* ups) {
+      const bool serial = rt.serial;
+      bool inline_body = true;
+      for (std::size_t up : rt.upstreams) inline_body = inline_body && stages[up]->consumers == 1;
+      // With one frame in flight a stage's calls are already one at a time and in frame order:
+      // a serial node's lock and a sequencer would add nothing.
+      const bool one_at_a_time = !rt.contract->isStateless() && pipeline.run.max_in_flight > 1;
+      const NodeKind kind{one_at_a_time, one_at_a_time, inline_body};
+      rt.node = makeNode(rt.upstreams.size(), g, kind, [this, &rt, serial](const Msg* const* ups) {
         if (serial) order.enter(rt.index);
         Msg m = remember(rt, runStage(rt, *ups[0], ups));
         if (serial) order.leave(rt.index);
@@ -583,8 +650,13 @@ struct Engine::Impl {
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
     std::size_t terminals = 0;
     for (auto& rt : stages) terminals += rt->has_consumers ? 0 : 1;
-    std::unordered_map<std::uint64_t, std::size_t> arrivals;
-    flow::function_node<Msg, flow::continue_msg> done(g, flow::serial, [&](const Msg& m) {
+    struct Arrivals {
+      std::size_t count = 0;
+      Clock::time_point command_out{};
+    };
+    std::unordered_map<std::uint64_t, Arrivals> arrivals;
+    // Lightweight: a few counters, run by the thread of the frame's last stage (no task of its own).
+    flow::function_node<Msg, flow::continue_msg, flow::queueing_lightweight> done(g, flow::serial, [&](const Msg& m) {
       m.take();
       order.enter(doneNode());
       struct Leave {
@@ -592,9 +664,15 @@ struct Engine::Impl {
         std::size_t node;
         ~Leave() { order.leave(node), order.frameDone(); }
       } leave{order, doneNode()};
-      if (terminals > 1 && ++arrivals[m.seq] < terminals) return flow::continue_msg();
-      if (terminals > 1) arrivals.erase(m.seq);
-      frame_latency_us.add(std::chrono::duration<double, std::micro>(Clock::now() - m.started).count());
+      Clock::time_point command_out = m.command_out;
+      if (terminals > 1) {
+        Arrivals& a = arrivals[m.seq];
+        a.command_out = std::max(a.command_out, m.command_out);
+        if (++a.count < terminals) return flow::continue_msg();
+        command_out = a.command_out;
+        arrivals.erase(m.seq);
+      }
+      frameDone(m, command_out);
       in_flight.fetch_sub(1);
       if (!realtime) limiter.decrementer().try_put(1);
       return flow::continue_msg();

@@ -64,6 +64,30 @@ LatencySummary LatencyHistogram::summary() const {
   return {sum_ / static_cast<double>(n_), quantile(0.50), quantile(0.99), max_};
 }
 
+std::vector<LatencyBin> LatencyHistogram::bins(int per_decade) const {
+  // Edges rounded to 3 significant digits for the reader; a bin's hi_us is the next one's lo_us.
+  const auto edge = [per_decade](long k) {
+    const double e = std::pow(10.0, static_cast<double>(k) / per_decade);
+    const double scale = std::pow(10.0, 2 - std::floor(std::log10(e)));
+    return std::round(e * scale) / scale;
+  };
+  std::vector<LatencyBin> out;
+  for (std::size_t b = 0; b < counts_.size(); ++b) {
+    if (counts_[b] == 0) continue;
+    const double centre = b == 0 ? kLowest_us : kLowest_us * std::pow(kRatio, static_cast<double>(b) - 0.5);
+    const auto k = static_cast<long>(std::floor(std::log10(centre) * per_decade));
+    if (out.empty() || edge(k) != out.back().lo_us) out.push_back({edge(k), edge(k + 1), 0});
+    out.back().count += counts_[b];
+  }
+  return out;
+}
+
+LatencyDistribution LatencyDistribution::of(const LatencyHistogram& h) {
+  const LatencySummary s = h.summary();
+  if (h.count() == 0) return {};
+  return {h.count(), s.p50, s.p99, s.max, h.bins(10)};
+}
+
 
 std::string RunStats::table() const {
   std::ostringstream o;
@@ -84,6 +108,10 @@ std::string RunStats::table() const {
                 static_cast<unsigned long long>(frames), wall_s, frames_per_s,
                 static_cast<unsigned long long>(dropped_frames), frame_latency_p50_us, frame_latency_p99_us);
   o << line;
+  std::snprintf(line, sizeof line, "source out to command out p50 %.1f us, p99 %.1f us, max %.1f us (%llu frames); RSS %.1f MB, peak %.1f MB\n",
+                command_latency.p50_us, command_latency.p99_us, command_latency.max_us,
+                static_cast<unsigned long long>(command_latency.count), rss_mb, peak_rss_mb);
+  o << line;
   for (auto& s : stages)
     for (auto& [k, v] : s.summary) o << s.name << "." << k << " = " << text::formatNumber(v) << "\n";
   return o.str();
@@ -95,6 +123,13 @@ using Json = nlohmann::ordered_json;  // ordered: the keys in the order written,
 
 /// JSON has no NaN or infinity: a figure that does not exist (no frames) is null.
 Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+Json distributionJson(const LatencyDistribution& d) {
+  Json bins = Json::array();
+  for (const LatencyBin& b : d.bins) bins.push_back({{"lo_us", b.lo_us}, {"hi_us", b.hi_us}, {"count", b.count}});
+  return {{"frames", d.count}, {"p50_us", number(d.p50_us)}, {"p99_us", number(d.p99_us)},
+          {"max_us", number(d.max_us)}, {"bins", std::move(bins)}};
+}
 
 Json statsJson(const RunStats& r) {
   Json stages = Json::array();
@@ -112,6 +147,9 @@ Json statsJson(const RunStats& r) {
           {"frames_per_s", number(r.frames_per_s)},
           {"frame_latency_p50_us", number(r.frame_latency_p50_us)},
           {"frame_latency_p99_us", number(r.frame_latency_p99_us)},
+          {"command_latency", distributionJson(r.command_latency)},
+          {"peak_rss_mb", number(r.peak_rss_mb)},
+          {"rss_mb", number(r.rss_mb)},
           {"stages", std::move(stages)}};
 }
 
