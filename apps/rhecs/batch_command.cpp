@@ -12,6 +12,7 @@
 #include "batch/batch.hpp"
 #include "batch/plots.hpp"
 #include "rhecs/engine/interrupt.hpp"
+#include "rhecs/engine/memory.hpp"
 
 namespace rhecs::app {
 
@@ -145,6 +146,10 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   const auto tasks = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status == "task failed"; });
   std::cout << results.size() << " runs, " << failed << " failed (" << tasks << " of them their task); " << spec->output
             << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
+  // The runs are threads of this process: its peak is the batch's, the runs at once together.
+  char rss[96];
+  std::snprintf(rss, sizeof rss, "peak RSS %.1f MB (the batch's process: its runs together)", residentMemory().peak_mb);
+  std::cout << rss << std::endl;
   if (!guard.interrupted()) return kOk;
   std::cerr << "rhecs: interrupted by " << InterruptGuard::signalName(guard.signal()) << ": " << results.size()
             << " runs in results.csv, the others run with --resume\n";

@@ -1,16 +1,18 @@
 // bench_engine: what the engine costs per hop, and what parallel frames buy.
 //
-//   build/tests/bench_engine
+//   build/bin/bench_engine
 //
 // Chain8Overhead: a source and 8 trivial stages, run by the engine (max_in_flight 1) and as the
 // same stage objects called in a plain loop; per_hop_us = (engine - loop) / 8 per frame.
 // SpinChainThroughput: 4 stateless stages of 50 us busy work; frames/s at max_in_flight 1 and 4,
 // and their ratio (2 cores: the ideal is 2).
+// Each benchmark also reports the process's resident memory after it: rss_mb, peak_rss_mb.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 
 #include "rhecs/engine/engine.hpp"
+#include "rhecs/engine/memory.hpp"
 #include "rhecs/engine/registry.hpp"
 
 namespace {
@@ -31,6 +33,13 @@ rhecs::Pipeline chain(const std::string& stage_type, int n, const std::string& p
   auto l = rhecs::loadPipelineText(yaml, "bench.yaml", registry());
   if (!l.ok()) throw std::runtime_error(l.errors.front().str());
   return *l.pipeline;
+}
+
+/// The process's resident memory as counters (MB): now, and its peak so far.
+void reportMemory(benchmark::State& state) {
+  const rhecs::ResidentMemory m = rhecs::residentMemory();
+  state.counters["rss_mb"] = m.now_mb;
+  state.counters["peak_rss_mb"] = m.peak_mb;
 }
 
 double secondsOf(const std::function<void()>& f) {
@@ -74,6 +83,7 @@ void Chain8Overhead(benchmark::State& state) {
   state.counters["per_hop_us"] = (engine_s - loop_s) / n * 1e6 / 8;
   state.counters["ratio"] = engine_s / loop_s;
   state.SetLabel(state.range(0) ? "stateful stages" : "stateless stages");
+  reportMemory(state);
 }
 BENCHMARK(Chain8Overhead)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(5);
 
@@ -91,6 +101,7 @@ void SpinChainThroughput(benchmark::State& state) {
   state.counters["fps_in_flight_1"] = n / one_s;
   state.counters["fps_in_flight_N"] = n / many_s;
   state.counters["speedup"] = one_s / many_s;
+  reportMemory(state);
 }
 BENCHMARK(SpinChainThroughput)->Arg(4)->Unit(benchmark::kMillisecond)->Iterations(3);
 

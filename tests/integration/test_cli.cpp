@@ -74,6 +74,12 @@ TEST(Cli, DefaultPipelineRunsAndMatchesTheFilterTheory) {
   const auto json = nlohmann::json::parse(slurp(stats));
   EXPECT_EQ(json["status"], "completed");
   EXPECT_FALSE(json.contains("error"));
+  // Every frame has a command latency (the filter is not a sink), and the process its memory.
+  EXPECT_EQ(json["command_latency"]["frames"], 600);
+  EXPECT_GT(json["command_latency"]["p99_us"].get<double>(), 0.0);
+  EXPECT_FALSE(json["command_latency"]["bins"].empty());
+  EXPECT_GT(json["peak_rss_mb"].get<double>(), 1.0);
+  EXPECT_GT(json["rss_mb"].get<double>(), 1.0);
   double rms = NAN;
   for (const auto& stage : json["stages"])
     if (stage["name"] == "check") rms = stage["summary"]["rms_error"].get<double>();
@@ -215,6 +221,12 @@ TEST(Cli, BatchRunsTheCombinationsTabulatesAndPlots) {
   Result r = runTool({"batch", (dir / "b.yaml").string(), "--jobs", "2"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("4 runs, 0 failed"), std::string::npos) << r.out;
+  // The batch's peak resident memory: a plausible figure (a process with the plugins is over 10 MB).
+  const auto rss_at = r.out.find("peak RSS ");
+  ASSERT_NE(rss_at, std::string::npos) << r.out;
+  const double rss_mb = std::stod(r.out.substr(rss_at + 9));
+  EXPECT_GT(rss_mb, 10.0) << r.out;
+  EXPECT_LT(rss_mb, 4096.0) << r.out;
   EXPECT_TRUE(fs::exists(dir / "out" / "results.csv"));
   EXPECT_TRUE(fs::exists(dir / "out" / "summary.csv"));
   EXPECT_GT(fs::file_size(dir / "out" / "check.rms_error.box.png"), 1000u);

@@ -490,6 +490,10 @@ TEST(Engine, SourceAndSinksOnlyHaveNoCommandLatency) {
 // A long run's memory does not grow: the resident set at frame 100 000 against frame 10 000 (by
 // then every pool and thread is made). A leak of 12 bytes a frame would be 1 MB.
 TEST(Engine, ResidentMemoryDoesNotGrowOverAHundredThousandFrames) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // ASan holds freed memory in quarantine, TSan keeps shadow and history: the RSS grows there.
+  GTEST_SKIP() << "resident memory is the sanitizer's under a sanitizer";
+#endif
   std::string yaml = "stages:\n  rss: { type: test.rss, params: { early: 10000, late: 99999 } }\n";
   for (int i = 1; i <= 4; ++i) {  // the last one's output goes nowhere: it is the sink
     // Appended piece by piece: GCC 12 warns, wrongly (-Wrestrict), on "literal" + std::string here.
