@@ -552,7 +552,7 @@ struct Engine::Impl {
       command_latency_us.add(std::chrono::duration<double, std::micro>(command_out - m.source_out).count());
   }
 
-  /// The source stage on a tick admitted by the limiter.
+  /// The source stage on a tick the clock admitted.
   Msg runSource(const Msg& tick) {
     order.enter(0);
     Msg m = runSourceOn(tick);
@@ -625,27 +625,26 @@ struct Engine::Impl {
         for (auto& rt : stages) rt->node.reset();
       }
     } nodes_before_graph{stages};
-    // The simulated clock: the input node only issues ticks (frame number, time). oneTBB's
-    // input_node fetches one item ahead of what its successor accepts, so the source stage itself
-    // runs after the limiter: a camera grabs a frame only when the graph has room, never ahead.
     const bool realtime = pipeline.run.clock == ClockKind::Realtime;
     Ticker ticker{*this, pipeline.run};
     order.init(stages.size() + 2);
-    flow::input_node<Msg> ticks(g, [&](tbb::flow_control& fc) -> Msg {
-      FrameOrder::inRun();
-      order.enter(clockNode());
-      std::optional<Msg> m = realtime ? std::nullopt : ticker.next();
-      order.leave(clockNode());
-      if (!m) fc.stop();
-      return m.value_or(Msg{});
-    });
-    flow::limiter_node<Msg, long long> limiter(g, static_cast<std::size_t>(pipeline.run.max_in_flight));
-    flow::make_edge(ticks, limiter);
+    // Not lightweight: the frame's task. The source runs in it, never inside the previous frame's.
     flow::function_node<Msg, Msg> source_node(g, flow::serial, [this](const Msg& tick) {
       tick.take();  // before `this` is read: see frame_order.hpp
       return runSource(tick);
     });
-    flow::make_edge(limiter, source_node);
+    // The simulated and source clocks: max_in_flight frames are admitted at the start, then one
+    // each time one leaves the graph, so the source stage runs only when the graph has room (a
+    // camera grabs a frame then, never ahead). The lock: this thread's first admissions and the
+    // frames leaving share the clock, and the frames must reach the source in their order.
+    std::mutex clock_mutex;
+    auto admit = [&] {
+      std::lock_guard lock(clock_mutex);
+      order.enter(clockNode());
+      std::optional<Msg> m = ticker.next();
+      order.leave(clockNode());
+      if (m) source_node.try_put(*m);  // a task spawned, not the source run here
+    };
 
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
     std::size_t terminals = 0;
@@ -674,16 +673,16 @@ struct Engine::Impl {
       }
       frameDone(m, command_out);
       in_flight.fetch_sub(1);
-      if (!realtime) limiter.decrementer().try_put(1);
+      if (!realtime) admit();
       return flow::continue_msg();
     });
     buildStageNodes(g, source_node, done);
-    order.beforeRun();
-    ticks.activate();
-    // The realtime clock paces on a thread of its own: sleeping inside the input node would hold
+    if (!realtime)
+      for (int i = 0; i < pipeline.run.max_in_flight; ++i) admit();
+    // The realtime clock paces on a thread of its own: sleeping inside a graph node would hold
     // one of oneTBB's workers for the whole run (with one hardware thread, the only one, and the
     // frame it waits for would never run). The ticker admits a frame only while the graph has
-    // room (in_flight), so no limiter is needed.
+    // room (in_flight).
     std::optional<std::thread> pacer;
     if (realtime) {
       g.reserve_wait();  // wait_for_all waits for the pacer too

@@ -27,7 +27,8 @@ class Handover {
   void take() const { happensAfter(this); }
 };
 
-/// The order of a serial node's calls, and of the run's start and end.
+/// The order of a serial node's calls, and of the run's end. (Its start needs nothing here: the
+/// caller's thread hands the first frames to the source node itself, as messages.)
 class FrameOrder {
  public:
   /// Nodes 0..nodes-1: the stages, then the clock and the frame-done node.
@@ -35,11 +36,6 @@ class FrameOrder {
   /// A serial node's calls, one after another: `enter` first and `leave` last in each.
   void enter(std::size_t node) const { happensAfter(&tokens_[node]); }
   void leave(std::size_t node) const { happensBefore(&tokens_[node]); }
-  /// The caller's thread before the graph starts, and the clock node's first step. The token is
-  /// one for the process, not this object's: reading this object's address from the node's
-  /// closure would itself come before the order is taken.
-  static void beforeRun() { happensBefore(&start()); }
-  static void inRun() { happensAfter(&start()); }
   /// A frame has left the graph; the caller's thread after the graph ended.
   void frameDone() const { happensBefore(&end_); }
   void afterRun() const {
@@ -50,10 +46,6 @@ class FrameOrder {
  private:
   std::vector<std::uint64_t> tokens_;
   std::uint64_t end_ = 0;
-  static const char& start() {
-    static const char token = 0;
-    return token;
-  }
 };
 
 }  // namespace rhecs

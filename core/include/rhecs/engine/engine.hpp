@@ -1,11 +1,11 @@
 #pragma once
 // Engine: runs a validated Pipeline on a oneTBB flow graph.
 //
-//   ticks ─► limiter(max_in_flight) ─► source stage ─► stages … ─► frame_done ─┐
-//      ▲          ▲ decrement                                    │
-//      └──────────┴──────────────────────────────────────────────┘
+//   clock (max_in_flight frames admitted) ─► source stage ─► stages … ─► frame_done ─┐
+//      ▲                                                                            │
+//      └──────────────── a frame has left: the next one is admitted ──────────────┘
 // Every stage passes every frame on (empty when it was skipped), so joins on the frame
-// sequence number always complete and the limiter is always decremented exactly once per frame.
+// sequence number always complete and every frame leaves exactly once.
 #include <atomic>
 #include <memory>
 #include <string>
