@@ -544,6 +544,23 @@ struct Engine::Impl {
     }
   };
 
+  /// A frame's messages from its sinks, as they reach frame_done.
+  struct Arrivals {
+    std::size_t count = 0;
+    Clock::time_point command_out{};  // the latest of theirs
+  };
+  /// The frame's command-out time when `m` is its last sink's message; none before.
+  static std::optional<Clock::time_point> lastArrival(const Msg& m, std::size_t sinks,
+                                                      std::unordered_map<std::uint64_t, Arrivals>& arrivals) {
+    if (sinks == 1) return m.command_out;
+    Arrivals& a = arrivals[m.seq];
+    a.command_out = std::max(a.command_out, m.command_out);
+    if (++a.count < sinks) return std::nullopt;
+    const Clock::time_point last = a.command_out;
+    arrivals.erase(m.seq);
+    return last;
+  }
+
   /// A frame has left every sink: its latencies. Source-out → command-out only when the source
   /// gave outputs and a stage after it, not a sink, ran on them.
   void frameDone(const Msg& m, Clock::time_point command_out) {
@@ -614,6 +631,32 @@ struct Engine::Impl {
     arena.execute([this] { runGraphInArena(); });
   }
 
+  /// Waits for the graph to finish; on the realtime clock, paces it from a thread of its own.
+  void waitForTheRun(flow::graph& g, Ticker& ticker, flow::receiver<Msg>& source_node) {
+    // The realtime clock paces on a thread of its own: sleeping inside a graph node would hold
+    // one of oneTBB's workers for the whole run (with one hardware thread, the only one, and the
+    // frame it waits for would never run). The ticker admits a frame only while the graph has
+    // room (in_flight).
+    std::optional<std::thread> pacer;
+    if (pipeline.run.clock == ClockKind::Realtime) {
+      g.reserve_wait();  // wait_for_all waits for the pacer too
+      pacer.emplace([&] {
+        while (std::optional<Msg> m = ticker.next()) source_node.try_put(*m);
+        g.release_wait();
+      });
+    }
+    g.wait_for_all();
+    if (pacer) pacer->join();
+#if defined(__SANITIZE_THREAD__)
+    // Each graph task ends with an atomic decrement of the graph's wait count, in oneTBB's headers
+    // (so TSan sees it), after all it did; wait_for_all's own read of it is in libtbb.so. Two
+    // more atomic updates of that count here take that order in: the tasks' last steps (a
+    // node's broadcast after its body) happen before the graph is destroyed.
+    g.reserve_wait();
+    g.release_wait();
+#endif
+  }
+
   void runGraphInArena() {
     run_start = Clock::now();
     flow::graph g;
@@ -649,10 +692,6 @@ struct Engine::Impl {
     // frame_done: the frame has left every terminal stage → it is no longer in flight.
     std::size_t terminals = 0;
     for (auto& rt : stages) terminals += rt->has_consumers ? 0 : 1;
-    struct Arrivals {
-      std::size_t count = 0;
-      Clock::time_point command_out{};
-    };
     std::unordered_map<std::uint64_t, Arrivals> arrivals;
     // Lightweight: a few counters, run by the thread of the frame's last stage (no task of its own).
     flow::function_node<Msg, flow::continue_msg, flow::queueing_lightweight> done(g, flow::serial, [&](const Msg& m) {
@@ -663,15 +702,9 @@ struct Engine::Impl {
         std::size_t node;
         ~Leave() { order.leave(node), order.frameDone(); }
       } leave{order, doneNode()};
-      Clock::time_point command_out = m.command_out;
-      if (terminals > 1) {
-        Arrivals& a = arrivals[m.seq];
-        a.command_out = std::max(a.command_out, m.command_out);
-        if (++a.count < terminals) return flow::continue_msg();
-        command_out = a.command_out;
-        arrivals.erase(m.seq);
-      }
-      frameDone(m, command_out);
+      const std::optional<Clock::time_point> command_out = lastArrival(m, terminals, arrivals);
+      if (!command_out) return flow::continue_msg();
+      frameDone(m, *command_out);
       in_flight.fetch_sub(1);
       if (!realtime) admit();
       return flow::continue_msg();
@@ -679,28 +712,7 @@ struct Engine::Impl {
     buildStageNodes(g, source_node, done);
     if (!realtime)
       for (int i = 0; i < pipeline.run.max_in_flight; ++i) admit();
-    // The realtime clock paces on a thread of its own: sleeping inside a graph node would hold
-    // one of oneTBB's workers for the whole run (with one hardware thread, the only one, and the
-    // frame it waits for would never run). The ticker admits a frame only while the graph has
-    // room (in_flight).
-    std::optional<std::thread> pacer;
-    if (realtime) {
-      g.reserve_wait();  // wait_for_all waits for the pacer too
-      pacer.emplace([&] {
-        while (std::optional<Msg> m = ticker.next()) source_node.try_put(*m);
-        g.release_wait();
-      });
-    }
-    g.wait_for_all();
-    if (pacer) pacer->join();
-#if defined(__SANITIZE_THREAD__)
-    // Each graph task ends with an atomic decrement of the graph's wait count, in oneTBB's headers
-    // (so TSan sees it), after all it did; wait_for_all's own read of it is in libtbb.so. Two
-    // more atomic updates of that count here take that order in: the tasks' last steps (a
-    // node's broadcast after its body) happen before the graph is destroyed.
-    g.reserve_wait();
-    g.release_wait();
-#endif
+    waitForTheRun(g, ticker, source_node);
     order.afterRun();
     graph = nullptr;
   }
