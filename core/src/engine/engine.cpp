@@ -671,17 +671,22 @@ struct Engine::Impl {
     const bool realtime = pipeline.run.clock == ClockKind::Realtime;
     Ticker ticker{*this, pipeline.run};
     order.init(stages.size() + 2);
+    // The simulated and source clocks: the first frame is admitted before the graph runs, the
+    // source admits the next ones up to max_in_flight, then a frame is admitted each time one
+    // leaves, so the source stage runs only when the graph has room (a camera grabs a frame then,
+    // never ahead). Only graph tasks admit once it runs (for ThreadSanitizer: oneTBB's task memory
+    // passes between its threads unseen). The lock: the source and frame_done share the clock,
+    // and the frames must reach the source in their order.
+    std::function<void()> admit;
     // Not lightweight: the frame's task. The source runs in it, never inside the previous frame's.
-    flow::function_node<Msg, Msg> source_node(g, flow::serial, [this](const Msg& tick) {
+    flow::function_node<Msg, Msg> source_node(g, flow::serial, [&](const Msg& tick) {
       tick.take();  // before `this` is read: see frame_order.hpp
-      return runSource(tick);
+      Msg m = runSource(tick);
+      if (!realtime && tick.seq + 1 < static_cast<std::uint64_t>(pipeline.run.max_in_flight)) admit();
+      return m;
     });
-    // The simulated and source clocks: max_in_flight frames are admitted at the start, then one
-    // each time one leaves the graph, so the source stage runs only when the graph has room (a
-    // camera grabs a frame then, never ahead). The lock: this thread's first admissions and the
-    // frames leaving share the clock, and the frames must reach the source in their order.
     std::mutex clock_mutex;
-    auto admit = [&] {
+    admit = [&] {
       std::lock_guard lock(clock_mutex);
       order.enter(clockNode());
       std::optional<Msg> m = ticker.next();
@@ -710,8 +715,7 @@ struct Engine::Impl {
       return flow::continue_msg();
     });
     buildStageNodes(g, source_node, done);
-    if (!realtime)
-      for (int i = 0; i < pipeline.run.max_in_flight; ++i) admit();
+    if (!realtime) admit();
     waitForTheRun(g, ticker, source_node);
     order.afterRun();
     graph = nullptr;
