@@ -82,7 +82,12 @@ std::vector<BlobTracker::Candidate> components(const cv::Mat& grey, const cv::Re
   for (std::size_t i = 0; i < found.size(); ++i) {
     BlobTracker::Candidate& c = out[i];
     c.pixels = found[i];
-    c.box = found[i].box, c.area_px = found[i].area_px, c.centroid_px = found[i].centroid_px, c.pixel = found[i].seed;
+    c.box = found[i].box, c.area_px = found[i].area_px, c.pixel = found[i].seed;
+    // The centroid rounded as OpenCV's labelling gave it: the window's own sums over the area.
+    const std::int64_t n = c.area_px;
+    c.centroid_px = {static_cast<double>(found[i].sum_x - n * roi.x) / static_cast<double>(n) + roi.x,
+                     static_cast<double>(found[i].sum_y - n * roi.y) / static_cast<double>(n) + roi.y};
+    c.pixels.centroid_px = c.centroid_px;  // what the centre's measurement starts from
     c.cut = (c.box.x == roi.x && roi.x > 0) || (c.box.y == roi.y && roi.y > 0) ||
             (c.box.br().x == roi.br().x && roi.br().x < frame.width) || (c.box.br().y == roi.br().y && roi.br().y < frame.height);
   }
@@ -340,8 +345,9 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
   std::vector<Candidate> first = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, 0, under);
   if (!first.empty() && first[0].area_px >= std::min(3, rules_.shape.min_area_px) && consider(first[0], blob).empty())
     return {true, *blob, {}, false};
-  // Else every component a grid as fine as the smallest blob meets, the nearest first.
-  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, gridStepFor(rules_.shape.min_area_px), under);
+  // Else every component in the window (every pixel a seed: a thin one that a grid would miss
+  // may pass the shape test too), the nearest first.
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, 1, under);
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
@@ -48,14 +49,11 @@ void ComponentFill::prepare(cv::Size image_size) {
   }
 }
 
-bool ComponentFill::filledBefore(std::size_t at) const {
-  return std::find(filled_.begin(), filled_.end(), stamp_[at]) != filled_.end();
-}
+bool ComponentFill::filledBefore(std::size_t at) const { return stamp_[at] >= first_ && stamp_[at] <= generation_; }
 
 FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv::Size image_size, int lo, int hi, int x, int y) {
   prepare(image_size);
-  if (++generation_ == 0) std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 1;  // wrapped round
-  filled_.push_back(generation_);
+  ++generation_;  // begin() left room for a fill per pixel: it cannot wrap round within a search
   std::fill(histogram_.begin() + lo, histogram_.begin() + hi + 1, 0);
   const int left = roi.x, right = roi.x + roi.width - 1;
   auto row = [&](int image_y) { return seg.ptr<std::uint8_t>(image_y - roi.y); };  // indexed by image x − roi.x
@@ -104,6 +102,7 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
       c.median_level = v;
       break;
     }
+  c.sum_x = sx, c.sum_y = sy;
   c.seed = {x, y};
   c.stamp = generation_;
   return c;
@@ -111,7 +110,11 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
 
 void ComponentFill::begin(cv::Size image_size) {
   prepare(image_size);
-  filled_.clear();
+  // A search fills at most one component per pixel. Where that many more stamps would wrap the
+  // counter round, the stamps start again from 0 (once in 2³² fills).
+  if (generation_ > std::numeric_limits<std::uint32_t>::max() - stamp_.size() - 1)
+    std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 0;
+  first_ = generation_ + 1;
 }
 
 bool ComponentFill::isSeed(const cv::Mat& seg, const cv::Rect& roi, int lo, int hi, int x, int y) const {

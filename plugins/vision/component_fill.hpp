@@ -25,6 +25,7 @@ struct FilledComponent {
   Eigen::Vector2d centroid_px{0, 0};
   double mu20 = 0, mu02 = 0, mu11 = 0;  ///< central second moments (as cv::Moments' mu of its mask)
   double median_level = 0;              ///< of the segmented pixels' levels
+  std::int64_t sum_x = 0, sum_y = 0;    ///< of its pixels' image coordinates, exactly
   cv::Point seed;                       ///< the pixel it was filled from
   std::uint32_t stamp = 0;              ///< its mark in the stamp image
 };
@@ -55,7 +56,7 @@ class ComponentFill {
   int width_ = 0, height_ = 0;
   std::vector<std::uint32_t> stamp_;
   std::uint32_t generation_ = 0;
-  std::vector<std::uint32_t> filled_;  // the stamps given out since all() began
+  std::uint32_t first_ = 1;  // the first stamp given out since begin(): the search's are first_ … generation_
   std::vector<std::pair<int, int>> stack_;
   std::array<int, 256> histogram_{};
 };
