@@ -260,7 +260,7 @@ TrackResult BlobTracker::track(const cv::Mat& grey) {
     const Eigen::Vector2d velocity = previous_ ? Eigen::Vector2d(*last_ - *previous_) : Eigen::Vector2d::Zero();
     const Eigen::Vector2d at = *last_ + velocity * (lost_frames_ + 1);
     const double half = lost_frames_ <= rules_.search_frames ? reach + 2.0 * lost_frames_ : grey.cols + grey.rows;
-    r = search(grey, around(at, half, grey), at, true);
+    r = search(grey, around(at, half, grey), at, true, lost_frames_ > rules_.search_frames);
     if (r.found) r.reacquired = true, previous_.reset();  // its velocity is unknown after the gap
   }
   if (!r.found) ++lost_frames_;
@@ -314,7 +314,7 @@ std::string BlobTracker::failure(const Candidate& c, bool check_area, bool descr
   return {};
 }
 
-TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area) {
+TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area, bool whole_image) {
   if (!rules_.bounds_px.empty()) roi &= rules_.bounds_px;
   if (roi.empty()) return {false, {}, "the search window lies outside region_px", false};
   int lo = low_, hi = high_;
@@ -346,8 +346,10 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
   if (!first.empty() && first[0].area_px >= std::min(3, rules_.shape.min_area_px) && consider(first[0], blob).empty())
     return {true, *blob, {}, false};
   // Else every component in the window (every pixel a seed: a thin one that a grid would miss
-  // may pass the shape test too), the nearest first.
-  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, 1, under);
+  // may pass the shape test too), the nearest first; in the whole image, those the first
+  // detection's grid meets (a pixel a seed would cost milliseconds a frame while it stays lost).
+  const int step = whole_image ? gridStepFor(rules_.shape.min_area_px) : 1;
+  std::vector<Candidate> comps = components(grey, roi, lo, hi, smooth_px_, rules_.open_radius_px, step, under);
   std::vector<std::size_t> order(comps.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   auto distance = [&](std::size_t i) { return (comps[i].centroid_px - at).squaredNorm(); };

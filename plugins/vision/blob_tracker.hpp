@@ -95,7 +95,9 @@ class BlobTracker {
  private:
   TrackResult begin(const cv::Mat& grey, const Eigen::Vector2d& at, double radius_px);
   std::optional<Candidate> splitAt(const cv::Mat& grey, const cv::Rect& roi, const cv::Point& at, std::string& why);
-  TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area);
+  /// `whole_image`: the search after search_frames lost, whose other components are seeded on
+  /// the grid of min_area_px as the first detection's are (else every pixel of the window).
+  TrackResult search(const cv::Mat& grey, cv::Rect roi, const Eigen::Vector2d& at, bool check_area, bool whole_image = false);
   /// Why `c` is not the blob, or "" if it is; `described`: its fill and levels are known (else
   /// only its extent and area are tested).
   std::string failure(const Candidate& c, bool check_area, bool described = true) const;
