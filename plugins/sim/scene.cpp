@@ -1,6 +1,7 @@
 #include "scene.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <deque>
@@ -478,25 +479,74 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
   Rect u{k.width_px, k.height_px, -1, -1};
   for (const Rect& r : prims.rect)
     if (!r.empty()) u = {std::min(u.x0, r.x0), std::min(u.y0, r.y0), std::max(u.x1, r.x1), std::max(u.y1, r.y1)};
+  pixels_from_cache_ = 0;
   if (!u.empty()) {
     prepareRays(k, std::max(1, opt.antialias));
+    // The box's cast is made of the camera and the background (their key), its own state and
+    // the sub-rays' count; the layout is the renderer's own.
+    const BoxCache* cache =
+        boxCache(cam, prims, opt, background_key_ + bytesOf(prims.box_lo, prims.box_hi, prims.marker_centre, prims.standoff, rays_n_));
     ids_.assign(static_cast<std::size_t>(u.x1 - u.x0 + 1) * (u.y1 - u.y0 + 1), -1);
     shades_.resize(ids_.size());  // read only where an id is set
-    // Rows in parallel (the other view is usually on the other core; this one's rows fill the
-    // gap when it finishes first). Shading reads the ids of the rows around, so it waits for
-    // all the centre rays.
-    const View v{cam, prims, u, opt, out};
-    const tbb::blocked_range<int> rows(u.y0, u.y1 + 1, 8);
-    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
-      RowScratch scratch;
-      castCentreRows(v, r.begin(), r.end(), scratch);
-    });
-    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
-      RowScratch scratch;
-      shadeRows(v, r.begin(), r.end(), scratch);
-    });
+    pixels_from_cache_ = drawMovingParts(View{cam, prims, u, opt, out, ids_.data(), shades_.data(), cache});
   }
   addNoise(out, opt.noise_sigma, frame);
+}
+
+std::size_t CameraRenderer::drawMovingParts(const View& v) const {
+  // Rows in parallel (the other view is usually on the other core; this one's rows fill the
+  // gap when it finishes first). Shading reads the ids of the rows around, so it waits for
+  // all the centre rays.
+  const tbb::blocked_range<int> rows(v.u.y0, v.u.y1 + 1, 8);
+  tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+    RowScratch scratch;
+    castCentreRows(v, r.begin(), r.end(), scratch);
+  });
+  std::atomic<std::size_t> cached{0};
+  tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+    RowScratch scratch;
+    cached += shadeRows(v, r.begin(), r.end(), scratch);
+  });
+  return cached;
+}
+
+const CameraRenderer::BoxCache* CameraRenderer::boxCache(const CameraModel& cam, const Primitives& prims,
+                                                         const RenderOptions& opt, const std::string& key) {
+  const Rect& b = prims.rect[3];
+  if (b.empty()) return nullptr;
+  if (box_cache_.key == key) return &box_cache_;
+  const bool repeated = key == box_last_key_;
+  box_last_key_ = key;
+  if (!repeated) return nullptr;  // a box that moves would be drawn twice a frame
+  // The box alone, over its own rect, through the same passes as a frame.
+  Primitives alone = prims;
+  for (int i = 0; i < 3; ++i) alone.rect[i] = Rect{};
+  Image image = *background_;
+  const int bw = b.x1 - b.x0 + 1, ch = image.channels;
+  BoxCache& c = box_cache_;
+  c.ids.assign(static_cast<std::size_t>(bw) * (b.y1 - b.y0 + 1), -1);
+  std::vector<const Shade*> shades(c.ids.size());
+  drawMovingParts(View{cam, alone, b, opt, image, c.ids.data(), shades.data()});
+  c.values.resize(c.ids.size() * ch);
+  for (int y = b.y0; y <= b.y1; ++y)
+    std::copy_n(image.row(y) + b.x0 * ch, bw * ch, c.values.data() + static_cast<std::size_t>(y - b.y0) * bw * ch);
+  // A pixel on the rect's border has neighbours outside it, which a frame may see and the box
+  // alone did not; the image's edge has none in either.
+  const int w = image.width, h = image.height;
+  c.usable = {b.x0 == 0 ? 0 : b.x0 + 1, b.y0 == 0 ? 0 : b.y0 + 1, b.x1 == w - 1 ? b.x1 : b.x1 - 1, b.y1 == h - 1 ? b.y1 : b.y1 - 1};
+  c.box = b;
+  c.key = key;
+  return &c;
+}
+
+bool CameraRenderer::View::cached(int x, int y) const {
+  if (!cache || !cache->usable.contains(x, y)) return false;
+  // Not within a pixel of the finger's rects: neither the pixel nor a neighbour can show it.
+  for (int i = 0; i < 3; ++i) {
+    const Rect& r = prims.rect[i];
+    if (!r.empty() && x >= r.x0 - 1 && x <= r.x1 + 1 && y >= r.y0 - 1 && y <= r.y1 + 1) return false;
+  }
+  return true;
 }
 
 void CameraRenderer::prepareRays(const TsaiIntrinsics& k, int n) {
@@ -519,7 +569,7 @@ void CameraRenderer::prepareRays(const TsaiIntrinsics& k, int n) {
   rays_n_ = n;
 }
 
-void CameraRenderer::castCentreRows(const View& v, int y0, int y1, RowScratch& scratch) {
+void CameraRenderer::castCentreRows(const View& v, int y0, int y1, RowScratch& scratch) const {
   const Rect& u = v.u;
   const int uw = u.x1 - u.x0 + 1;
   const Eigen::Matrix3d& R = v.cam.pose().R;
@@ -534,23 +584,29 @@ void CameraRenderer::castCentreRows(const View& v, int y0, int y1, RowScratch& s
     scratch.yd.assign(count, centre_yd_[y]);
     sensorRays(R, k, centre_xd_.data() + x0, scratch.yd.data(), count, scratch.dirs.data());
     for (int x = x0; x <= x1; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
+      if (v.cached(x, y)) {
+        const Rect& b = v.cache->box;
+        v.ids[i] = v.cache->ids[static_cast<std::size_t>(y - b.y0) * (b.x1 - b.x0 + 1) + (x - b.x0)];
+        continue;
+      }
       const unsigned mask = v.prims.maskAt(x, y);
       if (!mask) continue;
       const Hit hit = v.prims.cast(scratch.dirs[x - x0], mask);
-      const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
-      ids_[i] = static_cast<signed char>(hit.id);
-      shades_[i] = hit.shade;
+      v.ids[i] = static_cast<signed char>(hit.id);
+      v.shades[i] = hit.shade;
     }
   }
 }
 
-void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const {
+std::size_t CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const {
   const Rect& u = v.u;
   const int ch = v.out.channels, n = rays_n_, uw = u.x1 - u.x0 + 1, uh = u.y1 - u.y0 + 1;
   const bool colour = v.opt.colour;
   const Eigen::Matrix3d& R = v.cam.pose().R;
   const TsaiIntrinsics& k = v.cam.intrinsics();
-  const signed char* ids = ids_.data();
+  const signed char* ids = v.ids;
+  std::size_t cached = 0;
   scratch.dirs.resize(static_cast<std::size_t>(n) * n), scratch.xd.resize(n * n), scratch.yd.resize(n * n);
   for (int y = y0; y < y1; ++y) {
     // A pixel outside every rect is background, or an edge pixel whose sub-rays test nothing
@@ -560,6 +616,13 @@ void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratc
     std::uint8_t* row = v.out.row(y);
     const std::uint8_t* back = background_->row(y);
     for (int x = x0; x <= x1; ++x) {
+      if (v.cached(x, y)) {
+        const Rect& b = v.cache->box;
+        const std::size_t j = static_cast<std::size_t>(y - b.y0) * (b.x1 - b.x0 + 1) + (x - b.x0);
+        std::copy_n(v.cache->values.data() + j * ch, ch, row + x * ch);
+        ++cached;
+        continue;
+      }
       const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
       const int id = ids[i];
       const int lx = x - u.x0, ly = y - u.y0;
@@ -567,7 +630,7 @@ void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratc
                         (ly > 0 && ids[i - uw] != id) || (ly + 1 < uh && ids[i + uw] != id);
       if (!edge) {
         if (id < 0) continue;  // background, already there
-        for (int c = 0; c < ch; ++c) row[x * ch + c] = colour ? shades_[i]->bgr[c] : toByte(shades_[i]->grey);
+        for (int c = 0; c < ch; ++c) row[x * ch + c] = colour ? v.shades[i]->bgr[c] : toByte(v.shades[i]->grey);
         continue;
       }
       const unsigned mask = v.prims.maskAt(x, y) & nearIds(ids, lx, ly, uw, uh);
@@ -586,6 +649,7 @@ void CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch& scratc
       for (int c = 0; c < ch; ++c) row[x * ch + c] = toByte(acc[c] / (n * n));
     }
   }
+  return cached;
 }
 
 namespace {

@@ -96,26 +96,48 @@ class CameraRenderer {
   /// True if the first surface along the ray to `point` is within `tolerance_m` of it.
   bool visible(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
                const Eigen::Vector3d& point, double tolerance_m) const;
+  /// How many pixels of the last frame were copied from the box's cache (for tests and benchmarks).
+  std::size_t pixelsFromCache() const { return pixels_from_cache_; }
 
  private:
   struct Primitives;
   Image renderBackground(const CameraModel& camera, bool colour, const Eigen::Vector3d& pad_centre_m) const;
   void prepareRays(const TsaiIntrinsics& k, int n);
-  /// One frame of one camera: the moving parts in the rect u.
+  /// The box's pixels as the box alone makes them, kept while the box stands still (it does for
+  /// most of a task): a pixel whose 3×3 neighbourhood no finger rect reaches depends on nothing
+  /// else, so it is copied from here instead of cast again, bit for bit the same.
+  struct BoxCache {
+    std::string key;  ///< the background's key, the box's state and the anti-aliasing
+    Rect box;         ///< the box's rect
+    Rect usable;      ///< the pixels whose whole neighbourhood is in `box` (the image's edge counts as inside)
+    std::vector<signed char> ids;     ///< the centre rays' ids over `box`
+    std::vector<std::uint8_t> values; ///< the pixels over `box` before noise, channels interleaved
+  };
+  /// One frame of one camera: the moving parts in the rect u, what their centre rays met (ids,
+  /// shades over u) and, if not null, the box's cached pixels to take where nothing else reaches.
   struct View {
     const CameraModel& cam;
     const Primitives& prims;
     Rect u;
     const RenderOptions& opt;
     Image& out;
+    signed char* ids;
+    const Shade** shades;
+    const BoxCache* cache = nullptr;
+    bool cached(int x, int y) const;
   };
   struct RowScratch {
     std::vector<Eigen::Vector3d> dirs;
     std::vector<double> xd, yd;
   };
   /// Rows [y0, y1) of the centre rays' ids and shades, then of the image.
-  void castCentreRows(const View& v, int y0, int y1, RowScratch& scratch);
-  void shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const;
+  void castCentreRows(const View& v, int y0, int y1, RowScratch& scratch) const;
+  /// ... and the pixels of rows [y0, y1); returns how many were copied from the box's cache.
+  std::size_t shadeRows(const View& v, int y0, int y1, RowScratch& scratch) const;
+  /// Both passes over the rows of v.u, the rows in parallel; returns the pixels copied from the cache.
+  std::size_t drawMovingParts(const View& v) const;
+  /// The cache of the box of `prims` for `key` (a box-only render), or null if it has no rect.
+  const BoxCache* boxCache(const CameraModel& cam, const Primitives& prims, const RenderOptions& opt, const std::string& key);
   SceneLayout layout_;
   std::uint64_t noise_seed_;
   // The noise table in grey levels for scaled_sigma_, read at a random offset per frame: bytes
@@ -140,6 +162,9 @@ class CameraRenderer {
   // What each centre ray met in the moving parts' rectangle (kept to save allocating per frame).
   std::vector<signed char> ids_;
   std::vector<const Shade*> shades_;
+  BoxCache box_cache_;
+  std::string box_last_key_;  // the box's key in the frame before: a cache is made once it repeats
+  std::size_t pixels_from_cache_ = 0;
 };
 
 }  // namespace rhecs::sim

@@ -274,6 +274,41 @@ TEST(Renderer, EqualsAStraightforwardFullImageRayCast) {
   EXPECT_EQ(differ, 0u) << "of " << pixels << " pixels";
 }
 
+TEST(Renderer, TheBoxCacheGivesTheImagesOfRenderingEachFrameAfresh) {
+  // A renderer keeps the pixels of a box that stands still; a new renderer has no cache. Along a
+  // finger that sweeps down over the box, away and back (and a box that moves, then stands
+  // again), every frame must be the same, bit for bit, in grey and in colour.
+  const StereoRig rig = DefaultRig::rig();
+  const FingerKinematics finger;
+  SceneState s;  // the box of pipelines/sim_pick_place.yaml
+  s.object_centre_m = {0.075, -0.03, 0.015}, s.object_size_m = 0.03;
+  const Eigen::Vector3d above = s.object_centre_m + Eigen::Vector3d(0.0, 0.0, 0.04);
+  const Eigen::Vector3d at = s.object_centre_m + Eigen::Vector3d(0.022, 0.0, 0.0);
+  const auto q_above = finger.inverseNearest(above, Eigen::Vector3d(0.1, 0.6, -0.9)).joints_rad;
+  const auto q_at = finger.inverseNearest(at, *q_above).joints_rad;
+  ASSERT_TRUE(q_above && q_at);
+  const Eigen::Vector3d q_away(0.1, 0.6, -0.9);
+  for (const bool colour : {false, true})
+    for (int i = 0; i < 2; ++i) {
+      RenderOptions opt;
+      opt.colour = colour, opt.antialias = colour ? 3 : 4;
+      CameraRenderer kept(SceneLayout{}, 5);
+      std::size_t frames_differ = 0, from_cache = 0;
+      for (int f = 0; f < 40; ++f) {
+        const double a = 0.5 - 0.5 * std::cos(f * M_PI / 10);  // away → at → away, twice
+        s.joints_rad = f < 20 ? Eigen::Vector3d((1 - a) * q_away + a * *q_at) : Eigen::Vector3d((1 - a) * *q_above + a * *q_at);
+        s.object_centre_m.z() = (f >= 24 && f < 27) ? 0.015 + 0.002 * (f - 23) : s.object_centre_m.z();  // lifted a little, then still
+        Image got, want;
+        kept.render(rig.camera[i], finger, s, opt, f, got);
+        from_cache += kept.pixelsFromCache();
+        CameraRenderer(SceneLayout{}, 5).render(rig.camera[i], finger, s, opt, f, want);
+        frames_differ += got.pixels != want.pixels;
+      }
+      EXPECT_EQ(frames_differ, 0u) << (colour ? "colour" : "grey") << ", camera " << i;
+      EXPECT_GT(from_cache, 20u * 100u);  // the cache was used (the box is ~30×30 px)
+    }
+}
+
 TEST(Renderer, PixelNoiseHasTheRequestedSigma) {
   const StereoRig rig = DefaultRig::rig();
   const FingerKinematics finger;
