@@ -433,10 +433,17 @@ Image CameraRenderer::renderBackground(const CameraModel& cam, bool colour, cons
   pad_only.pad_centre_m = pad_centre_m;
   const Eigen::Vector3d o = cam.pose().centre();
   std::vector<int> ids(static_cast<std::size_t>(w) * h);
-  for (int y = 0; y < h; ++y)
+  // Rows in parallel: a run's first frame (or its stage's opening) waits for this.
+  auto eachRow = [h](auto&& row) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y) row(y);
+    });
+  };
+  eachRow([&](int y) {
     for (int x = 0; x < w; ++x) backgroundShade(layout_, pad_only, o, rayDirection(cam, x, y), ids[y * w + x]);
+  });
   const int n = 4;
-  for (int y = 0; y < h; ++y)
+  eachRow([&](int y) {
     for (int x = 0; x < w; ++x) {
       const int id = ids[y * w + x];
       const bool edge = (x > 0 && ids[y * w + x - 1] != id) || (x + 1 < w && ids[y * w + x + 1] != id) ||
@@ -454,11 +461,11 @@ Image CameraRenderer::renderBackground(const CameraModel& cam, bool colour, cons
       const double inv = 1.0 / (samples * samples);
       for (int c = 0; c < ch; ++c) background.at(x, y, c) = toByte(acc[c] * inv);
     }
+  });
   return background;
 }
 
-void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
-                            const RenderOptions& opt, std::uint64_t frame, Image& out) {
+void CameraRenderer::prepare(const CameraModel& cam, const SceneState& state, const RenderOptions& opt) {
   const TsaiIntrinsics& k = cam.intrinsics();
   // Everything the background is made of: the camera's pose and its lens (what rayDirection
   // reads), the colour mode, the pad, and the layout's table, pad and shades.
@@ -472,6 +479,21 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
     background_ = backgrounds.get(key, [&] { return renderBackground(cam, opt.colour, state.pad_centre_m); });
     background_key_ = key;
   }
+  prepareNoise(opt);
+}
+
+void CameraRenderer::prepareNoise(const RenderOptions& opt) {
+  if (opt.noise_sigma <= 0 || opt.noise_sigma == scaled_sigma_) return;
+  // The table in grey levels, rounded once per σ (and seed, in the process).
+  static SharedByKey<NoiseTable> tables(32);
+  noise_ = tables.get(bytesOf(noise_seed_, opt.noise_sigma), [&] { return noiseTable(noise_seed_, opt.noise_sigma); });
+  scaled_sigma_ = opt.noise_sigma;
+}
+
+void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
+                            const RenderOptions& opt, std::uint64_t frame, Image& out) {
+  const TsaiIntrinsics& k = cam.intrinsics();
+  prepare(cam, state, opt);
   out = *background_;
   Primitives prims(layout_, finger, state, opt.render_finger);
   prims.bound(cam);
@@ -710,10 +732,10 @@ CameraRenderer::NoiseTable CameraRenderer::noiseTable(std::uint64_t seed, double
 
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
   if (sigma <= 0) return;
-  if (sigma != scaled_sigma_) {  // the table in grey levels, rounded once per σ (and seed, in the process)
-    static SharedByKey<NoiseTable> tables(32);
-    noise_ = tables.get(bytesOf(noise_seed_, sigma), [&] { return noiseTable(noise_seed_, sigma); });
-    scaled_sigma_ = sigma;
+  if (sigma != scaled_sigma_) {
+    RenderOptions opt;
+    opt.noise_sigma = sigma;
+    prepareNoise(opt);
   }
   // Gaussian noise: the table read from a per-frame (seeded) offset.
   const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;

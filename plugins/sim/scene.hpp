@@ -91,6 +91,10 @@ class CameraRenderer {
   CameraRenderer(const SceneLayout& layout, std::uint64_t noise_seed);
   void render(const CameraModel& camera, const FingerKinematics& finger, const SceneState& state,
               const RenderOptions& options, std::uint64_t frame, Image& out);
+  /// Makes (or finds) what render needs before the moving parts: the static background for this
+  /// camera and pad, and the noise table. render does it when they change; a stage calls it when
+  /// it opens, so that the first frame does not pay for them.
+  void prepare(const CameraModel& camera, const SceneState& state, const RenderOptions& options);
   /// Adds the frame's Gaussian noise (seeded by the frame number) to an image.
   void addNoise(Image& out, double sigma, std::uint64_t frame);
   /// True if the first surface along the ray to `point` is within `tolerance_m` of it.
@@ -103,6 +107,7 @@ class CameraRenderer {
   struct Primitives;
   Image renderBackground(const CameraModel& camera, bool colour, const Eigen::Vector3d& pad_centre_m) const;
   void prepareRays(const TsaiIntrinsics& k, int n);
+  void prepareNoise(const RenderOptions& options);
   /// The box's pixels as the box alone makes them, kept while the box stands still (it does for
   /// most of a task): a pixel whose 3×3 neighbourhood no finger rect reaches depends on nothing
   /// else, so it is copied from here instead of cast again, bit for bit the same.

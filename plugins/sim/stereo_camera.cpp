@@ -37,6 +37,10 @@ class StereoCamera : public Stage {
     options_.antialias = c.param<int>("antialias");
     options_.render_finger = c.param<bool>("render_finger");
     blur_samples_ = c.param<int>("motion_blur_samples");
+    // The backgrounds and noise tables now, not in the first frame (which a run's rate counts).
+    const SimWorld::Snapshot s = world_->snapshot();
+    tbb::parallel_invoke([&] { renderers_[0].prepare(s.rig.camera[0], s.scene, options_); },
+                         [&] { renderers_[1].prepare(s.rig.camera[1], s.scene, options_); });
   }
 
   void process(Frame& f) override {
