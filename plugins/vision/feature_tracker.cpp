@@ -1,5 +1,8 @@
 #include "feature_tracker.hpp"
 
+#include <oneapi/tbb/parallel_invoke.h>
+
+#include <array>
 #include <cstdio>
 
 namespace rhecs::vision {
@@ -33,17 +36,23 @@ void FeatureTracker::detect(Frame& f, const Find& find) {
                                                                          : "BGR images (sim.stereo_camera mode: bgr)"));
   StereoPoint p;
   p.name = name_;
-  for (int i = 0; i < 2; ++i) {
-    const cv::Mat view = asMat(images.view[i]);
-    if (grey_rules_ && tracking_) updateGrey(f, i, view, find, p);
-    else updateColour(i, view, find, p);
-  }
+  // The two views on two cores (each has its own tracker and its own slots of p); what they
+  // have to say is logged afterwards, camera 1's first, so that the log is the same every run.
+  std::array<std::vector<std::string>, 2> notes;
+  auto view = [&](int i) {
+    const cv::Mat image = asMat(images.view[i]);
+    if (grey_rules_ && tracking_) updateGrey(i, image, find, p, notes[i]);
+    else updateColour(i, image, find, p);
+  };
+  tbb::parallel_invoke([&] { view(0); }, [&] { view(1); });
+  for (const auto& lines : notes)
+    for (const std::string& line : lines) f.log().info(line);
   PixelFeatures out;
   out.points.push_back(std::move(p));
   f.out("features", std::move(out));
 }
 
-void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find& find, StereoPoint& p) {
+void FeatureTracker::updateGrey(int i, const cv::Mat& view, const Find& find, StereoPoint& p, std::vector<std::string>& notes) {
   TrackResult r;
   if (!blob_[i] || !blob_[i]->started()) {
     // Started at the given pixel, or at the component the detector's pick rule chooses.
@@ -70,17 +79,17 @@ void FeatureTracker::updateGrey(Frame& f, int i, const cv::Mat& view, const Find
       const auto [lo, hi] = blob_[i]->window();
       char at[48];
       std::snprintf(at, sizeof at, " at (%.1f, %.1f)", r.blob.centre_px.x(), r.blob.centre_px.y());
-      f.log().info(name_ + " started in camera " + std::to_string(i + 1) + at + ", grey levels " + std::to_string(lo) +
-                   "–" + std::to_string(hi));
+      notes.push_back(name_ + " started in camera " + std::to_string(i + 1) + at + ", grey levels " + std::to_string(lo) + "–" +
+                      std::to_string(hi));
     }
   } else {
     r = blob_[i]->track(view);
   }
   if (r.found) {
     p.at[i] = r.blob.centre_px, p.valid[i] = true, p.quality[i] = r.blob.area_px;
-    if (was_lost_[i]) f.log().info(name_ + " found again in camera " + std::to_string(i + 1));
+    if (was_lost_[i]) notes.push_back(name_ + " found again in camera " + std::to_string(i + 1));
   } else if (!was_lost_[i]) {
-    f.log().info(name_ + " lost in camera " + std::to_string(i + 1) + ": " + r.lost_reason);
+    notes.push_back(name_ + " lost in camera " + std::to_string(i + 1) + ": " + r.lost_reason);
   }
   was_lost_[i] = !r.found;
 }

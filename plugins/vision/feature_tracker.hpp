@@ -42,7 +42,8 @@ class FeatureTracker {
   void detect(Frame& f, const Find& find);
 
  private:
-  void updateGrey(Frame& f, int i, const cv::Mat& view, const Find& find, StereoPoint& p);
+  /// Camera i's view; what is worth logging goes to `notes` (the two views run at once).
+  void updateGrey(int i, const cv::Mat& view, const Find& find, StereoPoint& p, std::vector<std::string>& notes);
   void updateColour(int i, const cv::Mat& view, const Find& find, StereoPoint& p);
   cv::Rect searched(int i, const cv::Mat& view) const {
     return region_[i] ? *region_[i] & cv::Rect(0, 0, view.cols, view.rows) : cv::Rect(0, 0, view.cols, view.rows);
