@@ -193,11 +193,13 @@ struct CameraRenderer::Primitives {
     Eigen::Vector2d a, b;
     double radius_px = 0;
     bool valid = false;
-    bool near(double x, double y) const {
+    /// Within radius_px (+ extra_px) of the segment.
+    bool near(double x, double y, double extra_px = 0) const {
       if (!valid) return true;
       const Eigen::Vector2d p(x, y), ab = b - a;
       const double t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
-      return (p - (a + t * ab)).squaredNorm() <= radius_px * radius_px;
+      const double r = radius_px + extra_px;
+      return (p - (a + t * ab)).squaredNorm() <= r * r;
     }
   } seg[2];
   static Segment2d projectSegment(const CameraModel& cam, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r_m) {
@@ -510,7 +512,9 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
         boxCache(cam, prims, opt, background_key_ + bytesOf(prims.box_lo, prims.box_hi, prims.marker_centre, prims.standoff, rays_n_));
     ids_.assign(static_cast<std::size_t>(u.x1 - u.x0 + 1) * (u.y1 - u.y0 + 1), -1);
     shades_.resize(ids_.size());  // read only where an id is set
-    pixels_from_cache_ = drawMovingParts(View{cam, prims, u, opt, out, ids_.data(), shades_.data(), cache});
+    if (cache) from_cache_.assign(ids_.size(), 0);
+    pixels_from_cache_ =
+        drawMovingParts(View{cam, prims, u, opt, out, ids_.data(), shades_.data(), cache, cache ? from_cache_.data() : nullptr});
   }
   addNoise(out, opt.noise_sigma, frame);
 }
@@ -563,10 +567,12 @@ const CameraRenderer::BoxCache* CameraRenderer::boxCache(const CameraModel& cam,
 
 bool CameraRenderer::View::cached(int x, int y) const {
   if (!cache || !cache->usable.contains(x, y)) return false;
-  // Not within a pixel of the finger's rects: neither the pixel nor a neighbour can show it.
+  // No neighbour within the finger's cull (maskAt): neither the pixel nor a neighbour can show
+  // it. A neighbour is within a pixel in x and y of it, within √2 < 1.5 px of it.
   for (int i = 0; i < 3; ++i) {
     const Rect& r = prims.rect[i];
-    if (!r.empty() && x >= r.x0 - 1 && x <= r.x1 + 1 && y >= r.y0 - 1 && y <= r.y1 + 1) return false;
+    if (r.empty() || x < r.x0 - 1 || x > r.x1 + 1 || y < r.y0 - 1 || y > r.y1 + 1) continue;
+    if (i == 0 || prims.seg[i - 1].near(x, y, 1.5)) return false;
   }
   return true;
 }
@@ -599,24 +605,30 @@ void CameraRenderer::castCentreRows(const View& v, int y0, int y1, RowScratch& s
   for (int y = y0; y < y1; ++y) {
     int x0, x1;
     v.prims.rowSpan(y, x0, x1);  // columns outside every rect would be culled pixel by pixel
-    if (x1 < x0) continue;
-    // The row's directions first, for the same reason as the sub-rays' in shadeRows.
-    const int count = x1 - x0 + 1;
-    scratch.dirs.resize(count);
-    scratch.yd.assign(count, centre_yd_[y]);
-    sensorRays(R, k, centre_xd_.data() + x0, scratch.yd.data(), count, scratch.dirs.data());
-    for (int x = x0; x <= x1; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0);
-      if (v.cached(x, y)) {
+    const std::size_t row = static_cast<std::size_t>(y - u.y0) * uw - u.x0;  // + x: the pixel's index over u
+    for (int x = x0; x <= x1;) {
+      if (v.cached(x, y)) {  // its id from the cache, and shadeRows copies its value
         const Rect& b = v.cache->box;
-        v.ids[i] = v.cache->ids[static_cast<std::size_t>(y - b.y0) * (b.x1 - b.x0 + 1) + (x - b.x0)];
+        v.ids[row + x] = v.cache->ids[static_cast<std::size_t>(y - b.y0) * (b.x1 - b.x0 + 1) + (x - b.x0)];
+        v.from_cache[row + x] = 1;
+        ++x;
         continue;
       }
-      const unsigned mask = v.prims.maskAt(x, y);
-      if (!mask) continue;
-      const Hit hit = v.prims.cast(scratch.dirs[x - x0], mask);
-      v.ids[i] = static_cast<signed char>(hit.id);
-      v.shades[i] = hit.shade;
+      // A run of pixels to cast: its directions first, for the same reason as the sub-rays'
+      // in shadeRows (each direction is the same however many are made at once).
+      int end = x;
+      while (end < x1 && !v.cached(end + 1, y)) ++end;
+      const int count = end - x + 1;
+      scratch.dirs.resize(count);
+      scratch.yd.assign(count, centre_yd_[y]);
+      sensorRays(R, k, centre_xd_.data() + x, scratch.yd.data(), count, scratch.dirs.data());
+      for (int c = 0; c < count; ++c, ++x) {
+        const unsigned mask = v.prims.maskAt(x, y);
+        if (!mask) continue;
+        const Hit hit = v.prims.cast(scratch.dirs[c], mask);
+        v.ids[row + x] = static_cast<signed char>(hit.id);
+        v.shades[row + x] = hit.shade;
+      }
     }
   }
 }
@@ -638,7 +650,7 @@ std::size_t CameraRenderer::shadeRows(const View& v, int y0, int y1, RowScratch&
     std::uint8_t* row = v.out.row(y);
     const std::uint8_t* back = background_->row(y);
     for (int x = x0; x <= x1; ++x) {
-      if (v.cached(x, y)) {
+      if (v.from_cache && v.from_cache[static_cast<std::size_t>(y - u.y0) * uw + (x - u.x0)]) {
         const Rect& b = v.cache->box;
         const std::size_t j = static_cast<std::size_t>(y - b.y0) * (b.x1 - b.x0 + 1) + (x - b.x0);
         std::copy_n(v.cache->values.data() + j * ch, ch, row + x * ch);

@@ -129,6 +129,7 @@ class CameraRenderer {
     signed char* ids;
     const Shade** shades;
     const BoxCache* cache = nullptr;
+    std::uint8_t* from_cache = nullptr;  ///< over u, with a cache: 1 where the pixel is the cache's
     bool cached(int x, int y) const;
   };
   struct RowScratch {
@@ -167,6 +168,7 @@ class CameraRenderer {
   // What each centre ray met in the moving parts' rectangle (kept to save allocating per frame).
   std::vector<signed char> ids_;
   std::vector<const Shade*> shades_;
+  std::vector<std::uint8_t> from_cache_;
   BoxCache box_cache_;
   std::string box_last_key_;  // the box's key in the frame before: a cache is made once it repeats
   std::size_t pixels_from_cache_ = 0;

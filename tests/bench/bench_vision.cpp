@@ -154,6 +154,37 @@ void BlobTrackerAlongASequence(benchmark::State& state) {
 }
 BENCHMARK(BlobTrackerAlongASequence)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
+void PadTrackerAlongASequence(benchmark::State& state) {
+  // The place pad as pipelines/sim_pick_place.yaml tracks it (hand-set window 105–135, moments):
+  // a large static blob, whose shape test and moments read every pixel of it and its ring.
+  const Sequence& seq = sequence();
+  const StereoRig rig = DefaultRig::rig();
+  const Eigen::Vector2d truth = *rig.camera[0].projectPoint(sim::SceneState{}.pad_centre_m);
+  vision::BlobTrackerRules rules;
+  rules.level = vision::Level::Window;
+  rules.intensity_min = 105, rules.intensity_max = 135, rules.threshold_fraction = 0.7;
+  rules.shape.min_area_px = 200, rules.shape.max_area_px = 20000;
+  rules.centre = vision::CentreMethod::Moments;
+  double sum_sq = 0;
+  long n = 0, area = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    vision::BlobTracker tracker(rules);
+    if (!tracker.start(asMat(seq.frames[0]), truth).found) state.SkipWithError("not started");
+    state.ResumeTiming();
+    for (std::size_t f = 1; f < seq.frames.size(); ++f) {
+      const vision::TrackResult r = tracker.track(asMat(seq.frames[f]));
+      if (!r.found) state.SkipWithError("lost");
+      sum_sq += (r.blob.centre_px - truth).squaredNorm(), ++n, area = static_cast<long>(r.blob.area_px);
+    }
+  }
+  state.SetItemsProcessed(n);
+  state.counters["rms_px"] = std::sqrt(sum_sq / static_cast<double>(n));
+  state.counters["area_px"] = static_cast<double>(area);
+  state.SetLabel("31 tracked frames per iteration");
+}
+BENCHMARK(PadTrackerAlongASequence)->Unit(benchmark::kMicrosecond);
+
 #ifdef RHECS_HAVE_VISP
 void VispDot2AlongASequence(benchmark::State& state) {
   // The peer: ViSP's vpDot2::track on the same frames, initialised on the true first position.
