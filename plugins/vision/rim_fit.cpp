@@ -128,14 +128,21 @@ struct Run {
   double rim = -1;      ///< the rim's distance from the first pixel's centre; < 0: not found
 };
 
+/// The image as the runs read it: its geometry looked up once per fit, not once per run.
+struct Pixels {
+  const std::uint8_t* data;
+  std::ptrdiff_t row_step;  ///< bytes
+  int cols, rows;
+};
+
 template <int C>
-void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
+void readRun(const Pixels& image, const Colour<C>& level, Run<C>& run) {
   const int last_x = run.x + (kRunPixels - 1) * run.step_x, last_y = run.y + (kRunPixels - 1) * run.step_y;
   if (std::min(run.x, last_x) < 0 || std::min(run.y, last_y) < 0 || std::max(run.x, last_x) >= image.cols ||
       std::max(run.y, last_y) >= image.rows)
     return;
-  const std::ptrdiff_t stride = run.step_y * static_cast<std::ptrdiff_t>(image.step1()) + C * run.step_x;
-  const std::uint8_t* p = image.ptr<std::uint8_t>(run.y) + C * run.x;
+  const std::ptrdiff_t stride = run.step_y * image.row_step + C * run.step_x;
+  const std::uint8_t* p = image.data + run.y * image.row_step + C * run.x;
   for (int j = 0; j < kRunPixels; ++j, p += stride)
     for (int c = 0; c < C; ++c) run.colour[j][c] = p[c];
   // The ramp begins at the first pixel that is not the marker's colour (within the tolerance for
@@ -281,7 +288,8 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   placeRuns<C>(c0, r0, runs);
   const int n = static_cast<int>(runs.size());
   if (n < 8) return std::nullopt;
-  for (Run<C>& run : runs) readRun<C>(image, level, run);
+  const Pixels pixels{image.data, static_cast<std::ptrdiff_t>(image.step[0]), image.cols, image.rows};
+  for (Run<C>& run : runs) readRun<C>(pixels, level, run);
   // The marker's background: the one most of its rim is seen against (the median of the runs'
   // backgrounds, channel by channel). Where another one shows (the finger, attached by its stalk
   // at the top of the fingertip ball), something touches the marker: the pixels at the rim there
@@ -311,8 +319,8 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
       bool same_background = run.usable;
       if (only_the_marker_background && same_background && distance<C>(run.background, background) > tolerance)
         same_background = false, left_out = true;
-      for (int m : {-1, 1}) {
-        const Run<C>& other = runs[(k + m + n) % n];
+      for (const int other_k : {k == 0 ? n - 1 : k - 1, k == n - 1 ? 0 : k + 1}) {
+        const Run<C>& other = runs[other_k];
         same_background = same_background && other.usable && distance<C>(other.background, run.background) <= tolerance;
       }
       if (!same_background) continue;
@@ -323,7 +331,7 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     w.points.clear(), w.angles.clear();
     for (int k = 0; k < n; ++k) {
       const Run<C>& run = runs[k];
-      if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
+      if (run.rim < 0 || runs[k == n - 1 ? 0 : k + 1].rim < 0 || runs[k == 0 ? n - 1 : k - 1].rim < 0) continue;
       // Relative to the guess: the conic is better conditioned.
       const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
       // Unwrapped: the runs go round the rim once, in order.
