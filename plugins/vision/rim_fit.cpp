@@ -42,15 +42,15 @@ struct Conic {
 /// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
 /// depend on the rotation of the axes), or a circle (a = c = 1, b = 0). Solved by the normal
 /// equations of fixed size, on coordinates divided by `scale` (about the points' distance from
-/// the origin) so that x², x and 1 are of one order: this runs up to three times per marker per
-/// frame.
+/// the origin) so that x², x and 1 are of one order: `p` holds the points so divided (once per
+/// marker: this runs up to three times per marker per frame).
 std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse, double scale) {
   Conic k;
   if (ellipse) {
     Eigen::Matrix<double, 5, 5> AtA = Eigen::Matrix<double, 5, 5>::Zero();
     Eigen::Matrix<double, 5, 1> Atb = Eigen::Matrix<double, 5, 1>::Zero();
     for (const auto& q : p) {
-      const double x = q.x() / scale, y = q.y() / scale;
+      const double x = q.x(), y = q.y();
       const Eigen::Matrix<double, 5, 1> row(x * x - y * y, x * y, x, y, 1);
       AtA.noalias() += row * row.transpose();
       Atb.noalias() += row * (-y * y);
@@ -64,7 +64,7 @@ std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellips
     // equations summed by hand.
     double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0, sxz = 0, syz = 0, sz = 0;
     for (const auto& q : p) {
-      const double x = q.x() / scale, y = q.y() / scale, z = x * x + y * y;
+      const double x = q.x(), y = q.y(), z = x * x + y * y;
       sxx += x * x, sxy += x * y, syy += y * y, sx += x, sy += y, sxz += x * z, syz += y * z, sz += z;
     }
     Eigen::Matrix3d AtA;
@@ -222,13 +222,15 @@ std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
 /// axis a ball's image is elongated radially by 1/cos of the angle off the axis).
 struct RobustFit {
   static constexpr int kCircleRounds = 2;
-  std::vector<Eigen::Vector2d> kept;
+  std::vector<Eigen::Vector2d> scaled, kept;  // the points divided by the radius (fitConic)
   std::vector<double> kept_angles, residual, sorted;
 
   /// `points` relative to a guess of the centre, about `radius` from it.
   std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles,
                                   double radius) {
-    kept = points, kept_angles = angles;
+    scaled.resize(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) scaled[i] = {points[i].x() / radius, points[i].y() / radius};
+    kept = scaled, kept_angles = angles;
     residual.resize(points.size());
     for (int round = 0; round <= kCircleRounds; ++round) {
       const double gap = kept.size() < 8 ? 2 * std::numbers::pi : largestGap(kept_angles);
@@ -245,7 +247,7 @@ struct RobustFit {
       const std::size_t before = kept.size();
       kept.clear(), kept_angles.clear();
       for (std::size_t i = 0; i < points.size(); ++i)
-        if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+        if (residual[i] <= limit) kept.push_back(scaled[i]), kept_angles.push_back(angles[i]);
       // The same points again would give the same circle: straight to the last fit.
       if (kept.size() == before && round < kCircleRounds - 1) round = kCircleRounds - 1;
     }
