@@ -125,6 +125,7 @@ struct Run {
   int length = 0;       ///< the pixels up to the end of the background
   Colour<C> background = Colour<C>::Zero();  // read (for its tolerance) even where the run is unusable
   bool usable = false;  ///< inside the image, with a flat background of enough contrast
+  float contrast = 0;   ///< between the marker's colour and the background; set where usable
   double rim = -1;      ///< the rim's distance from the first pixel's centre; < 0: not found
 };
 
@@ -156,7 +157,7 @@ void readRun(const Pixels& image, const Colour<C>& level, Run<C>& run) {
   run.background = Colour<C>::Zero();
   for (int j = first_background; j < run.length; ++j) run.background += run.colour[j];
   run.background /= static_cast<float>(kBackgroundPixels);
-  const float contrast = distance<C>(level, run.background);
+  const float contrast = run.contrast = distance<C>(level, run.background);
   run.usable = contrast >= 20;
   for (int j = first_background; j < run.length && run.usable; ++j)
     run.usable = distance<C>(run.colour[j], run.background) <= flatTolerance(contrast);
@@ -167,7 +168,7 @@ void readRun(const Pixels& image, const Colour<C>& level, Run<C>& run) {
 template <int C>
 std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
   const Colour<C> span = level - run.background;
-  const float contrast = distance<C>(level, run.background), tolerance = flatTolerance(contrast) / contrast;
+  const float contrast = run.contrast, tolerance = flatTolerance(contrast) / contrast;
   const float per_contrast2 = 1 / (contrast * contrast);
   std::array<float, kRunPixels> coverage;  // the pixel as a mix of marker (1) and background (0)
   const int n = run.length;
@@ -317,7 +318,7 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     for (int k = 0; k < n; ++k) {
       Run<C>& run = runs[k];
       run.rim = -1;
-      const float tolerance = flatTolerance(distance<C>(level, run.background));
+      const float tolerance = flatTolerance(run.contrast);  // used only where the run is usable
       bool same_background = run.usable;
       if (only_the_marker_background && same_background && distance<C>(run.background, background) > tolerance)
         same_background = false, left_out = true;
