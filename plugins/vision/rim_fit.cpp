@@ -281,6 +281,7 @@ struct Workspace {
   std::vector<Run<C>> runs;
   std::vector<Eigen::Vector2d> points;
   std::vector<double> angles;
+  std::vector<float> channel;  // the runs' backgrounds, one channel at a time
   RobustFit robust;
 };
 
@@ -299,7 +300,7 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   // may hold a third surface (the stalk, a strip of table) that no two-colour mix explains.
   Colour<C> background;
   {
-    thread_local std::vector<float> channel;
+    std::vector<float>& channel = w.channel;
     for (int c = 0; c < C; ++c) {
       channel.clear();
       for (const Run<C>& run : runs)
