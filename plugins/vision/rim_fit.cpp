@@ -42,15 +42,15 @@ struct Conic {
 /// Least-squares conic through the points: an ellipse normalised by a + c = 1 (which does not
 /// depend on the rotation of the axes), or a circle (a = c = 1, b = 0). Solved by the normal
 /// equations of fixed size, on coordinates divided by `scale` (about the points' distance from
-/// the origin) so that x², x and 1 are of one order: this runs up to three times per marker per
-/// frame.
+/// the origin) so that x², x and 1 are of one order: `p` holds the points so divided (once per
+/// marker: this runs up to three times per marker per frame).
 std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellipse, double scale) {
   Conic k;
   if (ellipse) {
     Eigen::Matrix<double, 5, 5> AtA = Eigen::Matrix<double, 5, 5>::Zero();
     Eigen::Matrix<double, 5, 1> Atb = Eigen::Matrix<double, 5, 1>::Zero();
     for (const auto& q : p) {
-      const double x = q.x() / scale, y = q.y() / scale;
+      const double x = q.x(), y = q.y();
       const Eigen::Matrix<double, 5, 1> row(x * x - y * y, x * y, x, y, 1);
       AtA.noalias() += row * row.transpose();
       Atb.noalias() += row * (-y * y);
@@ -64,7 +64,7 @@ std::optional<Conic> fitConic(const std::vector<Eigen::Vector2d>& p, bool ellips
     // equations summed by hand.
     double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0, sxz = 0, syz = 0, sz = 0;
     for (const auto& q : p) {
-      const double x = q.x() / scale, y = q.y() / scale, z = x * x + y * y;
+      const double x = q.x(), y = q.y(), z = x * x + y * y;
       sxx += x * x, sxy += x * y, syy += y * y, sx += x, sy += y, sxz += x * z, syz += y * z, sz += z;
     }
     Eigen::Matrix3d AtA;
@@ -125,17 +125,25 @@ struct Run {
   int length = 0;       ///< the pixels up to the end of the background
   Colour<C> background = Colour<C>::Zero();  // read (for its tolerance) even where the run is unusable
   bool usable = false;  ///< inside the image, with a flat background of enough contrast
+  float contrast = 0;   ///< between the marker's colour and the background; set where usable
   double rim = -1;      ///< the rim's distance from the first pixel's centre; < 0: not found
 };
 
+/// The image as the runs read it: its geometry looked up once per fit, not once per run.
+struct Pixels {
+  const std::uint8_t* data;
+  std::ptrdiff_t row_step;  ///< bytes
+  int cols, rows;
+};
+
 template <int C>
-void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
+void readRun(const Pixels& image, const Colour<C>& level, Run<C>& run) {
   const int last_x = run.x + (kRunPixels - 1) * run.step_x, last_y = run.y + (kRunPixels - 1) * run.step_y;
   if (std::min(run.x, last_x) < 0 || std::min(run.y, last_y) < 0 || std::max(run.x, last_x) >= image.cols ||
       std::max(run.y, last_y) >= image.rows)
     return;
-  const std::ptrdiff_t stride = run.step_y * static_cast<std::ptrdiff_t>(image.step1()) + C * run.step_x;
-  const std::uint8_t* p = image.ptr<std::uint8_t>(run.y) + C * run.x;
+  const std::ptrdiff_t stride = run.step_y * image.row_step + C * run.step_x;
+  const std::uint8_t* p = image.data + run.y * image.row_step + C * run.x;
   for (int j = 0; j < kRunPixels; ++j, p += stride)
     for (int c = 0; c < C; ++c) run.colour[j][c] = p[c];
   // The ramp begins at the first pixel that is not the marker's colour (within the tolerance for
@@ -149,7 +157,7 @@ void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
   run.background = Colour<C>::Zero();
   for (int j = first_background; j < run.length; ++j) run.background += run.colour[j];
   run.background /= static_cast<float>(kBackgroundPixels);
-  const float contrast = distance<C>(level, run.background);
+  const float contrast = run.contrast = distance<C>(level, run.background);
   run.usable = contrast >= 20;
   for (int j = first_background; j < run.length && run.usable; ++j)
     run.usable = distance<C>(run.colour[j], run.background) <= flatTolerance(contrast);
@@ -160,7 +168,7 @@ void readRun(const cv::Mat& image, const Colour<C>& level, Run<C>& run) {
 template <int C>
 std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
   const Colour<C> span = level - run.background;
-  const float contrast = distance<C>(level, run.background), tolerance = flatTolerance(contrast) / contrast;
+  const float contrast = run.contrast, tolerance = flatTolerance(contrast) / contrast;
   const float per_contrast2 = 1 / (contrast * contrast);
   std::array<float, kRunPixels> coverage;  // the pixel as a mix of marker (1) and background (0)
   const int n = run.length;
@@ -215,13 +223,15 @@ std::optional<double> rimAlong(const Run<C>& run, const Colour<C>& level) {
 /// axis a ball's image is elongated radially by 1/cos of the angle off the axis).
 struct RobustFit {
   static constexpr int kCircleRounds = 2;
-  std::vector<Eigen::Vector2d> kept;
+  std::vector<Eigen::Vector2d> scaled, kept;  // the points divided by the radius (fitConic)
   std::vector<double> kept_angles, residual, sorted;
 
   /// `points` relative to a guess of the centre, about `radius` from it.
   std::optional<Conic> operator()(const std::vector<Eigen::Vector2d>& points, const std::vector<double>& angles,
                                   double radius) {
-    kept = points, kept_angles = angles;
+    scaled.resize(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) scaled[i] = {points[i].x() / radius, points[i].y() / radius};
+    kept = scaled, kept_angles = angles;
     residual.resize(points.size());
     for (int round = 0; round <= kCircleRounds; ++round) {
       const double gap = kept.size() < 8 ? 2 * std::numbers::pi : largestGap(kept_angles);
@@ -238,7 +248,7 @@ struct RobustFit {
       const std::size_t before = kept.size();
       kept.clear(), kept_angles.clear();
       for (std::size_t i = 0; i < points.size(); ++i)
-        if (residual[i] <= limit) kept.push_back(points[i]), kept_angles.push_back(angles[i]);
+        if (residual[i] <= limit) kept.push_back(scaled[i]), kept_angles.push_back(angles[i]);
       // The same points again would give the same circle: straight to the last fit.
       if (kept.size() == before && round < kCircleRounds - 1) round = kCircleRounds - 1;
     }
@@ -271,6 +281,7 @@ struct Workspace {
   std::vector<Run<C>> runs;
   std::vector<Eigen::Vector2d> points;
   std::vector<double> angles;
+  std::vector<float> channel;  // the runs' backgrounds, one channel at a time
   RobustFit robust;
 };
 
@@ -281,14 +292,15 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
   placeRuns<C>(c0, r0, runs);
   const int n = static_cast<int>(runs.size());
   if (n < 8) return std::nullopt;
-  for (Run<C>& run : runs) readRun<C>(image, level, run);
+  const Pixels pixels{image.data, static_cast<std::ptrdiff_t>(image.step[0]), image.cols, image.rows};
+  for (Run<C>& run : runs) readRun<C>(pixels, level, run);
   // The marker's background: the one most of its rim is seen against (the median of the runs'
   // backgrounds, channel by channel). Where another one shows (the finger, attached by its stalk
   // at the top of the fingertip ball), something touches the marker: the pixels at the rim there
   // may hold a third surface (the stalk, a strip of table) that no two-colour mix explains.
   Colour<C> background;
   {
-    thread_local std::vector<float> channel;
+    std::vector<float>& channel = w.channel;
     for (int c = 0; c < C; ++c) {
       channel.clear();
       for (const Run<C>& run : runs)
@@ -307,12 +319,12 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     for (int k = 0; k < n; ++k) {
       Run<C>& run = runs[k];
       run.rim = -1;
-      const float tolerance = flatTolerance(distance<C>(level, run.background));
+      const float tolerance = flatTolerance(run.contrast);  // used only where the run is usable
       bool same_background = run.usable;
       if (only_the_marker_background && same_background && distance<C>(run.background, background) > tolerance)
         same_background = false, left_out = true;
-      for (int m : {-1, 1}) {
-        const Run<C>& other = runs[(k + m + n) % n];
+      for (const int other_k : {k == 0 ? n - 1 : k - 1, k == n - 1 ? 0 : k + 1}) {
+        const Run<C>& other = runs[other_k];
         same_background = same_background && other.usable && distance<C>(other.background, run.background) <= tolerance;
       }
       if (!same_background) continue;
@@ -323,7 +335,7 @@ std::optional<RimFit> fit(const cv::Mat& image, const Eigen::Vector2d& c0, doubl
     w.points.clear(), w.angles.clear();
     for (int k = 0; k < n; ++k) {
       const Run<C>& run = runs[k];
-      if (run.rim < 0 || runs[(k + 1) % n].rim < 0 || runs[(k + n - 1) % n].rim < 0) continue;
+      if (run.rim < 0 || runs[k == n - 1 ? 0 : k + 1].rim < 0 || runs[k == 0 ? n - 1 : k - 1].rim < 0) continue;
       // Relative to the guess: the conic is better conditioned.
       const Eigen::Vector2d p(run.x + run.step_x * run.rim - c0.x(), run.y + run.step_y * run.rim - c0.y());
       // Unwrapped: the runs go round the rim once, in order.
