@@ -196,5 +196,6 @@ target_link_libraries(bench_dynamixel PRIVATE rhecs_dynamixel_protocol benchmark
 # Issue 15: the twin and the rig in two processes (real-time runs of some seconds each).
 set(test_twin_timeout_s 300)
 rhecs_test(test_twin integration/test_twin.cpp)
-target_link_libraries(test_twin PRIVATE nlohmann_json::nlohmann_json)
+# rhecs_dynamixel_protocol: a test speaks to the twin's servos itself, as ServoGroup does.
+target_link_libraries(test_twin PRIVATE nlohmann_json::nlohmann_json rhecs_dynamixel_protocol)
 add_dependencies(test_twin rhecs_sim rhecs_dynamixel rhecs_camera rhecs_io rhecs_vision rhecs_geometry rhecs_eval rhecs_control)

@@ -5,6 +5,7 @@
 // when a servo stops answering, its answers are corrupted or it reports a hardware error.
 #include <atomic>
 #include <cmath>
+#include <map>
 #include <mutex>
 
 #include "rhecs/domain/types.hpp"
@@ -32,11 +33,22 @@ constexpr JointMapping kHeadMapping{2048, 1};
 std::int32_t headTicks(double rad) { return kHeadMapping.toTicks(rad); }
 double headRad(std::uint32_t ticks) { return kHeadMapping.toRad(static_cast<std::int32_t>(ticks)); }
 
+/// A read or sync read whose data hold Present Position: the ids it asked (none otherwise).
+std::vector<std::uint8_t> readsPresentPosition(const dynamixel::Packet& p) {
+  const auto i = static_cast<Instruction>(p.instruction);
+  if (p.params.size() < 4 || (i != Instruction::Read && i != Instruction::SyncRead)) return {};
+  const std::uint32_t from = getLE(p.params.data(), 2), n = getLE(p.params.data() + 2, 2);
+  if (from > reg::present_position.address || from + n < reg::present_position.address + reg::present_position.size) return {};
+  if (i == Instruction::Read) return {p.id};
+  return std::vector<std::uint8_t>(p.params.begin() + 4, p.params.end());
+}
+
 /// What the twin checks of one group of goals the rig wrote (the finger's, the heads'): within
 /// the limits, no step faster than the speed limit, a hold always allowed.
 struct GoalCheck {
-  void check(const Eigen::VectorXd& goal, const Eigen::VectorXd& present, const Eigen::VectorXd& min, const Eigen::VectorXd& max,
-             const Eigen::VectorXd& max_speed, double now_s, double period_s);
+  /// `reported`: each servo's position as the chain last answered it in a read (NaN: never).
+  void check(const Eigen::VectorXd& goal, const Eigen::VectorXd& present, const Eigen::VectorXd& reported, const Eigen::VectorXd& min,
+             const Eigen::VectorXd& max, const Eigen::VectorXd& max_speed, double now_s, double period_s);
   std::uint64_t outside_limits = 0, over_speed = 0;
   double max_speed_seen = 0;
   Eigen::VectorXd last;
@@ -101,6 +113,11 @@ class DynamixelTwin : public Stage {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count() - start_s_;
   }
   void heard(const dynamixel::Packet& p);  // the server's thread, after each instruction (locked)
+  /// Each servo's position as the chain last answered it in a read, in radians (NaN: never).
+  double reportedRad(std::uint8_t id, const JointMapping& m) const {
+    const auto it = reported_ticks_.find(id);
+    return it == reported_ticks_.end() ? NAN : m.toRad(static_cast<std::int32_t>(it->second));
+  }
 
   std::shared_ptr<SimWorld> world_;
   Logger log_;
@@ -119,6 +136,7 @@ class DynamixelTwin : public Stage {
   mutable std::mutex mutex_;  // the chain: the pty thread answers, process() moves
   ServoChain chain_;
   std::atomic<double> first_instruction_s_{-1}, last_instruction_s_{-1};
+  std::map<std::uint8_t, std::uint32_t> reported_ticks_;  // Present Position as last answered (under the lock)
   std::unique_ptr<ChainServer> server_;  // reset first by the destructor: its thread uses the rest
   double start_s_ = 0;
 
@@ -211,6 +229,10 @@ void DynamixelTwin::heard(const dynamixel::Packet& p) {
   last_instruction_s_ = sinceStart();
   joints_at_last_instruction_ = world_->trueJoints().position_rad;
   if (first_instruction_s_ < 0) first_instruction_s_ = last_instruction_s_.load();
+  // Under the lock the chain answered with: its table is what the answer carried. A silent servo
+  // reported nothing.
+  for (std::uint8_t id : readsPresentPosition(p))
+    if (chain_.has(id) && !chain_.fault(id).silent) reported_ticks_[id] = chain_.get(id, reg::present_position);
   if (writesGoals(p)) checkGoals();
 }
 
@@ -257,12 +279,23 @@ JointCommand DynamixelTwin::stepGrip(const Goals& g, double period_s) {
   return cmd;
 }
 
-void GoalCheck::check(const Eigen::VectorXd& goal, const Eigen::VectorXd& present, const Eigen::VectorXd& min,
-                      const Eigen::VectorXd& max, const Eigen::VectorXd& max_speed, double now_s, double period_s) {
+void GoalCheck::check(const Eigen::VectorXd& goal, const Eigen::VectorXd& present, const Eigen::VectorXd& reported,
+                      const Eigen::VectorXd& min, const Eigen::VectorXd& max, const Eigen::VectorXd& max_speed, double now_s,
+                      double period_s) {
   if (((goal - min).array() < -1e-9).any() || ((goal - max).array() > 1e-9).any()) ++outside_limits;
   if (have && goal == last) return;  // unchanged: a write to another group's servos
-  // A hold (goal = where the joints stand) is always allowed: it is how a rig stops.
-  const bool hold = ((goal - present).cwiseAbs().array() <= 2 * kRadPerTick).all();
+  // A hold (goal = where the joint stands) is always allowed: it is how a rig stops. A rig
+  // knows where a joint stands only from a read (ServoGroup::hold: a sync read, then its
+  // positions as the goals), and a moving joint goes on moving while the answer travels and the
+  // goals come back: judged against the position when the write arrives, a hold of heads
+  // sweeping at full speed on a loaded machine was counted as a step too fast. So a goal within
+  // 2 ticks of the position the chain last answered for that servo is a hold as well. Not a
+  // wider tolerance around the present position (max speed × the time since the read would
+  // also let through goals where the joint never stood): such a goal is a place the joint truly
+  // stood, within its limits, and the servo's profile velocity takes it back there. Every other
+  // goal is checked as before: within the limits, and max speed × the time since the goals before.
+  const bool hold = ((goal - present).cwiseAbs().array() <= 2 * kRadPerTick ||
+                     (goal - reported).cwiseAbs().array() <= 2 * kRadPerTick).all();
   if (have && !hold) {
     // The time the step took: since these goals last changed, but at least a frame period (two
     // commands close together are a late one and a punctual one, not a joint going twice as fast).
@@ -277,21 +310,24 @@ void GoalCheck::check(const Eigen::VectorXd& goal, const Eigen::VectorXd& presen
 
 void DynamixelTwin::checkGoals() {
   const double now = sinceStart();
-  Eigen::VectorXd goal(3), present(3);
+  Eigen::VectorXd goal(3), present(3), reported(3);
   for (int i = 0; i < 3; ++i) {
     goal[i] = mapping_[i].toRad(static_cast<std::int32_t>(chain_.get(joint_ids_[i], reg::goal_position)));
     present[i] = mapping_[i].toRad(static_cast<std::int32_t>(chain_.get(joint_ids_[i], reg::present_position)));
+    reported[i] = reportedRad(joint_ids_[i], mapping_[i]);
   }
-  finger_check_.check(goal, present, true_limits_.min_rad, true_limits_.max_rad, true_limits_.max_speed_rad_s, now, period_s_);
+  finger_check_.check(goal, present, reported, true_limits_.min_rad, true_limits_.max_rad, true_limits_.max_speed_rad_s, now,
+                      period_s_);
   if (head_ids_.empty()) return;
   // The heads: pan within ±1.5 rad, tilt within ±1.0 rad, at the world's head speed.
-  Eigen::VectorXd heads(4), present_heads(4), limit(4);
+  Eigen::VectorXd heads(4), present_heads(4), reported_heads(4), limit(4);
   for (int i = 0; i < 4; ++i) {
     heads[i] = headRad(chain_.get(head_ids_[i], reg::goal_position));
     present_heads[i] = headRad(chain_.get(head_ids_[i], reg::present_position));
+    reported_heads[i] = reportedRad(head_ids_[i], kHeadMapping);
     limit[i] = i % 2 == 0 ? 1.5 : 1.0;
   }
-  head_check_.check(heads, present_heads, -limit, limit, Eigen::VectorXd::Constant(4, world_->maxHeadSpeed()), now, period_s_);
+  head_check_.check(heads, present_heads, reported_heads, -limit, limit, Eigen::VectorXd::Constant(4, world_->maxHeadSpeed()), now, period_s_);
 }
 
 void DynamixelTwin::publishPresent(double) {

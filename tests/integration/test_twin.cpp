@@ -13,6 +13,8 @@
 #include <thread>
 
 #include "scratch.hpp"
+#include "serial_port.hpp"
+#include "servo_bus.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
@@ -214,6 +216,42 @@ TEST_F(TwinRig, TheHeadsFollowWithinTheirLimitsAndSpeed) {
   EXPECT_EQ(figure(twin, "servos", "head_goals_outside_limits"), 0);
   EXPECT_EQ(figure(twin, "servos", "head_goal_steps_over_speed"), 0);
   EXPECT_GT(figure(twin, "servos", "instructions"), 120);
+}
+
+TEST_F(TwinRig, AHoldOfThePositionsLastReadIsAHoldHoweverLateAndAFastStepStillCounts) {
+  // ServoGroup::hold reads the present positions, then writes them as the goals; heads moving at
+  // full speed go on moving in between. A loaded machine's delay between the two (100 ms here,
+  // six frames of the twin's) made the twin count the hold as a step too fast.
+  ASSERT_TRUE(startTwin()) << twin_->err();
+  using namespace rhecs::dynamixel;
+  ServoBus bus(std::make_unique<SerialPort>((dir_ / "servos").string(), 1000000));
+  const std::vector<std::uint8_t> heads = {5, 6, 7, 8};
+  const auto present = [&] {
+    std::vector<std::int32_t> ticks;
+    for (const Bytes& d : bus.syncRead(reg::present_position.address, 4, heads))
+      ticks.push_back(static_cast<std::int32_t>(getLE(d.data(), 4)));
+    return ticks;
+  };
+  const auto write = [&](const std::vector<std::int32_t>& ticks) {
+    std::vector<std::pair<std::uint8_t, std::uint32_t>> goals;
+    for (std::size_t i = 0; i < heads.size(); ++i) goals.emplace_back(heads[i], static_cast<std::uint32_t>(ticks[i]));
+    bus.syncWrite(reg::goal_position, goals);
+  };
+  // The heads set off towards 0.92 rad (600 ticks) at the world's 1 rad/s: the first goals, which
+  // the twin checks against the limits only.
+  write(std::vector<std::int32_t>(4, 2048 + 600));
+  std::this_thread::sleep_for(200ms);
+  const std::vector<std::int32_t> read = present();  // some 0.2 rad on, still moving
+  std::this_thread::sleep_for(100ms);                // ~0.1 rad (65 ticks) further
+  write(read);                                       // the hold
+  std::this_thread::sleep_for(150ms);
+  // Not a hold: 600 ticks back at once from where the heads stand, far over the speed limit.
+  std::vector<std::int32_t> step = present();
+  for (std::int32_t& t : step) t -= 600;
+  write(step);
+  const nlohmann::json twin = twinStats();
+  EXPECT_EQ(figure(twin, "servos", "head_goals_outside_limits"), 0);
+  EXPECT_EQ(figure(twin, "servos", "head_goal_steps_over_speed"), 1);  // the step; the hold is no step
 }
 
 }  // namespace
