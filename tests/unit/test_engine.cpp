@@ -336,6 +336,27 @@ run: { frames: 30, clock: realtime, rate_hz: 200 }
   EXPECT_GE(wall, static_cast<double>(order.back()) / 200.0);
 }
 
+TEST(Engine, AFirstFrameShorterThanAPeriodDoesNotBringTheNextTickForward) {
+  // The clock restarts after frame 0 (the warm-up) so that frame 1 is due at once: right for a
+  // frame 0 that overran its period, but one that took a millisecond had frame 1 run a
+  // millisecond after it, and every later tick a period minus that early (the flake of
+  // RealtimeClockPacesFrames: the run ended before its last frame's tick). At 10 Hz a frame
+  // 0 far shorter than a period: frame 2 is due 0.2 s after the run began, not ~0.1 s.
+  const auto t0 = std::chrono::steady_clock::now();
+  RunResult r = runWithDeadline(R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 3, clock: realtime, rate_hz: 10, max_in_flight: 1 }
+)");
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.status, RunStatus::Completed);
+  EXPECT_EQ(r.stats.dropped_frames, 0u);
+  EXPECT_GE(wall, 0.2);
+  const auto times = Probe::get().times("src");
+  ASSERT_EQ(times.size(), 3u);
+  EXPECT_LT(times[0], 0.05);  // frame 0 on the clock's first tick
+}
+
 TEST(Engine, RealtimeClockDropsFramesWhenTheGraphIsBehind) {
   RunResult r = runWithDeadline(R"(stages:
   src:  { type: test.source }

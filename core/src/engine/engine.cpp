@@ -500,9 +500,9 @@ struct Engine::Impl {
 
   /// The frame clock: the number and time of the next frame to start, or none (the run is over).
   /// On the realtime clock it waits for the frame's time, and drops frames it is late for or
-  /// that find the graph full. Its ticks count from the end of frame 0, the warm-up: a first
-  /// frame takes tens of milliseconds (first allocations, a camera's first grab), and the five
-  /// frames it overran at 60 Hz were counted as dropped in every run.
+  /// that find the graph full. When frame 0, the warm-up, overruns its period, the ticks count
+  /// from its end: a first frame takes tens of milliseconds (first allocations, a camera's first
+  /// grab), and the five frames it overran at 60 Hz were counted as dropped in every run.
   struct Ticker {
     Impl& e;
     const RunOptions& opt;
@@ -536,12 +536,15 @@ struct Engine::Impl {
       }
     }
 
-    /// Waits for frame 0 to finish, then starts the clock so that frame 1 is due now; false
-    /// when the run stopped meanwhile.
+    /// Waits for frame 0 to finish; if it overran its period, restarts the clock so that frame 1
+    /// is due now. One that finished within its period leaves the clock as it was: restarted,
+    /// frame 1 would be due at once, less than a period after frame 0, and every later tick
+    /// early by what frame 0 fell short of a period (a run at 200 Hz ended 3 ms before its last
+    /// frame's tick). False when the run stopped meanwhile.
     bool awaitWarmUp() {
       while (e.in_flight.load() > 0 && !e.stopRequested() && !e.source_ended.load())
         std::this_thread::sleep_for(std::chrono::microseconds(200));
-      start = Clock::now() - period;
+      start = std::max(start, Clock::now() - period);
       return !e.stopRequested();
     }
   };
