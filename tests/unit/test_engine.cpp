@@ -549,6 +549,16 @@ TEST(Latency, BinsAreTenADecadeWithTheCountsOfTheirSamples) {
   EXPECT_EQ(bins[2].count, 7u);
 }
 
+TEST(Latency, NeighbouringBinsShareAnEdgeAndEmptyBinsLeaveAGap) {
+  rhecs::LatencyHistogram h;
+  h.add(1.5), h.add(1.7), h.add(3.5);  // [1.26, 1.58), [1.58, 2.0); [2.0, 3.16) empty; [3.16, 3.98)
+  const std::vector<rhecs::LatencyBin> bins = h.bins(10);
+  ASSERT_EQ(bins.size(), 3u);
+  EXPECT_EQ(bins[0].hi_us, bins[1].lo_us);  // the same number, not merely close
+  EXPECT_DOUBLE_EQ(bins[1].hi_us, 2.0);
+  EXPECT_DOUBLE_EQ(bins[2].lo_us, 3.16);    // the bins in between had nothing
+}
+
 TEST(Engine, StatsJsonHasTheStatusAndNullForWhatIsNotANumber) {
   RunResult r;
   r.status = RunStatus::TaskFailed;

@@ -65,7 +65,9 @@ LatencySummary LatencyHistogram::summary() const {
 }
 
 std::vector<LatencyBin> LatencyHistogram::bins(int per_decade) const {
-  // Edges rounded to 3 significant digits for the reader; a bin's hi_us is the next one's lo_us.
+  // Edges rounded to 3 significant digits for the reader, each by edge(k) alone: where two bins
+  // are neighbours the first's hi_us is the second's lo_us exactly, but bins without counts are
+  // left out, so elsewhere a gap lies between one bin's hi_us and the next one's lo_us.
   const auto edge = [per_decade](long k) {
     const double e = std::pow(10.0, static_cast<double>(k) / per_decade);
     const double scale = std::pow(10.0, 2 - std::floor(std::log10(e)));
