@@ -58,7 +58,18 @@ rhecs::Pipeline replay() {
 /// loop: each stage in the pipeline's (topological) order, its inputs this frame's outputs (or
 /// the last frame's, on a feedback edge), skipped where a required one is absent; until the
 /// source ends its stream or a stage ends the run. Returns the loop's seconds and its frames.
+/// Why plainLoop cannot run `p` (empty: it can). The loop begins each frame at stage 0 and
+/// takes stage 0's end of stream for the source's: so stage 0 must be the source, which the
+/// loader's topological order gives today, but the loop should not assume it.
+std::string cannotLoop(const rhecs::Pipeline& p) {
+  if (p.stages.empty()) return "the pipeline has no stages";
+  if (!p.stages.front().contract.isSource())
+    return "the plain loop needs the source as stage 0, and stage 0 ('" + p.stages.front().name + "') has inputs";
+  return {};
+}
+
 std::pair<double, std::uint64_t> plainLoop(const rhecs::Pipeline& p) {
+  if (const std::string why = cannotLoop(p); !why.empty()) throw std::runtime_error(why);
   const rhecs::RunInfo info{p.run.rate_hz, false, false};
   std::map<std::string, std::shared_ptr<rhecs::Resource>, std::less<>> by_name;
   auto resourcesOf = [&](const auto& c, const auto& params) {
@@ -117,15 +128,19 @@ double peakRssMb() {
 
 void ReplayPickPlace(benchmark::State& state) {
   const rhecs::Pipeline p = replay();
+  if (const std::string why = cannotLoop(p); !why.empty()) return state.SkipWithError(why.c_str());
   double engine_s = 0, loop_s = 0, perception_us = 0;
   std::uint64_t engine_frames = 0, loop_frames = 0;
   for (auto _ : state) {
-    rhecs::Engine engine(p);
-    const rhecs::RunResult r = engine.run();
-    if (r.status != rhecs::RunStatus::Completed) state.SkipWithError(("engine run: " + r.error).c_str());
-    engine_s += r.stats.run_s, engine_frames += r.stats.frames;
-    for (const rhecs::StageStats& s : r.stats.stages)
-      if (s.type == "vision.threshold") perception_us += s.p50_us;
+    {  // The engine's stages (io.playback's preloaded views among them) gone before the loop makes
+       // its own: with both alive at once the peak RSS counted the views twice.
+      rhecs::Engine engine(p);
+      const rhecs::RunResult r = engine.run();
+      if (r.status != rhecs::RunStatus::Completed) state.SkipWithError(("engine run: " + r.error).c_str());
+      engine_s += r.stats.run_s, engine_frames += r.stats.frames;
+      for (const rhecs::StageStats& s : r.stats.stages)
+        if (s.type == "vision.threshold") perception_us += s.p50_us;
+    }
     const auto [s, n] = plainLoop(p);
     loop_s += s, loop_frames += n;
   }
