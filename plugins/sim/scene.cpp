@@ -5,12 +5,14 @@
 #include <cmath>
 #include <limits>
 #include <deque>
+#include <future>
 #include <mutex>
 #include <random>
 #include <string>
 
 #include <oneapi/tbb/blocked_range.h>
 #include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -393,26 +395,46 @@ namespace {
 
 /// Values made once per key and shared by every renderer in the process that asks for the same:
 /// a batch makes hundreds of worlds of a few seeds and the same cameras, each of whose tables and
-/// background would otherwise cost more than its run's frames. The last `kept` are kept.
+/// background would otherwise cost more than its run's frames. The last `kept` are kept. A value
+/// is made outside the lock, so that two keys (two cameras' backgrounds) are made at once; a
+/// second asker of the same key waits for the first's (a make that runs parallel work isolates
+/// it, so that its thread never takes a task that would wait for the value it is making).
 template <class Value>
 class SharedByKey {
  public:
+  using Shared = std::shared_ptr<const Value>;
   explicit SharedByKey(std::size_t kept) : kept_(kept) {}
   template <class Make>
-  std::shared_ptr<const Value> get(const std::string& key, Make&& make) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto& [k, v] : entries_)
-      if (k == key) return v;
-    auto value = std::make_shared<const Value>(make());
-    entries_.emplace_back(key, value);
-    if (entries_.size() > kept_) entries_.pop_front();
-    return value;
+  Shared get(const std::string& key, Make&& make) {
+    std::promise<Shared> made;
+    std::shared_future<Shared> value;
+    bool mine = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const auto& [k, v] : entries_)
+        if (k == key) {
+          value = v;
+          break;
+        }
+      if (!value.valid()) {
+        value = made.get_future().share(), mine = true;
+        entries_.emplace_back(key, value);
+        if (entries_.size() > kept_) entries_.pop_front();
+      }
+    }
+    if (!mine) return value.get();  // made, or being made by another thread
+    try {
+      made.set_value(std::make_shared<const Value>(make()));
+    } catch (...) {
+      made.set_exception(std::current_exception());
+    }
+    return value.get();
   }
 
  private:
   std::mutex mutex_;
   std::size_t kept_;
-  std::deque<std::pair<std::string, std::shared_ptr<const Value>>> entries_;
+  std::deque<std::pair<std::string, std::shared_future<Shared>>> entries_;
 };
 
 /// The bytes of values, for a key that is equal exactly when they are.
@@ -437,8 +459,10 @@ Image CameraRenderer::renderBackground(const CameraModel& cam, bool colour, cons
   std::vector<int> ids(static_cast<std::size_t>(w) * h);
   // Rows in parallel: a run's first frame (or its stage's opening) waits for this.
   auto eachRow = [h](auto&& row) {
-    tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
-      for (int y = rows.begin(); y < rows.end(); ++y) row(y);
+    tbb::this_task_arena::isolate([&] {  // a waiting thread takes only these rows, not other work
+      tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y) row(y);
+      });
     });
   };
   eachRow([&](int y) {
@@ -506,10 +530,11 @@ void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& fing
   pixels_from_cache_ = 0;
   if (!u.empty()) {
     prepareRays(k, std::max(1, opt.antialias));
-    // The box's cast is made of the camera and the background (their key), its own state and
-    // the sub-rays' count; the layout is the renderer's own.
-    const BoxCache* cache =
-        boxCache(cam, prims, opt, background_key_ + bytesOf(prims.box_lo, prims.box_hi, prims.marker_centre, prims.standoff, rays_n_));
+    // The box's cast is made of the camera and the background (their key), its own state (all
+    // that Primitives derives from it) and the sub-rays' count; the layout is the renderer's own.
+    const BoxCache* cache = boxCache(cam, prims, opt,
+                                     background_key_ + bytesOf(prims.box_lo, prims.box_hi, prims.box_centre, prims.box_reach,
+                                                               prims.marker_centre, prims.standoff, rays_n_));
     ids_.assign(static_cast<std::size_t>(u.x1 - u.x0 + 1) * (u.y1 - u.y0 + 1), -1);
     shades_.resize(ids_.size());  // read only where an id is set
     if (cache) from_cache_.assign(ids_.size(), 0);
@@ -523,15 +548,19 @@ std::size_t CameraRenderer::drawMovingParts(const View& v) const {
   // Rows in parallel (the other view is usually on the other core; this one's rows fill the
   // gap when it finishes first). Shading reads the ids of the rows around, so it waits for
   // all the centre rays.
+  // Isolated: a thread waiting for the other rows takes only these, not another stage's work
+  // (which it would have to finish before this frame could go on).
   const tbb::blocked_range<int> rows(v.u.y0, v.u.y1 + 1, 8);
-  tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
-    RowScratch scratch;
-    castCentreRows(v, r.begin(), r.end(), scratch);
-  });
   std::atomic<std::size_t> cached{0};
-  tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
-    RowScratch scratch;
-    cached += shadeRows(v, r.begin(), r.end(), scratch);
+  tbb::this_task_arena::isolate([&] {
+    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+      RowScratch scratch;
+      castCentreRows(v, r.begin(), r.end(), scratch);
+    });
+    tbb::parallel_for(rows, [&](const tbb::blocked_range<int>& r) {
+      RowScratch scratch;
+      cached += shadeRows(v, r.begin(), r.end(), scratch);
+    });
   });
   return cached;
 }

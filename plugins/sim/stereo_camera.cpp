@@ -1,6 +1,7 @@
 // sim.stereo_camera: renders both views of the simulated world each frame, through the true
 // camera model (lens distortion included), and reports where every feature truly is.
 #include <oneapi/tbb/parallel_invoke.h>
+#include <oneapi/tbb/task_arena.h>
 
 #include <array>
 #include <cmath>
@@ -47,8 +48,11 @@ class StereoCamera : public Stage {
     const SimWorld::Snapshot s = world_->snapshot();
     StereoImages images;
     // The two views are independent: render them on two cores.
-    tbb::parallel_invoke([&] { renderView(s, 0, f.index(), images.view[0]); },
-                         [&] { renderView(s, 1, f.index(), images.view[1]); });
+    // Isolated: the view that ends first waits for the other, not for some other stage's task.
+    tbb::this_task_arena::isolate([&] {
+      tbb::parallel_invoke([&] { renderView(s, 0, f.index(), images.view[0]); },
+                           [&] { renderView(s, 1, f.index(), images.view[1]); });
+    });
     images.view[0].stamp_s = images.view[1].stamp_s = f.time_s();  // the simulated shutter is the frame's instant
     f.out("images", std::move(images));
     f.out("truth", truth(s, f.time_s()));

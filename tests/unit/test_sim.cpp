@@ -274,37 +274,67 @@ TEST(Renderer, EqualsAStraightforwardFullImageRayCast) {
   EXPECT_EQ(differ, 0u) << "of " << pixels << " pixels";
 }
 
+namespace {
+
+/// The camera turned about its own vertical axis until the box's image is cut by the image's
+/// left edge: the cache's rect then ends at the edge.
+CameraModel turnedUntilCut(const CameraModel& cam, const SceneState& s) {
+  for (double step = 0.005; step < 1.0; step += 0.005) {
+    const double a = step * ((static_cast<int>(step * 200 + 0.5) % 2) ? 1 : -1);  // either way, the smaller first
+    CameraPose pose = cam.pose();  // R camera → world; the centre −R·T kept
+    const Eigen::Vector3d centre = pose.centre();
+    pose.R = pose.R * Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    pose.T = -pose.R.transpose() * centre;
+    CameraModel turned = cam;
+    turned.setPose(pose);
+    double u0 = 1e9, u1 = -1e9;
+    for (int i = 0; i < 8; ++i) {
+      const Eigen::Vector3d c = s.object_centre_m + s.object_size_m / 2 * Eigen::Vector3d(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1);
+      if (auto px = turned.projectPoint(c)) u0 = std::min(u0, px->x()), u1 = std::max(u1, px->x());
+    }
+    if (u0 < 0 && u1 > 8) return turned;
+  }
+  return cam;
+}
+
+}  // namespace
+
 TEST(Renderer, TheBoxCacheGivesTheImagesOfRenderingEachFrameAfresh) {
   // A renderer keeps the pixels of a box that stands still; a new renderer has no cache. Along a
   // finger that sweeps down over the box, away and back (and a box that moves, then stands
-  // again), every frame must be the same, bit for bit, in grey and in colour.
+  // again), every frame must be the same, bit for bit, in grey and in colour, with the box's
+  // image whole or cut by the image's edge.
   const StereoRig rig = DefaultRig::rig();
   const FingerKinematics finger;
-  SceneState s;  // the box of pipelines/sim_pick_place.yaml
-  s.object_centre_m = {0.075, -0.03, 0.015}, s.object_size_m = 0.03;
+  SceneState s;  // the box of pipelines/sim_pick_place.yaml, its grasp tab standing off its face
+  s.object_centre_m = {0.075, -0.03, 0.015}, s.object_size_m = 0.03, s.marker_standoff_m = 0.006;
   const Eigen::Vector3d above = s.object_centre_m + Eigen::Vector3d(0.0, 0.0, 0.04);
-  const Eigen::Vector3d at = s.object_centre_m + Eigen::Vector3d(0.022, 0.0, 0.0);
+  const Eigen::Vector3d at = s.object_centre_m + Eigen::Vector3d(0.028, 0.0, 0.0);
   const auto q_above = finger.inverseNearest(above, Eigen::Vector3d(0.1, 0.6, -0.9)).joints_rad;
+  ASSERT_TRUE(q_above);
   const auto q_at = finger.inverseNearest(at, *q_above).joints_rad;
-  ASSERT_TRUE(q_above && q_at);
+  ASSERT_TRUE(q_at);
   const Eigen::Vector3d q_away(0.1, 0.6, -0.9);
+  const CameraModel cut = turnedUntilCut(rig.camera[0], s);
+  ASSERT_NE(cut.pose().R, rig.camera[0].pose().R);
   for (const bool colour : {false, true})
-    for (int i = 0; i < 2; ++i) {
+    for (const CameraModel* cam : {&rig.camera[0], &rig.camera[1], &cut}) {
       RenderOptions opt;
-      opt.colour = colour, opt.antialias = colour ? 3 : 4;
+      opt.colour = colour, opt.antialias = colour ? 3 : 4, opt.noise_sigma = 0;  // no clamping to hide a difference
       CameraRenderer kept(SceneLayout{}, 5);
+      SceneState state = s;
       std::size_t frames_differ = 0, from_cache = 0;
       for (int f = 0; f < 40; ++f) {
         const double a = 0.5 - 0.5 * std::cos(f * M_PI / 10);  // away → at → away, twice
-        s.joints_rad = f < 20 ? Eigen::Vector3d((1 - a) * q_away + a * *q_at) : Eigen::Vector3d((1 - a) * *q_above + a * *q_at);
-        s.object_centre_m.z() = (f >= 24 && f < 27) ? 0.015 + 0.002 * (f - 23) : s.object_centre_m.z();  // lifted a little, then still
+        state.joints_rad = f < 20 ? Eigen::Vector3d((1 - a) * q_away + a * *q_at) : Eigen::Vector3d((1 - a) * *q_above + a * *q_at);
+        if (f >= 24 && f < 27) state.object_centre_m.z() += 0.002;  // lifted a little, then still
         Image got, want;
-        kept.render(rig.camera[i], finger, s, opt, f, got);
+        kept.render(*cam, finger, state, opt, f, got);
         from_cache += kept.pixelsFromCache();
-        CameraRenderer(SceneLayout{}, 5).render(rig.camera[i], finger, s, opt, f, want);
+        CameraRenderer(SceneLayout{}, 5).render(*cam, finger, state, opt, f, want);
         frames_differ += got.pixels != want.pixels;
       }
-      EXPECT_EQ(frames_differ, 0u) << (colour ? "colour" : "grey") << ", camera " << i;
+      EXPECT_EQ(frames_differ, 0u) << (colour ? "colour" : "grey") << ", camera " << (cam == &cut ? "turned" : "");
       EXPECT_GT(from_cache, 20u * 100u);  // the cache was used (the box is ~30×30 px)
     }
 }
