@@ -505,15 +505,15 @@ void CameraRenderer::prepare(const CameraModel& cam, const SceneState& state, co
     background_ = backgrounds.get(key, [&] { return renderBackground(cam, opt.colour, state.pad_centre_m); });
     background_key_ = key;
   }
-  prepareNoise(opt);
+  prepareNoise(opt.noise_sigma);
 }
 
-void CameraRenderer::prepareNoise(const RenderOptions& opt) {
-  if (opt.noise_sigma <= 0 || opt.noise_sigma == scaled_sigma_) return;
+void CameraRenderer::prepareNoise(double sigma) {
+  if (sigma <= 0 || sigma == scaled_sigma_) return;
   // The table in grey levels, rounded once per σ (and seed, in the process).
   static SharedByKey<NoiseTable> tables(32);
-  noise_ = tables.get(bytesOf(noise_seed_, opt.noise_sigma), [&] { return noiseTable(noise_seed_, opt.noise_sigma); });
-  scaled_sigma_ = opt.noise_sigma;
+  noise_ = tables.get(bytesOf(noise_seed_, sigma), [&] { return noiseTable(noise_seed_, sigma); });
+  scaled_sigma_ = sigma;
 }
 
 void CameraRenderer::render(const CameraModel& cam, const FingerKinematics& finger, const SceneState& state,
@@ -773,11 +773,7 @@ CameraRenderer::NoiseTable CameraRenderer::noiseTable(std::uint64_t seed, double
 
 void CameraRenderer::addNoise(Image& out, double sigma, std::uint64_t frame) {
   if (sigma <= 0) return;
-  if (sigma != scaled_sigma_) {
-    RenderOptions opt;
-    opt.noise_sigma = sigma;
-    prepareNoise(opt);
-  }
+  prepareNoise(sigma);
   // Gaussian noise: the table read from a per-frame (seeded) offset.
   const std::uint64_t key = (noise_seed_ + 0x9e3779b97f4a7c15ULL * (frame + 1)) * 0xbf58476d1ce4e5b9ULL;
   const std::size_t offset = static_cast<std::size_t>(key >> 20) % noise_->size();

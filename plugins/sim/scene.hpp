@@ -107,10 +107,10 @@ class CameraRenderer {
   struct Primitives;
   Image renderBackground(const CameraModel& camera, bool colour, const Eigen::Vector3d& pad_centre_m) const;
   void prepareRays(const TsaiIntrinsics& k, int n);
-  void prepareNoise(const RenderOptions& options);
+  void prepareNoise(double sigma);
   /// The box's pixels as the box alone makes them, kept while the box stands still (it does for
-  /// most of a task): a pixel whose 3×3 neighbourhood no finger rect reaches depends on nothing
-  /// else, so it is copied from here instead of cast again, bit for bit the same.
+  /// most of a task): a pixel whose 3×3 neighbourhood the finger's cull (maskAt) does not reach
+  /// depends on nothing else, so it is copied from here instead of cast again, bit for bit the same.
   struct BoxCache {
     std::string key;  ///< the background's key, the box's state and the anti-aliasing
     Rect box;         ///< the box's rect
