@@ -40,20 +40,6 @@ Eigen::Matrix<double, C, 1> medianColour(std::vector<Eigen::Matrix<double, C, 1>
   return m;
 }
 
-/// The 3×3 dilation (or erosion) of a 0/1 mask stored with a border of one zero pixel all round
-/// (`stride` = its width + 2), outside it 0; separable: rows, then columns. The border stays 0.
-void morph3x3(const std::vector<std::uint8_t>& in, int stride, bool dilate, std::vector<std::uint8_t>& out) {
-  thread_local std::vector<std::uint8_t> rows;
-  rows.assign(in.size(), 0), out.assign(in.size(), 0);
-  const std::size_t s = static_cast<std::size_t>(stride), height = in.size() / s;
-  for (std::size_t y = 1; y + 1 < height; ++y)
-    for (std::size_t i = y * s + 1; i < (y + 1) * s - 1; ++i)
-      rows[i] = dilate ? (in[i - 1] | in[i] | in[i + 1]) : (in[i - 1] & in[i] & in[i + 1]);
-  for (std::size_t y = 1; y + 1 < height; ++y)
-    for (std::size_t i = y * s + 1; i < (y + 1) * s - 1; ++i)
-      out[i] = dilate ? (rows[i - s] | rows[i] | rows[i + s]) : (rows[i - s] & rows[i] & rows[i + s]);
-}
-
 /// One connected component of the mask: where it is, how big, and its plain centroid.
 struct Component {
   cv::Rect box;  ///< image coordinates
@@ -65,12 +51,11 @@ struct Component {
 /// The centroid of the component with its holes filled: its outer contour's area. Where the rim is
 /// blurred symmetrically, the region above any threshold between the marker's and the
 /// background's grey levels has the marker's centre, whatever the levels inside it.
-template <class InComponent>
-std::optional<Blob> regionCentre(const Component& comp, InComponent&& inComponent) {
+std::optional<Blob> regionCentre(const Component& comp, const RowSpans& own) {
   const cv::Rect box = comp.box;
   cv::Mat mask(box.height + 2, box.width + 2, CV_8U, cv::Scalar(0));  // a border of one pixel for the contour
-  for (int y = 0; y < box.height; ++y)
-    for (int x = 0; x < box.width; ++x) mask.at<std::uint8_t>(y + 1, x + 1) = inComponent(box.x + x, box.y + y) ? 255 : 0;
+  for (int y = box.y; y < box.y + box.height; ++y)
+    for (const Span& k : own.row(y)) mask.row(y - box.y + 1).colRange(k.a - box.x + 1, k.b - box.x + 2).setTo(255);
   std::vector<std::vector<cv::Point>> outer;
   cv::findContours(mask.clone(), outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
   cv::drawContours(mask, outer, -1, cv::Scalar(255), cv::FILLED);
@@ -81,15 +66,15 @@ std::optional<Blob> regionCentre(const Component& comp, InComponent&& inComponen
 
 /// The first pixel outside the region along the ray from (x, y) in direction (ux, uy), 1 to 6 px
 /// out in steps of ½ px (rounded by truncation); none if the ray leaves the image first.
-template <int C, class InRegion>
+template <int C>
 std::optional<Eigen::Matrix<double, C, 1>> backgroundAlongRay(const cv::Mat& image, int x, int y, double ux, double uy,
-                                                              const InRegion& inRegion, const cv::Rect& near) {
+                                                              const RowSpans& region) {
   for (double t = 1.0; t <= 6.0; t += 0.5) {
     const double fx = x + t * ux + 0.5, fy = y + t * uy + 0.5;  // ≥ 0 until it leaves the image
     if (fx < 0 || fy < 0) break;
     const int bx = static_cast<int>(fx), by = static_cast<int>(fy);
     if (bx >= image.cols || by >= image.rows) break;
-    if (inRegion(bx - near.x, by - near.y)) continue;
+    if (region.contains(bx, by)) continue;
     return pixelAt<C>(image, bx, by);
   }
   return std::nullopt;
@@ -100,9 +85,9 @@ std::optional<Eigen::Matrix<double, C, 1>> backgroundAlongRay(const cv::Mat& ima
 /// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
 /// ray from the centre (the table on one side, the dark finger on another), or the surrounding
 /// ring's median where that falls on the component itself. A mixed pixel is linear in its
-/// coverage, so c is its coverage. `inComponent(x, y)` says which pixels belong to it.
-template <int C, class InComponent>
-std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InComponent&& inComponent, CentreMethod method) {
+/// coverage, so c is its coverage. `own`: the component's pixels.
+template <int C>
+std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const RowSpans& own, CentreMethod method) {
   using Colour = Eigen::Matrix<double, C, 1>;
   const cv::Rect frame(0, 0, image.cols, image.rows), inner = comp.box;
   thread_local std::vector<Colour> blob_pixels, ring;
@@ -112,12 +97,12 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
     if (comp.median_grey) level[0] = *comp.median_grey;
   if (C > 1 || !comp.median_grey) {
     for (int y = inner.y; y < inner.y + inner.height; ++y)
-      for (int x = inner.x; x < inner.x + inner.width; ++x)
-        if (inComponent(x, y)) blob_pixels.push_back(pixelAt<C>(image, x, y));
+      for (const Span& k : own.row(y))
+        for (int x = k.a; x <= k.b; ++x) blob_pixels.push_back(pixelAt<C>(image, x, y));
     level = medianColour<C>(blob_pixels);
   }
   const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
-  if (method == CentreMethod::Region) return regionCentre(comp, inComponent);
+  if (method == CentreMethod::Region) return regionCentre(comp, own);
   if (method == CentreMethod::RimFit) {
     // The component holds the pixels more than (threshold) covered: its radius is a little
     // under the rim's, which fitRim's search range absorbs.
@@ -130,25 +115,21 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
   }
   const cv::Rect near = cv::Rect(inner.x - 2, inner.y - 2, inner.width + 4, inner.height + 4) & frame;
   const cv::Rect outer = cv::Rect(inner.x - 3, inner.y - 3, inner.width + 6, inner.height + 6) & frame;
-  for (int y = outer.y; y < outer.y + outer.height; ++y)
-    for (int x = outer.x; x < outer.x + outer.width; ++x)
-      if (!near.contains({x, y})) ring.push_back(pixelAt<C>(image, x, y));
+  // The ring: `outer` less `near` (its rows above and below near's, and either side of near's).
+  for (int y = outer.y; y < outer.y + outer.height; ++y) {
+    const bool beside = y >= near.y && y < near.y + near.height;
+    for (int x = outer.x; x < outer.x + outer.width; ++x) {
+      if (beside && x == near.x) x = near.x + near.width;
+      if (x < outer.x + outer.width) ring.push_back(pixelAt<C>(image, x, y));
+    }
+  }
   const Colour background = medianColour<C>(ring);
   if ((level - background).norm() < 1) return std::nullopt;
   // The component and the ring of pixels touching it (its 3×3 dilation over `near`): only they
   // can be partly covered by it. Its 3×3 erosion, the core, has no edge within a pixel: the
   // marker covers it whole, and the ring's median is as good a background there as any.
-  const int W = near.width + 2, H = near.height + 2;  // with a border of one pixel
-  thread_local std::vector<std::uint8_t> in, region, core;
-  in.assign(static_cast<std::size_t>(W) * H, 0);
-  for (int y = 0; y < near.height; ++y)
-    for (int x = 0; x < near.width; ++x) in[static_cast<std::size_t>(y + 1) * W + x + 1] = inComponent(near.x + x, near.y + y);
-  morph3x3(in, W, true, region);
-  morph3x3(in, W, false, core);
-  // (x, y) relative to near's corner, as far as one pixel outside it.
-  auto inRegion = [&](int x, int y) {
-    return x >= -1 && y >= -1 && x <= near.width && y <= near.height && region[static_cast<std::size_t>(y + 1) * W + x + 1];
-  };
+  static constexpr std::array<int, 3> square{1, 1, 1};
+  const RowSpans region = dilated(own, square, near), core = eroded3x3(own);
   // A pixel's coverage against background b: (p − b)·(L − b) / |L − b|², clamped to [0, 1].
   auto coverage = [&](const Colour& p, const Colour& b) {
     const Colour span = level - b;
@@ -162,23 +143,38 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, InCompo
     if (!known[v]) on_background[v] = coverage(Colour::Constant(v), background), known[v] = true;
     return on_background[v];
   };
+  // The weight of a pixel of the rim (not of the core): against the first pixel outside the
+  // region along the ray from the centre, where that is not the blob itself.
+  auto rimWeight = [&](int x, int y) {
+    std::optional<Colour> b;  // none: the ring's median
+    const double dx = x - cx, dy = y - cy;
+    const double r = std::sqrt(dx * dx + dy * dy);
+    if (r > 0.5) b = backgroundAlongRay<C>(image, x, y, dx / r, dy / r, region);
+    if (b && (level - *b).norm() < 8) b.reset();  // the sample fell on the blob itself
+    if constexpr (C == 1) return b ? coverage(pixelAt<C>(image, x, y), *b) : onBackground(image.at<std::uint8_t>(y, x));
+    else return coverage(pixelAt<C>(image, x, y), b ? *b : background);
+  };
+  auto coreWeight = [&](int x, int y) {
+    if constexpr (C == 1) return onBackground(image.at<std::uint8_t>(y, x));
+    else return coverage(pixelAt<C>(image, x, y), background);
+  };
+  // In raster order, the rim's pixels and the core's as they come (the sums' order is the result's).
   double m00 = 0, m10 = 0, m01 = 0;
-  for (int y = near.y; y < near.y + near.height; ++y)
-    for (int x = near.x; x < near.x + near.width; ++x) {
-      const std::size_t at = static_cast<std::size_t>(y - near.y + 1) * W + (x - near.x + 1);
-      if (!region[at]) continue;
-      std::optional<Colour> b;  // none: the ring's median
-      const double dx = x - cx, dy = y - cy;
-      if (!core[at]) {
-        const double r = std::sqrt(dx * dx + dy * dy);
-        if (r > 0.5) b = backgroundAlongRay<C>(image, x, y, dx / r, dy / r, inRegion, near);
+  for (int y = near.y; y < near.y + near.height; ++y) {
+    const std::span<const Span> core_row = core.row(y);
+    std::size_t c = 0;  // the first of the row's core spans that does not end before x
+    for (const Span& k : region.row(y))
+      for (int x = k.a; x <= k.b;) {
+        while (c < core_row.size() && core_row[c].b < x) ++c;
+        const bool in_core = c < core_row.size() && core_row[c].a <= x;
+        // The run of x's pixels of the same kind within this span of the region.
+        const int end = in_core ? std::min(k.b, core_row[c].b) : c < core_row.size() ? std::min(k.b, core_row[c].a - 1) : k.b;
+        for (; x <= end; ++x) {
+          const double w = in_core ? coreWeight(x, y) : rimWeight(x, y);
+          m00 += w, m10 += w * x, m01 += w * y;
+        }
       }
-      if (b && (level - *b).norm() < 8) b.reset();  // the sample fell on the blob itself
-      double w;
-      if constexpr (C == 1) w = b ? coverage(pixelAt<C>(image, x, y), *b) : onBackground(image.at<std::uint8_t>(y, x));
-      else w = coverage(pixelAt<C>(image, x, y), b ? *b : background);
-      m00 += w, m10 += w * x, m01 += w * y;
-    }
+  }
   if (m00 <= 0) return std::nullopt;
   return Blob{{m10 / m00, m01 / m00}, static_cast<double>(comp.area_px), inner};
 }
@@ -215,10 +211,8 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
                       stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
   comp.area_px = best_area;
   comp.centroid_px = {centroids.at<double>(best, 0) + roi.x, centroids.at<double>(best, 1) + roi.y};
-  return measure<C>(image, comp, [&](int x, int y) {
-    const int lx = x - roi.x, ly = y - roi.y;
-    return lx >= 0 && ly >= 0 && lx < labels.cols && ly < labels.rows && labels.at<int>(ly, lx) == best;
-  }, rules.centre);
+  const RowSpans own = RowSpans::of(comp.box, [&](int x, int y) { return labels.at<int>(y - roi.y, x - roi.x) == best; });
+  return measure<C>(image, comp, own, rules.centre);
 }
 
 /// The grey fast path: the 8-connected component of pixels in [lo, hi] within `roi` that the
@@ -265,7 +259,7 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   if (!found) return std::nullopt;
   Component comp;
   comp.box = found->box, comp.area_px = found->area_px, comp.centroid_px = found->centroid_px, comp.median_grey = found->median_level;
-  return measure<1>(grey, comp, [&](int x, int y) { return fill.in(*found, x, y); }, c.centre);
+  return measure<1>(grey, comp, fill.spans(*found), c.centre);
 }
 
 std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
@@ -273,7 +267,7 @@ std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill
   Component comp;
   comp.box = c.box, comp.area_px = c.area_px, comp.centroid_px = c.centroid_px;
   if (raw_levels) comp.median_grey = c.median_level;
-  return measure<1>(grey, comp, [&](int x, int y) { return fill.in(c, x, y); }, method);
+  return measure<1>(grey, comp, fill.spans(c), method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

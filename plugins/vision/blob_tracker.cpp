@@ -44,8 +44,7 @@ ComponentFill& threadFill() {
 /// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
 void describe(const cv::Mat& grey, BlobTracker::Candidate& c) {
   const FilledComponent& p = c.pixels;
-  const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11,
-                                            [&](int x, int y) { return threadFill().in(p, x, y); });
+  const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11, threadFill().spans(p));
   c.fill = l.fill, c.level = l.level, c.surround = l.surround, c.noise = l.noise;
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 #include <opencv2/imgproc.hpp>
 
 namespace rhecs::vision {
@@ -59,6 +60,7 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
   auto row = [&](int image_y) { return seg.ptr<std::uint8_t>(image_y - roi.y); };  // indexed by image x − roi.x
   auto inRange = [&](const std::uint8_t* r, int at) { return r[at - roi.x] >= lo && r[at - roi.x] <= hi; };
   int x0 = x, x1 = x, y0 = y, y1 = y;
+  const std::size_t spans_first = spans_.size();
   std::int64_t n = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
   stack_.assign(1, {x, y});
   while (!stack_.empty()) {
@@ -71,6 +73,7 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
     while (a > left && inRange(r, a - 1)) --a;
     while (b < right && inRange(r, b + 1)) ++b;
     for (int i = a; i <= b; ++i) stamps[i] = generation_, ++histogram_[r[i - roi.x]];
+    spans_.push_back({py, {a, b}});
     const std::int64_t len = b - a + 1, span_x = sum1(b) - sum1(a - 1);
     n += len, sx += span_x, sy += len * py, sxx += sum2(b) - sum2(a - 1), syy += len * py * py, sxy += span_x * py;
     x0 = std::min(x0, a), x1 = std::max(x1, b), y0 = std::min(y0, py), y1 = std::max(y1, py);
@@ -105,7 +108,20 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
   c.sum_x = sx, c.sum_y = sy;
   c.seed = {x, y};
   c.stamp = generation_;
+  // Its runs in raster order, for RowSpans (the fill met them in the stack's order).
+  std::sort(spans_.begin() + static_cast<long>(spans_first), spans_.end(),
+            [](const RowSpan& l, const RowSpan& r) { return l.y != r.y ? l.y < r.y : l.span.a < r.span.a; });
+  c.spans_first = spans_first, c.spans_end = spans_.size(), c.search = search_;
   return c;
+}
+
+RowSpans ComponentFill::spans(const FilledComponent& c) const {
+  if (c.search != search_ || c.spans_end > spans_.size())
+    throw std::logic_error("ComponentFill::spans: the component was filled before the last begin(), its runs are gone");
+  RowSpans out(c.box.y);
+  for (std::size_t i = c.spans_first; i < c.spans_end; ++i) out.add(spans_[i].y, spans_[i].span.a, spans_[i].span.b);
+  out.reach(c.box.y + c.box.height - 1);
+  return out;
 }
 
 void ComponentFill::begin(cv::Size image_size) {
@@ -115,6 +131,7 @@ void ComponentFill::begin(cv::Size image_size) {
   if (generation_ > std::numeric_limits<std::uint32_t>::max() - stamp_.size() - 1)
     std::fill(stamp_.begin(), stamp_.end(), 0), generation_ = 0;
   first_ = generation_ + 1;
+  spans_.clear(), ++search_;
 }
 
 bool ComponentFill::isSeed(const cv::Mat& seg, const cv::Rect& roi, int lo, int hi, int x, int y) const {
@@ -134,97 +151,55 @@ std::vector<FilledComponent> ComponentFill::all(const cv::Mat& seg, const cv::Re
 
 namespace {
 
-/// The mask `in` (W wide) dilated by OpenCV's 7×7 ellipse, outside the window nothing (as
-/// cv::dilate's border): the ring's inner edge. A run of the mask at a time.
-void dilateByEllipse7(const std::vector<std::uint8_t>& in, int W, std::vector<std::uint8_t>& near) {
-  const int H = static_cast<int>(in.size()) / W;
-  near.assign(in.size(), 0);
-  const auto& hw = ellipseHalfWidths();
-  for (int y = 0; y < H; ++y) {
-    const std::uint8_t* row = &in[static_cast<std::size_t>(y) * W];
-    for (int x = 0; x < W; ++x) {
-      if (!row[x]) continue;
-      int b = x;
-      while (b + 1 < W && row[b + 1]) ++b;
-      for (int dy = -3; dy <= 3; ++dy) {
-        const int ny = y + dy, w = hw[static_cast<std::size_t>(dy + 3)];
-        if (ny < 0 || ny >= H) continue;
-        std::uint8_t* out = &near[static_cast<std::size_t>(ny) * W];
-        std::fill(out + std::max(0, x - w), out + std::min(W - 1, b + w) + 1, std::uint8_t{1});
-      }
-      x = b;
-    }
+/// Counts the grey levels of row y's pixels x0 … x1 (image coordinates) outside `spans` (its
+/// spans left to right) into `h`; returns how many.
+int countOutside(const std::uint8_t* g, int x0, int x1, std::span<const Span> spans, std::array<int, 256>& h) {
+  int n = 0, x = x0;
+  for (const Span& k : spans) {
+    for (; x < std::min(k.a, x1 + 1); ++x) ++h[g[x]], ++n;
+    x = std::max(x, k.b + 1);
   }
-}
-
-/// The interior whose level is read: the component (its `box` within the mask `in` over
-/// `outer`) with its holes filled, as its outer contour drawn filled, then eroded by 3×3; the
-/// filled component itself where that leaves fewer than 4 pixels. Returned as a mask over the
-/// box padded by one pixel all round ((box.width + 2) wide).
-void interiorOf(const std::vector<std::uint8_t>& in, const cv::Rect& box, const cv::Rect& outer, std::vector<std::uint8_t>& core) {
-  const int W = outer.width, bx = box.x - outer.x, by = box.y - outer.y, pw = box.width + 2, ph = box.height + 2;
-  // Filled: every pixel of the box the background cannot reach from the box's edge (4-connected,
-  // the background of an 8-connected shape; beyond the box all is background). On the padding:
-  // beyond the image counts as inside (cv::erode's border), beyond the box within it as outside.
-  thread_local std::vector<std::uint8_t> filled, rows;
-  thread_local std::vector<std::pair<int, int>> stack;
-  filled.assign(static_cast<std::size_t>(pw) * ph, 1);
-  auto p = [pw](int x, int y) { return static_cast<std::size_t>(y + 1) * pw + (x + 1); };  // box coordinates
-  for (int y = -1; y <= box.height; ++y)
-    for (int x = -1; x <= box.width; ++x)
-      if (x < 0 || y < 0 || x == box.width || y == box.height) {
-        const int ox = bx + x, oy = by + y;
-        filled[p(x, y)] = ox < 0 || oy < 0 || ox >= W || oy >= outer.height;
-      }
-  stack.clear();
-  auto push = [&](int x, int y) {
-    if (x < 0 || y < 0 || x >= box.width || y >= box.height || !filled[p(x, y)] || in[static_cast<std::size_t>(by + y) * W + bx + x])
-      return;
-    filled[p(x, y)] = 0, stack.push_back({x, y});
-  };
-  for (int x = 0; x < box.width; ++x) push(x, 0), push(x, box.height - 1);
-  for (int y = 0; y < box.height; ++y) push(0, y), push(box.width - 1, y);
-  while (!stack.empty()) {
-    const auto [x, y] = stack.back();
-    stack.pop_back();
-    push(x - 1, y), push(x + 1, y), push(x, y - 1), push(x, y + 1);
-  }
-  // The 3×3 erosion, separable: rows, then columns; the padding itself is never interior.
-  rows.assign(filled.size(), 0), core.assign(filled.size(), 0);
-  for (int y = -1; y <= box.height; ++y)
-    for (int x = 0; x < box.width; ++x) rows[p(x, y)] = filled[p(x - 1, y)] & filled[p(x, y)] & filled[p(x + 1, y)];
-  int count = 0;
-  for (int y = 0; y < box.height; ++y)
-    for (int x = 0; x < box.width; ++x) count += core[p(x, y)] = rows[p(x, y - 1)] & rows[p(x, y)] & rows[p(x, y + 1)];
-  if (count >= 4) return;
-  for (int y = 0; y < box.height; ++y)
-    for (int x = 0; x < box.width; ++x) core[p(x, y)] = filled[p(x, y)];
+  for (; x <= x1; ++x) ++h[g[x]], ++n;
+  return n;
 }
 
 }  // namespace
 
-ComponentLevels componentLevelsOfMask(const cv::Mat& grey, const cv::Rect& box, const cv::Rect& outer,
-                                      const std::vector<std::uint8_t>& in, double area_px, double mu20, double mu02, double mu11) {
+ComponentLevels componentLevels(const cv::Mat& grey, const cv::Rect& box, double area_px, double mu20, double mu02, double mu11,
+                                const RowSpans& own) {
   ComponentLevels out;
   const double det = (mu20 * mu02 - mu11 * mu11) / (area_px * area_px);  // of the covariance, px⁴
   // A filled ellipse of second moments μ has semi-axes 2√λ: area 4π√det(μ/m00).
   out.fill = det > 0 ? area_px / (4 * std::numbers::pi * std::sqrt(det)) : 0;
-  thread_local std::vector<std::uint8_t> near, core;
-  dilateByEllipse7(in, outer.width, near);
-  interiorOf(in, box, outer, core);
-  const int W = outer.width, bx = box.x - outer.x, by = box.y - outer.y, pw = box.width + 2;
+  // The box with a border of 6 px, clipped to the image: the ring's outer edge.
+  const cv::Rect frame(0, 0, grey.cols, grey.rows);
+  const cv::Rect outer = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & frame;
+  // The ring's inner edge: the component dilated by OpenCV's 7×7 ellipse (as cv::dilate gave it).
+  const RowSpans near = dilated(own, ellipseHalfWidths(), outer);
+  // The interior whose level is read: holes filled (as the outer contour drawn filled), eroded by
+  // 3×3 with the image's edge as cv::erode's border; the filled component where that leaves < 4.
+  const RowSpans filled = holesFilled(own, box);
+  RowSpans core = eroded3x3(filled, frame);
+  if (core.count() < 4) core = filled;
   std::array<int, 256> inside{}, ring{}, steps{};
   int n_inside = 0, n_ring = 0, n_steps = 0;
-  for (int y = 0; y < outer.height; ++y) {
-    const std::uint8_t* g = grey.ptr<std::uint8_t>(outer.y + y) + outer.x;
-    const std::uint8_t* nr = &near[static_cast<std::size_t>(y) * W];
-    const bool box_row = y >= by && y < by + box.height;
-    const std::uint8_t* cr = box_row ? &core[static_cast<std::size_t>(y - by + 1) * pw + 1] : nullptr;  // indexed by x − bx
-    for (int x = 0; x < W; ++x) {
-      if (box_row && x >= bx && x < bx + box.width && cr[x - bx]) ++inside[g[x]], ++n_inside;
-      else if (!nr[x]) ++ring[g[x]], ++n_ring;
-      if (x + 1 < W && !nr[x] && !nr[x + 1]) ++steps[static_cast<std::size_t>(std::abs(g[x + 1] - g[x]))], ++n_steps;
-    }
+  thread_local std::vector<Span> near_or_core;
+  for (int y = outer.y; y < outer.y + outer.height; ++y) {
+    const std::uint8_t* g = grey.ptr<std::uint8_t>(y);
+    for (const Span& k : core.row(y))
+      for (int x = k.a; x <= k.b; ++x) ++inside[g[x]], ++n_inside;
+    // The ring: neither near nor interior (a hole wider than 6 px is interior, not near).
+    near_or_core.assign(near.row(y).begin(), near.row(y).end());
+    near_or_core.insert(near_or_core.end(), core.row(y).begin(), core.row(y).end());
+    std::sort(near_or_core.begin(), near_or_core.end(), [](const Span& l, const Span& r) { return l.a < r.a; });
+    n_ring += countOutside(g, outer.x, outer.x + outer.width - 1, near_or_core, ring);
+    // The steps between neighbours that are both not near.
+    int x = outer.x;
+    auto stepsTo = [&](int end) {  // the pairs within x … end − 1
+      for (; x + 1 < end; ++x) ++steps[static_cast<std::size_t>(std::abs(g[x + 1] - g[x]))], ++n_steps;
+    };
+    for (const Span& k : near.row(y)) stepsTo(k.a), x = k.b + 1;
+    stepsTo(outer.x + outer.width);
   }
   out.level = medianOfHistogram(inside, n_inside), out.surround = medianOfHistogram(ring, n_ring);
   // The surround's pixel noise from its neighbours' differences (so that a surround of several

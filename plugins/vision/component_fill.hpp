@@ -16,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "row_spans.hpp"
+
 namespace rhecs::vision {
 
 /// One 8-connected component of the pixels in [lo, hi].
@@ -28,6 +30,8 @@ struct FilledComponent {
   std::int64_t sum_x = 0, sum_y = 0;    ///< of its pixels' image coordinates, exactly
   cv::Point seed;                       ///< the pixel it was filled from
   std::uint32_t stamp = 0;              ///< its mark in the stamp image
+  std::size_t spans_first = 0, spans_end = 0;  ///< its runs in the fill's store (ComponentFill::spans)
+  std::uint32_t search = 0;                    ///< the begin() it was filled after
 };
 
 class ComponentFill {
@@ -36,7 +40,8 @@ class ComponentFill {
   /// `seg` is what is segmented (the image, or a smoothed copy of it), covering `roi` of an image
   /// of `image_size`; the fill stays within `roi`.
   FilledComponent fill(const cv::Mat& seg, const cv::Rect& roi, cv::Size image_size, int lo, int hi, int x, int y);
-  /// Starts a search: the components filled from now on are told apart from each other.
+  /// Starts a search: the components filled from now on are told apart from each other. Every
+  /// fill belongs to a search: call it first.
   void begin(cv::Size image_size);
   /// Whether the pixel of `seg` at (x, y) (image coordinates) is in [lo, hi] and no component
   /// since begin() holds it: a seed for fill.
@@ -48,6 +53,9 @@ class ComponentFill {
   bool in(const FilledComponent& c, int x, int y) const {
     return x >= 0 && y >= 0 && x < width_ && y < height_ && stamp_[static_cast<std::size_t>(y) * width_ + x] == c.stamp;
   }
+  /// The pixels of `c`, filled since the last begin(), as runs of its rows (c.box's rows).
+  /// Throws std::logic_error for a component of an earlier search, whose runs are gone.
+  RowSpans spans(const FilledComponent& c) const;
 
  private:
   void prepare(cv::Size image_size);
@@ -58,6 +66,12 @@ class ComponentFill {
   std::uint32_t generation_ = 0;
   std::uint32_t first_ = 1;  // the first stamp given out since begin(): the search's are first_ … generation_
   std::vector<std::pair<int, int>> stack_;
+  struct RowSpan {
+    int y;
+    Span span;
+  };
+  std::vector<RowSpan> spans_;  // every component's runs since begin(), each component's sorted
+  std::uint32_t search_ = 0;
   std::array<int, 256> histogram_{};
 };
 
@@ -71,27 +85,8 @@ int gridStepFor(int min_area_px);
 struct ComponentLevels {
   double fill = 0, level = 0, surround = 0, noise = 0;
 };
-/// `own(x, y)` (image coordinates) says which pixels of `box` are the component's.
-template <class Own>
+/// `own`: the component's pixels, within `box` (its bounding box).
 ComponentLevels componentLevels(const cv::Mat& grey, const cv::Rect& box, double area_px, double mu20, double mu02, double mu11,
-                                Own&& own);
-
-/// The levels of a component of bounding box `box`, given as a 0/1 mask `in` over `outer` (the
-/// box with a border of 6 px all round, clipped to the image): the non-template body of
-/// componentLevels.
-ComponentLevels componentLevelsOfMask(const cv::Mat& grey, const cv::Rect& box, const cv::Rect& outer,
-                                      const std::vector<std::uint8_t>& in, double area_px, double mu20, double mu02, double mu11);
-
-template <class Own>
-ComponentLevels componentLevels(const cv::Mat& grey, const cv::Rect& box, double area_px, double mu20, double mu02, double mu11,
-                                Own&& own) {
-  const cv::Rect outer = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, grey.cols, grey.rows);
-  thread_local std::vector<std::uint8_t> in;
-  in.assign(static_cast<std::size_t>(outer.area()), 0);
-  for (int y = box.y; y < box.y + box.height; ++y)
-    for (int x = box.x; x < box.x + box.width; ++x)
-      if (own(x, y)) in[static_cast<std::size_t>(y - outer.y) * outer.width + (x - outer.x)] = 1;
-  return componentLevelsOfMask(grey, box, outer, in, area_px, mu20, mu02, mu11);
-}
+                                const RowSpans& own);
 
 }  // namespace rhecs::vision

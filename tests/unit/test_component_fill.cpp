@@ -94,12 +94,17 @@ TEST(ComponentFill, EveryComponentAsOpenCvLabelsItAndItsLevelsAsOpenCvsMorpholog
       EXPECT_NEAR(c.mu20, m.mu20, 1e-6 * std::max(1.0, m.mu20));
       EXPECT_NEAR(c.mu02, m.mu02, 1e-6 * std::max(1.0, m.mu02));
       EXPECT_NEAR(c.mu11, m.mu11, 1e-6 * std::max(1.0, std::abs(m.mu11)));
+      const RowSpans spans = fill.spans(c);
+      ASSERT_EQ(spans.top(), c.box.y);
+      ASSERT_EQ(spans.rows(), c.box.height);
+      ASSERT_EQ(spans.count(), c.area_px);
       for (int y = c.box.y; y < c.box.y + c.box.height; ++y)
-        for (int x = c.box.x; x < c.box.x + c.box.width; ++x)
+        for (int x = c.box.x; x < c.box.x + c.box.width; ++x) {
           ASSERT_EQ(fill.in(c, x, y), labels.at<int>(y - roi.y, x - roi.x) == label) << x << ", " << y;
+          ASSERT_EQ(spans.contains(x, y), labels.at<int>(y - roi.y, x - roi.x) == label) << x << ", " << y;
+        }
       if (c.area_px < 3) continue;
-      const ComponentLevels ours = componentLevels(grey, c.box, c.area_px, c.mu20, c.mu02, c.mu11,
-                                                   [&](int x, int y) { return fill.in(c, x, y); });
+      const ComponentLevels ours = componentLevels(grey, c.box, c.area_px, c.mu20, c.mu02, c.mu11, spans);
       const ComponentLevels theirs = openCvLevels(grey, own, c.box);
       EXPECT_NEAR(ours.fill, theirs.fill, 1e-9);
       EXPECT_EQ(ours.level, theirs.level) << "image " << image << " component at " << c.seed;
@@ -109,6 +114,77 @@ TEST(ComponentFill, EveryComponentAsOpenCvLabelsItAndItsLevelsAsOpenCvsMorpholog
     }
   }
   EXPECT_GT(compared, 200);  // the comparison is about many components, large and small
+}
+
+TEST(ComponentFill, AComponentOfAnEarlierSearchHasNoRunsToGive) {
+  cv::Mat im(20, 20, CV_8U, cv::Scalar(0));
+  im(cv::Rect(5, 5, 4, 4)).setTo(255);
+  ComponentFill fill;
+  fill.begin(im.size());
+  const FilledComponent c = fill.fill(im, cv::Rect(0, 0, 20, 20), im.size(), 128, 255, 6, 6);
+  EXPECT_EQ(fill.spans(c).count(), 16);
+  fill.begin(im.size());
+  EXPECT_THROW(fill.spans(c), std::logic_error);
+}
+
+/// A mask's pixels as RowSpans over `box`.
+RowSpans spansOf(const cv::Mat& mask, const cv::Rect& box) {
+  return RowSpans::of(box, [&](int x, int y) { return mask.at<std::uint8_t>(y, x) != 0; });
+}
+
+TEST(RowSpans, DilationErosionAndHoleFillingAreOpenCvsOnRandomShapes) {
+  // Random blobs with holes, some cut by the image's edge: each operation against OpenCV's.
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> coord(-4, 44), radius(1, 9), coin(0, 3);
+  const cv::Rect frame(0, 0, 40, 40);
+  for (int k = 0; k < 300; ++k) {
+    cv::Mat mask(40, 40, CV_8U, cv::Scalar(0));
+    for (int d = 0; d < 4; ++d) cv::circle(mask, {coord(rng), coord(rng)}, radius(rng), cv::Scalar(255), cv::FILLED);
+    for (int d = 0; d < coin(rng); ++d) cv::circle(mask, {coord(rng), coord(rng)}, radius(rng) / 2, cv::Scalar(0), cv::FILLED);
+    // One 8-connected component, as the measurements take: the largest.
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    if (n < 2) continue;
+    int largest = 1;
+    for (int i = 2; i < n; ++i)
+      if (stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(largest, cv::CC_STAT_AREA)) largest = i;
+    mask = labels == largest;
+    const cv::Rect box = cv::boundingRect(mask);
+    if (box.empty()) continue;
+    const RowSpans own = spansOf(mask, box);
+    // The 7×7 ellipse within a clip, nothing beyond it (cv::dilate's constant border).
+    const cv::Rect clip = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & frame;
+    const cv::Mat ellipse = cv::getStructuringElement(cv::MORPH_ELLIPSE, {7, 7});
+    std::array<int, 7> half{};
+    for (int r = 0; r < 7; ++r) half[static_cast<std::size_t>(r)] = (cv::countNonZero(ellipse.row(r)) - 1) / 2;
+    cv::Mat near;
+    cv::dilate(mask(clip), near, ellipse, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::Mat near_full(40, 40, CV_8U, cv::Scalar(0));
+    near.copyTo(near_full(clip));
+    const RowSpans ours_near = dilated(own, half, clip);
+    // The 3×3 erosion, outside the set 0; and with the image's edge counting as in (cv::erode's default).
+    cv::Mat padded, eroded_zero, eroded_edge;
+    cv::copyMakeBorder(mask, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::erode(padded, eroded_zero, cv::Mat());
+    eroded_zero = eroded_zero(cv::Rect(1, 1, 40, 40));
+    cv::erode(mask, eroded_edge, cv::Mat());
+    const RowSpans ours_zero = eroded3x3(own), ours_edge = eroded3x3(own, frame);
+    // Holes filled: the outer contours drawn filled.
+    cv::Mat filled = mask.clone();
+    std::vector<std::vector<cv::Point>> outer;
+    cv::Mat work;
+    cv::copyMakeBorder(mask, work, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::findContours(work, outer, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE, {-1, -1});
+    cv::drawContours(filled, outer, -1, cv::Scalar(255), cv::FILLED);
+    const RowSpans ours_filled = holesFilled(own, box);
+    for (int y = 0; y < 40; ++y)
+      for (int x = 0; x < 40; ++x) {
+        ASSERT_EQ(ours_near.contains(x, y), near_full.at<std::uint8_t>(y, x) != 0) << "shape " << k << " at " << x << ", " << y;
+        ASSERT_EQ(ours_zero.contains(x, y), eroded_zero.at<std::uint8_t>(y, x) != 0) << "shape " << k << " at " << x << ", " << y;
+        ASSERT_EQ(ours_edge.contains(x, y), eroded_edge.at<std::uint8_t>(y, x) != 0) << "shape " << k << " at " << x << ", " << y;
+        ASSERT_EQ(ours_filled.contains(x, y), filled.at<std::uint8_t>(y, x) != 0) << "shape " << k << " at " << x << ", " << y;
+      }
+  }
 }
 
 TEST(ComponentFill, AGridMeetsEveryComponentOfTheAreaItIsMadeFor) {
