@@ -7,8 +7,9 @@
 // made first in build/bench_loop/ when it is not there (655 frames, ~180 MB of PNG, ~10 s). The
 // views are decoded when the stages are made (io.playback's preload): a frame costs what follows
 // the camera only. Counters, per frame: the engine's time (its run_s, the frames' own) and the
-// loop's; their ratio; the three detectors' p50s summed (perception per stereo frame, from the
-// engine's statistics); the process's peak RSS.
+// loop's; their ratio; perception per stereo frame (the p50 over the loop's frames of the three
+// detectors' time, one after another); the three detectors' p50s in the engine summed (there
+// they run at once, each slowed by the others on two cores); the process's peak RSS.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -19,6 +20,7 @@
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/pipeline.hpp"
 #include "rhecs/engine/registry.hpp"
+#include "rhecs/engine/stats.hpp"
 
 namespace {
 
@@ -68,7 +70,15 @@ std::string cannotLoop(const rhecs::Pipeline& p) {
   return {};
 }
 
-std::pair<double, std::uint64_t> plainLoop(const rhecs::Pipeline& p) {
+struct LoopTimes {
+  double s = 0;
+  std::uint64_t frames = 0;
+  /// Per frame, the three detectors' time in all (each one's two views on two cores, one
+  /// detector after another): perception per stereo frame, without the engine's overlap of them.
+  rhecs::LatencyHistogram perception_us;
+};
+
+LoopTimes plainLoop(const rhecs::Pipeline& p) {
   if (const std::string why = cannotLoop(p); !why.empty()) throw std::runtime_error(why);
   const rhecs::RunInfo info{p.run.rate_hz, false, false};
   std::map<std::string, std::shared_ptr<rhecs::Resource>, std::less<>> by_name;
@@ -98,9 +108,11 @@ std::pair<double, std::uint64_t> plainLoop(const rhecs::Pipeline& p) {
       in[i][k] = &(b.previous_frame ? last : out)[b.from_stage][b.from_output];
     }
   const rhecs::Logger quiet;
-  std::uint64_t frames = 0;
+  LoopTimes times;
+  std::uint64_t& frames = times.frames;
   const auto t0 = std::chrono::steady_clock::now();
   for (bool ended = false, source_ended = false; !ended; ++frames) {
+    double perception_us = 0;
     for (std::size_t i = 0; i < stages.size(); ++i)  // copied, not swapped: the pointers in `in` stay put
       std::copy(out[i].begin(), out[i].end(), last[i].begin()), std::fill(out[i].begin(), out[i].end(), rhecs::Packet{});
     for (std::size_t i = 0; i < stages.size() && !source_ended; ++i) {
@@ -109,15 +121,19 @@ std::pair<double, std::uint64_t> plainLoop(const rhecs::Pipeline& p) {
       for (std::size_t k = 0; k < ports.size(); ++k) absent |= !ports[k].optional && (!in[i][k] || in[i][k]->empty());
       if (absent) continue;
       rhecs::Frame f(p.stages[i].contract, frames, static_cast<double>(frames) / p.run.rate_hz, in[i].data(), out[i].data(), quiet);
+      const bool detector = p.stages[i].contract.type() == "vision.threshold";
+      const auto start = std::chrono::steady_clock::now();
       stages[i]->process(f);
+      if (detector) perception_us += std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
       // The source's end: no frame. Another stage's (a task done): this frame goes on downstream.
       if (f.isEndOfStream()) ended = true, source_ended = i == 0;
     }
     if (source_ended) --frames;
+    else times.perception_us.add(perception_us);
   }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  times.s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (auto& st : stages) st->close();
-  return {s, frames};
+  return times;
 }
 
 double peakRssMb() {
@@ -129,7 +145,7 @@ double peakRssMb() {
 void ReplayPickPlace(benchmark::State& state) {
   const rhecs::Pipeline p = replay();
   if (const std::string why = cannotLoop(p); !why.empty()) return state.SkipWithError(why.c_str());
-  double engine_s = 0, loop_s = 0, perception_us = 0;
+  double engine_s = 0, loop_s = 0, perception_us = 0, loop_perception_us = 0;
   std::uint64_t engine_frames = 0, loop_frames = 0;
   for (auto _ : state) {
     {  // The engine's stages (io.playback's preloaded views among them) gone before the loop makes
@@ -141,14 +157,15 @@ void ReplayPickPlace(benchmark::State& state) {
       for (const rhecs::StageStats& s : r.stats.stages)
         if (s.type == "vision.threshold") perception_us += s.p50_us;
     }
-    const auto [s, n] = plainLoop(p);
-    loop_s += s, loop_frames += n;
+    const LoopTimes t = plainLoop(p);
+    loop_s += t.s, loop_frames += t.frames, loop_perception_us += t.perception_us.quantile(0.5);
   }
   const double runs = static_cast<double>(state.iterations());
   state.counters["engine_us_per_frame"] = engine_s / static_cast<double>(engine_frames) * 1e6;
   state.counters["loop_us_per_frame"] = loop_s / static_cast<double>(loop_frames) * 1e6;
   state.counters["ratio"] = (engine_s / static_cast<double>(engine_frames)) / (loop_s / static_cast<double>(loop_frames));
-  state.counters["perception_us_per_stereo_frame"] = perception_us / runs;
+  state.counters["perception_us_per_stereo_frame"] = loop_perception_us / runs;
+  state.counters["detectors_p50s_summed_us"] = perception_us / runs;
   state.counters["frames"] = static_cast<double>(engine_frames) / runs;
   state.counters["peak_rss_mb"] = peakRssMb();
   state.SetLabel("tip + object + pad detectors, pick_place, visual_servo, recorder");
