@@ -129,7 +129,9 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const R
   // can be partly covered by it. Its 3×3 erosion, the core, has no edge within a pixel: the
   // marker covers it whole, and the ring's median is as good a background there as any.
   static constexpr std::array<int, 3> square{1, 1, 1};
-  const RowSpans region = dilated(own, square, near), core = eroded3x3(own);
+  thread_local RowSpans region, core;  // reused: a component a frame, each its own size
+  dilate(own, square, near, region);
+  erode3x3(own, {}, core);
   // A pixel's coverage against background b: (p − b)·(L − b) / |L − b|², clamped to [0, 1].
   auto coverage = [&](const Colour& p, const Colour& b) {
     const Colour span = level - b;
@@ -259,7 +261,9 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   if (!found) return std::nullopt;
   Component comp;
   comp.box = found->box, comp.area_px = found->area_px, comp.centroid_px = found->centroid_px, comp.median_grey = found->median_level;
-  return measure<1>(grey, comp, fill.spans(*found), c.centre);
+  thread_local RowSpans own;
+  fill.spans(*found, own);
+  return measure<1>(grey, comp, own, c.centre);
 }
 
 std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
@@ -267,7 +271,9 @@ std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill
   Component comp;
   comp.box = c.box, comp.area_px = c.area_px, comp.centroid_px = c.centroid_px;
   if (raw_levels) comp.median_grey = c.median_level;
-  return measure<1>(grey, comp, fill.spans(c), method);
+  thread_local RowSpans own;
+  fill.spans(c, own);
+  return measure<1>(grey, comp, own, method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

@@ -44,7 +44,9 @@ ComponentFill& threadFill() {
 /// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
 void describe(const cv::Mat& grey, BlobTracker::Candidate& c) {
   const FilledComponent& p = c.pixels;
-  const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11, threadFill().spans(p));
+  thread_local RowSpans own;
+  threadFill().spans(p, own);
+  const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11, own);
   c.fill = l.fill, c.level = l.level, c.surround = l.surround, c.noise = l.noise;
 }
 

@@ -116,12 +116,17 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
 }
 
 RowSpans ComponentFill::spans(const FilledComponent& c) const {
+  RowSpans out;
+  spans(c, out);
+  return out;
+}
+
+void ComponentFill::spans(const FilledComponent& c, RowSpans& out) const {
   if (c.search != search_ || c.spans_end > spans_.size())
     throw std::logic_error("ComponentFill::spans: the component was filled before the last begin(), its runs are gone");
-  RowSpans out(c.box.y);
+  out.clear(c.box.y);
   for (std::size_t i = c.spans_first; i < c.spans_end; ++i) out.add(spans_[i].y, spans_[i].span.a, spans_[i].span.b);
   out.reach(c.box.y + c.box.height - 1);
-  return out;
 }
 
 void ComponentFill::begin(cv::Size image_size) {
@@ -175,11 +180,12 @@ ComponentLevels componentLevels(const cv::Mat& grey, const cv::Rect& box, double
   const cv::Rect frame(0, 0, grey.cols, grey.rows);
   const cv::Rect outer = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & frame;
   // The ring's inner edge: the component dilated by OpenCV's 7×7 ellipse (as cv::dilate gave it).
-  const RowSpans near = dilated(own, ellipseHalfWidths(), outer);
+  thread_local RowSpans near, filled, core;  // reused: a component a frame, each its own size
+  dilate(own, ellipseHalfWidths(), outer, near);
   // The interior whose level is read: holes filled (as the outer contour drawn filled), eroded by
   // 3×3 with the image's edge as cv::erode's border; the filled component where that leaves < 4.
-  const RowSpans filled = holesFilled(own, box);
-  RowSpans core = eroded3x3(filled, frame);
+  fillHoles(own, box, filled);
+  erode3x3(filled, frame, core);
   if (core.count() < 4) core = filled;
   std::array<int, 256> inside{}, ring{}, steps{};
   int n_inside = 0, n_ring = 0, n_steps = 0;

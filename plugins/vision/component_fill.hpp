@@ -56,6 +56,8 @@ class ComponentFill {
   /// The pixels of `c`, filled since the last begin(), as runs of its rows (c.box's rows).
   /// Throws std::logic_error for a component of an earlier search, whose runs are gone.
   RowSpans spans(const FilledComponent& c) const;
+  /// The same into `out` (its memory reused).
+  void spans(const FilledComponent& c, RowSpans& out) const;
 
  private:
   void prepare(cv::Size image_size);

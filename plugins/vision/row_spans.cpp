@@ -50,9 +50,27 @@ void intersect(std::span<const Span> l, std::span<const Span> r, std::vector<Spa
 }  // namespace
 
 RowSpans dilated(const RowSpans& s, std::span<const int> half_widths, const cv::Rect& clip) {
+  RowSpans out;
+  dilate(s, half_widths, clip, out);
+  return out;
+}
+
+RowSpans eroded3x3(const RowSpans& s, const cv::Rect& frame) {
+  RowSpans out;
+  erode3x3(s, frame, out);
+  return out;
+}
+
+RowSpans holesFilled(const RowSpans& s, const cv::Rect& box) {
+  RowSpans out;
+  fillHoles(s, box, out);
+  return out;
+}
+
+void dilate(const RowSpans& s, std::span<const int> half_widths, const cv::Rect& clip, RowSpans& out) {
   const int r = static_cast<int>(half_widths.size()) / 2;
   const int y0 = std::max(s.top() - r, clip.y), y1 = std::min(s.top() + s.rows() - 1 + r, clip.y + clip.height - 1);
-  RowSpans out(y0);
+  out.clear(y0);
   thread_local std::vector<Span> gathered;
   for (int y = y0; y <= y1; ++y) {
     out.reach(y);
@@ -66,10 +84,9 @@ RowSpans dilated(const RowSpans& s, std::span<const int> half_widths, const cv::
     }
     addUnion(gathered, y, out);
   }
-  return out;
 }
 
-RowSpans eroded3x3(const RowSpans& s, const cv::Rect& frame) {
+void erode3x3(const RowSpans& s, const cv::Rect& frame, RowSpans& out) {
   const bool edge_in = !frame.empty();
   // Each row eroded along itself first; a row beyond the frame is all in (where it counts).
   thread_local std::vector<std::vector<Span>> rows;
@@ -89,7 +106,7 @@ RowSpans eroded3x3(const RowSpans& s, const cv::Rect& frame) {
       if (a <= b) h.push_back({a, b});
     }
   }
-  RowSpans out(s.top());
+  out.clear(s.top());
   thread_local std::vector<Span> two, three;
   for (int r = 0; r < n; ++r) {
     out.reach(s.top() + r);
@@ -97,10 +114,9 @@ RowSpans eroded3x3(const RowSpans& s, const cv::Rect& frame) {
     intersect(two, rows[static_cast<std::size_t>(r) + 2], three);
     for (const Span& k : three) out.add(s.top() + r, k.a, k.b);
   }
-  return out;
 }
 
-RowSpans holesFilled(const RowSpans& s, const cv::Rect& box) {
+void fillHoles(const RowSpans& s, const cv::Rect& box, RowSpans& out) {
   // The background's spans of each row of the box, and which of them the box's edge reaches.
   struct Gap {
     Span span;
@@ -136,7 +152,7 @@ RowSpans holesFilled(const RowSpans& s, const cv::Rect& box) {
     }
   }
   // Filled: all of the box but the reached background.
-  RowSpans out(box.y);
+  out.clear(box.y);
   for (int r = 0; r < box.height; ++r) {
     out.reach(box.y + r);
     int x = left;
@@ -147,7 +163,6 @@ RowSpans holesFilled(const RowSpans& s, const cv::Rect& box) {
     }
     if (x <= right) out.add(box.y + r, x, right);
   }
-  return out;
 }
 
 }  // namespace rhecs::vision

@@ -22,6 +22,8 @@ struct Span {
 class RowSpans {
  public:
   explicit RowSpans(int top = 0) : top_(top) {}
+  /// Empty, its rows to start at `top`; keeps its memory (a scratch set reused frame after frame).
+  void clear(int top) { top_ = top, start_.clear(), spans_.clear(); }
 
   /// Appends [a, b] to row y: rows in ascending order (y ≥ the last row added, rows between
   /// left empty), a row's spans from left to right, not touching the one before.
@@ -31,6 +33,9 @@ class RowSpans {
   /// The set of `box`'s pixels for which own(x, y) (image coordinates) is true: box.height rows.
   template <class Own>
   static RowSpans of(const cv::Rect& box, Own&& own);
+  /// The same into this set (its memory reused).
+  template <class Own>
+  void into(const cv::Rect& box, Own&& own);
 
   int top() const { return top_; }
   int rows() const { return start_.empty() ? 0 : static_cast<int>(start_.size()) - 1; }
@@ -57,20 +62,34 @@ class RowSpans {
 /// half_widths[dy + r] pixels either side of its centre, as cv::dilate gives it with nothing
 /// beyond `clip` (its result is within `clip`).
 RowSpans dilated(const RowSpans& s, std::span<const int> half_widths, const cv::Rect& clip);
+/// The same into `out` (its memory reused; not `s` itself).
+void dilate(const RowSpans& s, std::span<const int> half_widths, const cv::Rect& clip, RowSpans& out);
 
 /// The 3×3 erosion of `s`, as cv::erode gives it where pixels outside the set are 0, except
 /// that, where `frame` is not empty, the pixels beyond `frame` count as in the set (the border
 /// cv::erode gives an image's edge).
 RowSpans eroded3x3(const RowSpans& s, const cv::Rect& frame = {});
+/// The same into `out` (its memory reused; not `s` itself).
+void erode3x3(const RowSpans& s, const cv::Rect& frame, RowSpans& out);
 
 /// `s` with its holes filled: every pixel of `box` that no 4-connected path of pixels of `box`
 /// outside `s` joins to the box's edge (the background of an 8-connected shape), as the shape's
 /// outer contour drawn filled.
 RowSpans holesFilled(const RowSpans& s, const cv::Rect& box);
+/// The same into `out` (its memory reused; not `s` itself).
+void fillHoles(const RowSpans& s, const cv::Rect& box, RowSpans& out);
 
 template <class Own>
 RowSpans RowSpans::of(const cv::Rect& box, Own&& own) {
   RowSpans out(box.y);
+  out.into(box, own);
+  return out;
+}
+
+template <class Own>
+void RowSpans::into(const cv::Rect& box, Own&& own) {
+  RowSpans& out = *this;
+  out.clear(box.y);
   for (int y = box.y; y < box.y + box.height; ++y) {
     out.reach(y);
     for (int x = box.x; x < box.x + box.width; ++x) {
@@ -81,7 +100,6 @@ RowSpans RowSpans::of(const cv::Rect& box, Own&& own) {
       x = b + 1;  // not in the set
     }
   }
-  return out;
 }
 
 }  // namespace rhecs::vision
