@@ -12,6 +12,7 @@ add_library(rhecs_core SHARED
   src/engine/text.cpp
   src/engine/log.cpp
   src/engine/output_file.cpp
+  src/engine/parallel.cpp
   src/common/text_file.cpp
   src/common/yaml_document.cpp
   src/domain/camera_model.cpp

@@ -7,7 +7,6 @@
 // falls behind skips frames (counted) rather than queue them.
 // Everything that can be checked before the first frame is: the folder, the CSVs (strict: a bad
 // row fails the run at start, naming file:line), and that every image file is there.
-#include <oneapi/tbb/parallel_invoke.h>
 
 #include <chrono>
 #include <thread>
@@ -265,7 +264,7 @@ class Playback : public Stage {
         continue;
       }
       StereoImages s;
-      tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
+      forBothViews([&](int i) { s.view[i] = loadView(r, i); });
       views_[k] = Packet::of(std::move(s));
     }
   }
@@ -278,7 +277,7 @@ class Playback : public Stage {
     } else {
       StereoImages s;
       // Decoding is most of the work (~2–3 ms a 640×480 view): the two views on two cores.
-      tbb::parallel_invoke([&] { s.view[0] = loadView(r, 0); }, [&] { s.view[1] = loadView(r, 1); });
+      forBothViews([&](int i) { s.view[i] = loadView(r, i); });
       f.out("images", std::move(s));
     }
     if (auto t = truth_.find(r.frame); t != truth_.end()) f.out("truth", t->second);

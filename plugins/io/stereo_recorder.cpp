@@ -3,7 +3,6 @@
 // them (format: recording_format.hpp). Nothing a stop leaves is half a file: each image is
 // written whole and renamed into place, the CSVs are OutputFiles (whole rows, renamed over the
 // last ones at the end, and locked: a second run into the same folder is refused).
-#include <oneapi/tbb/parallel_invoke.h>
 
 #include <filesystem>
 #include <opencv2/core.hpp>
@@ -67,8 +66,7 @@ class StereoRecorder : public Stage {
     if (!s) return;  // no images this frame
     std::string files[2];
     // PNG encoding is most of the work (~3 ms a 640×480 view): the two views on two cores.
-    tbb::parallel_invoke([&] { files[0] = writeView(s->view[0], 0, f.index()); },
-                         [&] { files[1] = writeView(s->view[1], 1, f.index()); });
+    forBothViews([&](int i) { files[i] = writeView(s->view[i], i, f.index()); });
     frames_.writeLine(row + rec::number(s->view[0].stamp_s) + ',' + rec::number(s->view[1].stamp_s) + ',' + files[0] + ',' + files[1]);
     ++written_;
   }

@@ -2,7 +2,6 @@
 // (board.hpp: the poses, the drawing), over the scene, through the true camera models, with the
 // scene renderer's anti-aliasing and pixel noise; the board's true points on a side channel.
 // Recorded (io.stereo_recorder), the views are what `rhecs calibrate stereo` takes (issue 14).
-#include <oneapi/tbb/parallel_invoke.h>
 
 #include <array>
 #include <sstream>
@@ -103,8 +102,7 @@ class CalibrationBoard : public Stage {
       f.log().debug(line.str());
     }
     StereoImages images;
-    tbb::parallel_invoke([&] { renderView(s, pose, 0, f.index(), images.view[0]); },
-                         [&] { renderView(s, pose, 1, f.index(), images.view[1]); });
+    forBothViews([&](int i) { renderView(s, pose, i, f.index(), images.view[i]); });
     images.view[0].stamp_s = images.view[1].stamp_s = f.time_s();
     f.out("images", std::move(images));
     f.out("truth", truth(s, pose, f.time_s()));

@@ -1,7 +1,5 @@
 // sim.stereo_camera: renders both views of the simulated world each frame, through the true
 // camera model (lens distortion included), and reports where every feature truly is.
-#include <oneapi/tbb/parallel_invoke.h>
-#include <oneapi/tbb/task_arena.h>
 
 #include <array>
 #include <cmath>
@@ -40,19 +38,14 @@ class StereoCamera : public Stage {
     blur_samples_ = c.param<int>("motion_blur_samples");
     // The backgrounds and noise tables now, not in the first frame (which a run's rate counts).
     const SimWorld::Snapshot s = world_->snapshot();
-    tbb::parallel_invoke([&] { renderers_[0].prepare(s.rig.camera[0], s.scene, options_); },
-                         [&] { renderers_[1].prepare(s.rig.camera[1], s.scene, options_); });
+    forBothViews([&](int i) { renderers_[i].prepare(s.rig.camera[i], s.scene, options_); });
   }
 
   void process(Frame& f) override {
     const SimWorld::Snapshot s = world_->snapshot();
     StereoImages images;
     // The two views are independent: render them on two cores.
-    // Isolated: the view that ends first waits for the other, not for some other stage's task.
-    tbb::this_task_arena::isolate([&] {
-      tbb::parallel_invoke([&] { renderView(s, 0, f.index(), images.view[0]); },
-                           [&] { renderView(s, 1, f.index(), images.view[1]); });
-    });
+    forBothViews([&](int i) { renderView(s, i, f.index(), images.view[i]); });
     images.view[0].stamp_s = images.view[1].stamp_s = f.time_s();  // the simulated shutter is the frame's instant
     f.out("images", std::move(images));
     f.out("truth", truth(s, f.time_s()));

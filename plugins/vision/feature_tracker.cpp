@@ -1,10 +1,10 @@
 #include "feature_tracker.hpp"
 
-#include <oneapi/tbb/parallel_invoke.h>
-#include <oneapi/tbb/task_arena.h>
 
 #include <array>
 #include <cstdio>
+
+#include "rhecs/engine/parallel.hpp"
 
 namespace rhecs::vision {
 
@@ -45,8 +45,7 @@ void FeatureTracker::detect(Frame& f, const Find& find) {
     if (grey_rules_ && tracking_) updateGrey(i, image, find, p, notes[i]);
     else updateColour(i, image, find, p);
   };
-  // Isolated: the view that ends first waits for the other, not for some other stage's task.
-  tbb::this_task_arena::isolate([&] { tbb::parallel_invoke([&] { view(0); }, [&] { view(1); }); });
+  forBothViews(view);
   for (const auto& lines : notes)
     for (const std::string& line : lines) f.log().info(line);
   PixelFeatures out;

@@ -1,5 +1,6 @@
 // Engine semantics, observed from inside the stages (the Probe): order, joins, in-flight
 // bounds, failures and safe stops, interruption, the clocks.
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -19,6 +20,7 @@
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
 #include "rhecs/engine/output_file.hpp"
+#include "rhecs/engine/parallel.hpp"
 
 using rhecs::RunResult;
 using rhecs::RunStatus;
@@ -797,4 +799,35 @@ run: { frames: 20, clock: realtime, rate_hz: 200 }
   ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
   EXPECT_EQ(r.stats.frames, 20u);
   EXPECT_EQ(Probe::get().order("sink").size(), 20u);
+}
+
+TEST(ForBothViews, RunsBothViewsAndReportsCameraOnesErrorWhicheverEndsFirst) {
+  std::array<int, 2> done{};
+  rhecs::forBothViews([&](int i) { done[static_cast<std::size_t>(i)] = i + 1; });
+  EXPECT_EQ(done, (std::array<int, 2>{1, 2}));
+  // Camera 2 throws at once, camera 1 later: camera 1's error, every time.
+  for (int k = 0; k < 20; ++k) {
+    try {
+      rhecs::forBothViews([&](int i) {
+        if (i == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        throw std::runtime_error("camera " + std::to_string(i + 1));
+      });
+      FAIL() << "no error";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(), "camera 1");
+    }
+  }
+  // Only camera 2 fails: camera 1 still ran to its end, and camera 2's error is the one reported.
+  bool camera_1_ended = false;
+  try {
+    rhecs::forBothViews([&](int i) {
+      if (i == 1) throw std::runtime_error("camera 2");
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      camera_1_ended = true;
+    });
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "camera 2");
+  }
+  EXPECT_TRUE(camera_1_ended);
 }
