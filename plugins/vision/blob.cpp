@@ -85,9 +85,12 @@ std::optional<Eigen::Matrix<double, C, 1>> backgroundAlongRay(const cv::Mat& ima
 /// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
 /// ray from the centre (the table on one side, the dark finger on another), or the surrounding
 /// ring's median where that falls on the component itself. A mixed pixel is linear in its
-/// coverage, so c is its coverage. `own`: the component's pixels.
-template <int C>
-std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const RowSpans& own, CentreMethod method) {
+/// coverage, so c is its coverage. `pixels()` gives the component's pixels (const RowSpans&),
+/// asked for only where they are read: a rim fit that succeeds needs only the centroid and area.
+template <int C, class Pixels>
+std::optional<Blob> measure(const cv::Mat& image, const Component& comp, Pixels&& make_pixels, CentreMethod method) {
+  const RowSpans* made = nullptr;
+  auto pixels = [&]() -> const RowSpans& { return made ? *made : *(made = &make_pixels()); };
   using Colour = Eigen::Matrix<double, C, 1>;
   const cv::Rect frame(0, 0, image.cols, image.rows), inner = comp.box;
   thread_local std::vector<Colour> blob_pixels, ring;
@@ -97,12 +100,12 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const R
     if (comp.median_grey) level[0] = *comp.median_grey;
   if (C > 1 || !comp.median_grey) {
     for (int y = inner.y; y < inner.y + inner.height; ++y)
-      for (const Span& k : own.row(y))
+      for (const Span& k : pixels().row(y))
         for (int x = k.a; x <= k.b; ++x) blob_pixels.push_back(pixelAt<C>(image, x, y));
     level = medianColour<C>(blob_pixels);
   }
   const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
-  if (method == CentreMethod::Region) return regionCentre(comp, own);
+  if (method == CentreMethod::Region) return regionCentre(comp, pixels());
   if (method == CentreMethod::RimFit) {
     // The component holds the pixels more than (threshold) covered: its radius is a little
     // under the rim's, which fitRim's search range absorbs.
@@ -130,6 +133,7 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const R
   // marker covers it whole, and the ring's median is as good a background there as any.
   static constexpr std::array<int, 3> square{1, 1, 1};
   thread_local RowSpans region, core;  // reused: a component a frame, each its own size
+  const RowSpans& own = pixels();
   dilate(own, square, near, region);
   erode3x3(own, {}, core);
   // A pixel's coverage against background b: (p − b)·(L − b) / |L − b|², clamped to [0, 1].
@@ -181,6 +185,13 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, const R
   return Blob{{m10 / m00, m01 / m00}, static_cast<double>(comp.area_px), inner};
 }
 
+/// The component's runs, in the thread's scratch set (valid until the next call).
+const RowSpans& filledSpans(const ComponentFill& fill, const FilledComponent& c) {
+  thread_local RowSpans own;
+  fill.spans(c, own);
+  return own;
+}
+
 /// From a 0/255 mask over `roi` (OpenCV's components): the component within the area limits
 /// that the rules pick, opened first if asked, and its centre.
 template <int C>
@@ -214,7 +225,7 @@ std::optional<Blob> blobFromMask(const cv::Mat& image, cv::Mat& mask, const cv::
   comp.area_px = best_area;
   comp.centroid_px = {centroids.at<double>(best, 0) + roi.x, centroids.at<double>(best, 1) + roi.y};
   const RowSpans own = RowSpans::of(comp.box, [&](int x, int y) { return labels.at<int>(y - roi.y, x - roi.x) == best; });
-  return measure<C>(image, comp, own, rules.centre);
+  return measure<C>(image, comp, [&]() -> const RowSpans& { return own; }, rules.centre);
 }
 
 /// The grey fast path: the 8-connected component of pixels in [lo, hi] within `roi` that the
@@ -261,9 +272,7 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   if (!found) return std::nullopt;
   Component comp;
   comp.box = found->box, comp.area_px = found->area_px, comp.centroid_px = found->centroid_px, comp.median_grey = found->median_level;
-  thread_local RowSpans own;
-  fill.spans(*found, own);
-  return measure<1>(grey, comp, own, c.centre);
+  return measure<1>(grey, comp, [&]() -> const RowSpans& { return filledSpans(fill, *found); }, c.centre);
 }
 
 std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
@@ -271,9 +280,7 @@ std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill
   Component comp;
   comp.box = c.box, comp.area_px = c.area_px, comp.centroid_px = c.centroid_px;
   if (raw_levels) comp.median_grey = c.median_level;
-  thread_local RowSpans own;
-  fill.spans(c, own);
-  return measure<1>(grey, comp, own, method);
+  return measure<1>(grey, comp, [&]() -> const RowSpans& { return filledSpans(fill, c); }, method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

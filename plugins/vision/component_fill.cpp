@@ -108,9 +108,6 @@ FilledComponent ComponentFill::fill(const cv::Mat& seg, const cv::Rect& roi, cv:
   c.sum_x = sx, c.sum_y = sy;
   c.seed = {x, y};
   c.stamp = generation_;
-  // Its runs in raster order, for RowSpans (the fill met them in the stack's order).
-  std::sort(spans_.begin() + static_cast<long>(spans_first), spans_.end(),
-            [](const RowSpan& l, const RowSpan& r) { return l.y != r.y ? l.y < r.y : l.span.a < r.span.a; });
   c.spans_first = spans_first, c.spans_end = spans_.size(), c.search = search_;
   return c;
 }
@@ -124,8 +121,12 @@ RowSpans ComponentFill::spans(const FilledComponent& c) const {
 void ComponentFill::spans(const FilledComponent& c, RowSpans& out) const {
   if (c.search != search_ || c.spans_end > spans_.size())
     throw std::logic_error("ComponentFill::spans: the component was filled before the last begin(), its runs are gone");
+  // In raster order (the fill met them in its stack's order); sorted only where asked for.
+  thread_local std::vector<RowSpan> sorted;
+  sorted.assign(spans_.begin() + static_cast<long>(c.spans_first), spans_.begin() + static_cast<long>(c.spans_end));
+  std::sort(sorted.begin(), sorted.end(), [](const RowSpan& l, const RowSpan& r) { return l.y != r.y ? l.y < r.y : l.span.a < r.span.a; });
   out.clear(c.box.y);
-  for (std::size_t i = c.spans_first; i < c.spans_end; ++i) out.add(spans_[i].y, spans_[i].span.a, spans_[i].span.b);
+  for (const RowSpan& k : sorted) out.add(k.y, k.span.a, k.span.b);
   out.reach(c.box.y + c.box.height - 1);
 }
 

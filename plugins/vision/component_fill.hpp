@@ -72,7 +72,7 @@ class ComponentFill {
     int y;
     Span span;
   };
-  std::vector<RowSpan> spans_;  // every component's runs since begin(), each component's sorted
+  std::vector<RowSpan> spans_;  // every component's runs since begin(), as the fill met them
   std::uint32_t search_ = 0;
   std::array<int, 256> histogram_{};
 };
