@@ -80,45 +80,17 @@ std::optional<Eigen::Matrix<double, C, 1>> backgroundAlongRay(const cv::Mat& ima
   return std::nullopt;
 }
 
-/// The component's sub-pixel centre. Rim fit: see rim_fit.hpp. Moments: each pixel of the
-/// component and of the ring touching it is weighted by c = (p − b)·(L − b) / |L − b|², clamped
-/// to [0, 1]: L the component's median colour, b the nearest pixel outside that region along the
-/// ray from the centre (the table on one side, the dark finger on another), or the surrounding
-/// ring's median where that falls on the component itself. A mixed pixel is linear in its
-/// coverage, so c is its coverage. `pixels()` gives the component's pixels (const RowSpans&),
-/// asked for only where they are read: a rim fit that succeeds needs only the centroid and area.
-template <int C, class Pixels>
-std::optional<Blob> measure(const cv::Mat& image, const Component& comp, Pixels&& make_pixels, CentreMethod method) {
-  const RowSpans* made = nullptr;
-  auto pixels = [&]() -> const RowSpans& { return made ? *made : *(made = &make_pixels()); };
-  using Colour = Eigen::Matrix<double, C, 1>;
-  const cv::Rect frame(0, 0, image.cols, image.rows), inner = comp.box;
-  thread_local std::vector<Colour> blob_pixels, ring;
-  blob_pixels.clear(), ring.clear();
-  Colour level;
-  if constexpr (C == 1)
-    if (comp.median_grey) level[0] = *comp.median_grey;
-  if (C > 1 || !comp.median_grey) {
-    for (int y = inner.y; y < inner.y + inner.height; ++y)
-      for (const Span& k : pixels().row(y))
-        for (int x = k.a; x <= k.b; ++x) blob_pixels.push_back(pixelAt<C>(image, x, y));
-    level = medianColour<C>(blob_pixels);
-  }
-  const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
-  if (method == CentreMethod::Region) return regionCentre(comp, pixels());
-  if (method == CentreMethod::RimFit) {
-    // The component holds the pixels more than (threshold) covered: its radius is a little
-    // under the rim's, which fitRim's search range absorbs.
-    Eigen::Vector3d level3 = Eigen::Vector3d::Zero();
-    level3.head<C>() = level;
-    const auto rim = fitRim(image, {cx, cy}, std::sqrt(comp.area_px / std::numbers::pi) + 0.3, level3);
-    if (rim) return Blob{rim->centre_px, static_cast<double>(comp.area_px), inner};
-    // Too little clean rim (the marker half hidden, or crowded by other edges): the moments
-    // below still give a centre, if a less accurate one.
-  }
+/// The median colour of the pixels 3 px beyond `inner` (the rect widened by 3 px less the rect
+/// widened by 2, both clipped to the image): the background for a pixel whose ray from the
+/// centre finds none of its own.
+template <int C>
+Eigen::Matrix<double, C, 1> ringMedian(const cv::Mat& image, const cv::Rect& inner) {
+  const cv::Rect frame(0, 0, image.cols, image.rows);
   const cv::Rect near = cv::Rect(inner.x - 2, inner.y - 2, inner.width + 4, inner.height + 4) & frame;
   const cv::Rect outer = cv::Rect(inner.x - 3, inner.y - 3, inner.width + 6, inner.height + 6) & frame;
-  // The ring: `outer` less `near` (its rows above and below near's, and either side of near's).
+  thread_local std::vector<Eigen::Matrix<double, C, 1>> ring;
+  ring.clear();
+  // Its rows above and below near's, and either side of near's.
   for (int y = outer.y; y < outer.y + outer.height; ++y) {
     const bool beside = y >= near.y && y < near.y + near.height;
     for (int x = outer.x; x < outer.x + outer.width; ++x) {
@@ -126,14 +98,26 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, Pixels&
       if (x < outer.x + outer.width) ring.push_back(pixelAt<C>(image, x, y));
     }
   }
-  const Colour background = medianColour<C>(ring);
-  if ((level - background).norm() < 1) return std::nullopt;
+  return medianColour<C>(ring);
+}
+
+/// The centre by moments: each pixel of the component `own` and of the ring touching it is
+/// weighted by c = (p − b)·(L − b) / |L − b|², clamped to [0, 1]: L the component's median colour
+/// `level`, b the nearest pixel outside that region along the ray from the centroid (the table on
+/// one side, the dark finger on another), or the ring's median `background` where that falls on
+/// the component itself. A mixed pixel is linear in its coverage, so c is its coverage.
+template <int C>
+std::optional<Blob> coverageMoments(const cv::Mat& image, const Component& comp, const RowSpans& own,
+                                    const Eigen::Matrix<double, C, 1>& level, const Eigen::Matrix<double, C, 1>& background) {
+  using Colour = Eigen::Matrix<double, C, 1>;
+  const cv::Rect inner = comp.box;
+  const cv::Rect near = cv::Rect(inner.x - 2, inner.y - 2, inner.width + 4, inner.height + 4) & cv::Rect(0, 0, image.cols, image.rows);
+  const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
   // The component and the ring of pixels touching it (its 3×3 dilation over `near`): only they
   // can be partly covered by it. Its 3×3 erosion, the core, has no edge within a pixel: the
   // marker covers it whole, and the ring's median is as good a background there as any.
   static constexpr std::array<int, 3> square{1, 1, 1};
   thread_local RowSpans region, core;  // reused: a component a frame, each its own size
-  const RowSpans& own = pixels();
   dilate(own, square, near, region);
   erode3x3(own, {}, core);
   // A pixel's coverage against background b: (p − b)·(L − b) / |L − b|², clamped to [0, 1].
@@ -183,6 +167,44 @@ std::optional<Blob> measure(const cv::Mat& image, const Component& comp, Pixels&
   }
   if (m00 <= 0) return std::nullopt;
   return Blob{{m10 / m00, m01 / m00}, static_cast<double>(comp.area_px), inner};
+}
+
+/// The component's sub-pixel centre: by its rim (rim_fit.hpp), its filled region, or its
+/// coverage-weighted moments (coverageMoments). `make_pixels()` gives the component's pixels
+/// (const RowSpans&), asked for only where they are read: a rim fit that succeeds needs only the
+/// centroid and area.
+template <int C, class Pixels>
+std::optional<Blob> measure(const cv::Mat& image, const Component& comp, Pixels&& make_pixels, CentreMethod method) {
+  const RowSpans* made = nullptr;
+  auto pixels = [&]() -> const RowSpans& { return made ? *made : *(made = &make_pixels()); };
+  using Colour = Eigen::Matrix<double, C, 1>;
+  const cv::Rect inner = comp.box;
+  thread_local std::vector<Colour> blob_pixels;
+  blob_pixels.clear();
+  Colour level;
+  if constexpr (C == 1)
+    if (comp.median_grey) level[0] = *comp.median_grey;
+  if (C > 1 || !comp.median_grey) {
+    for (int y = inner.y; y < inner.y + inner.height; ++y)
+      for (const Span& k : pixels().row(y))
+        for (int x = k.a; x <= k.b; ++x) blob_pixels.push_back(pixelAt<C>(image, x, y));
+    level = medianColour<C>(blob_pixels);
+  }
+  const double cx = comp.centroid_px.x(), cy = comp.centroid_px.y();
+  if (method == CentreMethod::Region) return regionCentre(comp, pixels());
+  if (method == CentreMethod::RimFit) {
+    // The component holds the pixels more than (threshold) covered: its radius is a little
+    // under the rim's, which fitRim's search range absorbs.
+    Eigen::Vector3d level3 = Eigen::Vector3d::Zero();
+    level3.head<C>() = level;
+    const auto rim = fitRim(image, {cx, cy}, std::sqrt(comp.area_px / std::numbers::pi) + 0.3, level3);
+    if (rim) return Blob{rim->centre_px, static_cast<double>(comp.area_px), inner};
+    // Too little clean rim (the marker half hidden, or crowded by other edges): the moments
+    // below still give a centre, if a less accurate one.
+  }
+  const Colour background = ringMedian<C>(image, inner);
+  if ((level - background).norm() < 1) return std::nullopt;
+  return coverageMoments<C>(image, comp, pixels(), level, background);
 }
 
 /// The component's runs, in the thread's scratch set (valid until the next call).
