@@ -297,12 +297,12 @@ std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi_in, const 
   return measure<1>(grey, comp, [&]() -> const RowSpans& { return filledSpans(fill, *found); }, c.centre);
 }
 
-std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
+std::optional<Blob> measureFilled(const cv::Mat& grey, const FilledComponent& c, const RowSpans& own, CentreMethod method,
                                   bool raw_levels) {
   Component comp;
   comp.box = c.box, comp.area_px = c.area_px, comp.centroid_px = c.centroid_px;
   if (raw_levels) comp.median_grey = c.median_level;
-  return measure<1>(grey, comp, [&]() -> const RowSpans& { return filledSpans(fill, c); }, method);
+  return measure<1>(grey, comp, [&]() -> const RowSpans& { return own; }, method);
 }
 
 std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi_in, const ColourRules& r,

@@ -83,12 +83,12 @@ std::optional<Blob> findColourBlob(const cv::Mat& bgr, const cv::Rect& roi, cons
 std::optional<Blob> findBlob(const cv::Mat& grey, const cv::Rect& roi, const BlobRules& rules,
                              const std::optional<Eigen::Vector2d>& near = std::nullopt);
 
-class ComponentFill;
 struct FilledComponent;
-/// The centre, by `method`, of a component that `fill` holds (component_fill.hpp), reading the grey
-/// levels of `grey` as findBlob does; `raw_levels`: it was
-/// segmented on the raw grey levels, so that its median level is theirs.
-std::optional<Blob> measureFilled(const cv::Mat& grey, const ComponentFill& fill, const FilledComponent& c, CentreMethod method,
+class RowSpans;
+/// The centre, by `method`, of a filled component `c` (component_fill.hpp) whose pixels are
+/// `own`, reading the grey levels of `grey` as findBlob does; `raw_levels`: it was segmented on
+/// the raw grey levels, so that its median level is theirs.
+std::optional<Blob> measureFilled(const cv::Mat& grey, const FilledComponent& c, const RowSpans& own, CentreMethod method,
                                   bool raw_levels);
 
 /// The parameters every blob detector shares: area limits, opening, centre method, tracking window,

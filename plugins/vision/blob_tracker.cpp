@@ -42,12 +42,14 @@ ComponentFill& threadFill() {
 
 /// The component's fill of its moment ellipse, and the medians of its interior's grey levels and
 /// of the ring 3–6 px around it (its surround: what the learned threshold separates it from).
-void describe(const cv::Mat& grey, BlobTracker::Candidate& c) {
+/// Returns its pixels as runs, for its centre (the thread's scratch set, until the next call).
+const RowSpans& describe(const cv::Mat& grey, BlobTracker::Candidate& c) {
   const FilledComponent& p = c.pixels;
   thread_local RowSpans own;
   threadFill().spans(p, own);
   const ComponentLevels l = componentLevels(grey, c.box, c.area_px, p.mu20, p.mu02, p.mu11, own);
   c.fill = l.fill, c.level = l.level, c.surround = l.surround, c.noise = l.noise;
+  return own;
 }
 
 /// The connected components (8-connected) of the pixels of `roi` in [lo, hi], smoothed and opened
@@ -328,9 +330,10 @@ TrackResult BlobTracker::search(const cv::Mat& grey, cv::Rect roi, const Eigen::
   auto consider = [&](Candidate& c, std::optional<Blob>& blob) {
     // The area first: only a component that passes it is worth its levels.
     std::string why = failure(c, check_area, false);
-    if (why.empty()) describe(grey, c), why = failure(c, check_area);
     if (!why.empty()) return why;
-    blob = measureFilled(grey, threadFill(), c.pixels, rules_.centre, smooth_px_ == 0 && rules_.open_radius_px == 0);
+    const RowSpans& own = describe(grey, c);
+    if (why = failure(c, check_area); !why.empty()) return why;
+    blob = measureFilled(grey, c.pixels, own, rules_.centre, smooth_px_ == 0 && rules_.open_radius_px == 0);
     if (!blob) return std::string("no sub-pixel centre");
     accept(c, *blob);
     return std::string();
