@@ -13,6 +13,8 @@
 #include <thread>
 #include <nlohmann/json.hpp>
 #include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/info.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 
 #include "helpers.hpp"
@@ -784,6 +786,40 @@ TEST(OutputFile, ASecondWriterOfTheSamePathIsRefusedAndAStopLeavesTheOldFileWhol
   again.writeLine("x");
   again.commit();
   EXPECT_EQ(slurp(path), "x\n");
+}
+
+/// The process's CPU time (user + system), s.
+double cpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+TEST(Engine, AWakeAheadSpinsTheWorkersBeforeEachTickAndEndsWithTheRun) {
+  if (tbb::info::default_concurrency() < 2) GTEST_SKIP() << "one core: no worker to wake";
+  // 40 frames at 200 Hz (5 ms apart), the workers woken 2 ms before each tick: they spin at least
+  // from then until the pacer's tick, so a run costs some 40 × 2 ms more CPU time than without
+  // (at least half that is asked, for a pacer that oversleeps).
+  const std::string yaml = R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 40, clock: realtime, rate_hz: 200 }
+)";
+  // The first run pays for the start (its plugin, oneTBB's threads): not counted. Then two of each.
+  double cpu_s[2] = {0, 0};
+  for (const int ahead_us : {-1, 0, 2000, 0, 2000}) {
+    if (ahead_us < 0) {
+      ASSERT_EQ(runWithDeadline(yaml).status, RunStatus::Completed);
+      continue;
+    }
+    const double before = cpuSeconds();
+    RunResult r = runWithDeadline(yaml, {"run.wake_ahead_us=" + std::to_string(ahead_us)});
+    cpu_s[ahead_us ? 1 : 0] += cpuSeconds() - before;
+    ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+    EXPECT_EQ(r.stats.frames, 40u);
+    EXPECT_EQ(Probe::get().order("sink").size(), 40u);
+  }
+  EXPECT_GT(cpu_s[1] - cpu_s[0], 2 * 0.5 * 40 * 0.002) << "without " << cpu_s[0] << " s, with " << cpu_s[1] << " s";
 }
 
 TEST(Engine, ARealtimeRunNeedsNoSecondThread) {

@@ -570,6 +570,23 @@ TEST(Validation, TheFrameRateHasARangeTheClockCanKeep) {
   EXPECT_FALSE(loadText(kValid, {"run.rate_hz=100001"}).ok());
 }
 
+TEST(Validation, AWakeAheadIsForTheRealtimeClockAndShorterThanAFrame) {
+  auto simulated = loadText(R"(stages:
+  src: { type: test.source }
+run: { clock: simulated, wake_ahead_us: 200 }
+)");
+  EXPECT_TRUE(hasError(simulated, 3, 41, "run.wake_ahead_us applies to clock: realtime only")) << allErrors(simulated);
+  auto long_one = loadText(R"(stages:
+  src: { type: test.source }
+run: { clock: realtime, rate_hz: 1000, wake_ahead_us: 1000 }
+)");
+  EXPECT_TRUE(hasError(long_one, 3, 55, "run.wake_ahead_us is 1000 us, but a frame lasts 1000 us")) << allErrors(long_one);
+  auto negative = loadText(kValid, {"run.clock=realtime", "run.wake_ahead_us=-5"});
+  EXPECT_FALSE(negative.ok());
+  EXPECT_NE(allErrors(negative).find("run.wake_ahead_us expects a number of microseconds >= 0"), std::string::npos) << allErrors(negative);
+  EXPECT_TRUE(loadText(kValid, {"run.clock=realtime", "run.rate_hz=60", "run.wake_ahead_us=200"}).ok());
+}
+
 TEST(Validation, ASecondYamlDocumentIsAnErrorAtItsStart) {
   auto l = loadText(std::string(kValid) + "---\nstages: {}\n");
   ASSERT_EQ(l.errors.size(), 1u) << allErrors(l);

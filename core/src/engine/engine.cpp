@@ -219,6 +219,10 @@ struct Engine::Impl {
   std::atomic<bool> interrupted{false};
   std::atomic<int> in_flight{0};
   std::atomic<bool> source_ended{false};
+  std::atomic<std::uint64_t> sourced{0};  ///< frames whose source has run (the wake-ahead's end)
+  tbb::task_arena* arena = nullptr;        ///< the graph's, while it runs
+  std::atomic<int> spinning{0};           ///< wake-ahead tasks queued or running
+  std::atomic<bool> paced{false};         ///< the pacer is done: no frame will come
   Clock::time_point run_start = Clock::now();  ///< when the graph started (clock: source stamps frames from it)
   std::optional<Clock::time_point> run_end;    ///< when it ended (none: it never ran)
   std::atomic<std::uint64_t> entered{0};
@@ -498,6 +502,38 @@ struct Engine::Impl {
     return st;
   }
 
+  /// A worker's wake-ahead (run.wake_ahead_us): spins until the next frame's source has run, or
+  /// until `give_up` (a frame later) or a stop. Its fields are atomics because the pacer copies
+  /// it into a oneTBB task, which a worker reads after a hand-over inside libtbb that
+  /// ThreadSanitizer cannot see (happens_before.hpp); atomics it does not report.
+  struct SpinUntilSourced {
+    std::atomic<Impl*> e;
+    std::atomic<std::uint64_t> target;
+    std::atomic<Clock::rep> give_up;
+    SpinUntilSourced(Impl* impl, std::uint64_t t, Clock::time_point until) : e(impl), target(t), give_up(until.time_since_epoch().count()) {}
+    SpinUntilSourced(const SpinUntilSourced& o) : SpinUntilSourced(o.e.load(), o.target.load(), Clock::time_point(Clock::duration(o.give_up.load()))) {}
+    void operator()() const {
+      Impl& impl = *e.load();
+      const Clock::time_point until{Clock::duration(give_up.load())};
+      while (impl.sourced.load(std::memory_order_relaxed) < target.load() && Clock::now() < until && !impl.paced.load() &&
+             !impl.stopRequested())
+        spinPause();
+      impl.spinning.fetch_sub(1);  // the last use of impl
+    }
+  };
+  /// Keeps each of the arena's worker threads busy until the next frame's source has run.
+  void wakeWorkersUntilSourced(Clock::time_point give_up) {
+    const std::uint64_t next = sourced.load() + 1;
+    for (int k = 1; k < arena->max_concurrency(); ++k) spinning.fetch_add(1), arena->enqueue(SpinUntilSourced(this, next, give_up));
+  }
+  static void spinPause() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#else
+    std::this_thread::yield();
+#endif
+  }
+
   /// The frame clock: the number and time of the next frame to start, or none (the run is over).
   /// On the realtime clock it waits for the frame's time, and drops frames it is late for or
   /// that find the graph full. When frame 0, the warm-up, overruns its period, the ticks count
@@ -508,6 +544,7 @@ struct Engine::Impl {
     const RunOptions& opt;
     Clock::time_point start = Clock::now();
     Clock::duration period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / opt.rate_hz));
+    Clock::duration wake_ahead = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double, std::micro>(opt.wake_ahead_us));
     std::uint64_t next_index = 0, next_seq = 0;
 
     std::optional<Msg> next() {
@@ -522,8 +559,11 @@ struct Engine::Impl {
             ++e.dropped;
             continue;
           }
-          while (Clock::now() < tick && !e.stopRequested())  // sleep in slices so that a stop is seen promptly
-            std::this_thread::sleep_for(std::min<Clock::duration>(tick - Clock::now(), std::chrono::milliseconds(10)));
+          sleepUntil(tick - wake_ahead);
+          // Given up after a millisecond at most: the source runs as soon as a thread takes it.
+          if (wake_ahead > Clock::duration::zero())
+            e.wakeWorkersUntilSourced(tick + std::min<Clock::duration>(period, std::chrono::milliseconds(1)));
+          sleepUntil(tick);
           if (e.stopRequested()) continue;
           if (e.in_flight.load() >= opt.max_in_flight) {  // the graph is behind: this frame is lost
             ++e.dropped;
@@ -534,6 +574,12 @@ struct Engine::Impl {
         e.in_flight.fetch_add(1);
         return Msg{next_seq++, index, time_s};
       }
+    }
+
+    /// Sleeps in slices, so that a stop is seen promptly.
+    void sleepUntil(Clock::time_point t) {
+      while (Clock::now() < t && !e.stopRequested())
+        std::this_thread::sleep_for(std::min<Clock::duration>(t - Clock::now(), std::chrono::milliseconds(10)));
     }
 
     /// Waits for frame 0 to finish; if it overran its period, restarts the clock so that frame 1
@@ -632,8 +678,10 @@ struct Engine::Impl {
   /// any arena, and the thread that waits for the graph must be free to take them, even when its
   /// caller waits inside an isolated region of another arena (a batch run).
   void runGraph() {
-    tbb::task_arena arena;
-    arena.execute([this] { runGraphInArena(); });
+    tbb::task_arena graph_arena;
+    arena = &graph_arena;
+    graph_arena.execute([this] { runGraphInArena(); });
+    arena = nullptr;
     run_end = Clock::now();
   }
 
@@ -653,6 +701,9 @@ struct Engine::Impl {
     }
     g.wait_for_all();
     if (pacer) pacer->join();
+    // The wake-ahead tasks are not the graph's: they end within a millisecond of this.
+    paced.store(true);
+    while (spinning.load() > 0) std::this_thread::yield();
 #if defined(__SANITIZE_THREAD__)
     // Each graph task ends with an atomic decrement of the graph's wait count, in oneTBB's headers
     // (so TSan sees it), after all it did; wait_for_all's own read of it is in libtbb.so. Two
@@ -688,6 +739,7 @@ struct Engine::Impl {
     flow::function_node<Msg, Msg> source_node(g, flow::serial, [&](const Msg& tick) {
       tick.take();  // before `this` is read: see frame_order.hpp
       Msg m = runSource(tick);
+      sourced.fetch_add(1);
       if (!realtime && tick.seq + 1 < static_cast<std::uint64_t>(pipeline.run.max_in_flight)) admit();
       return m;
     });

@@ -197,7 +197,7 @@ struct Checker {
 
 RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
   RunOptions r;
-  const std::vector<std::string> keys = {"frames", "max_in_flight", "clock", "rate_hz"};
+  const std::vector<std::string> keys = {"frames", "max_in_flight", "clock", "rate_hz", "wake_ahead_us"};
   for (const Entry& e : run) {
     const YAML::Node& n = e.value.node;
     std::int64_t i;
@@ -222,10 +222,20 @@ RunOptions checkRun(const std::vector<Entry>& run, Checker& c) {
       // stays far from overflow for any run a machine can do.
       if (n.IsScalar() && Checker::parseDouble(n.Scalar(), d) && d >= 0.001 && d <= 100000) r.rate_hz = d;
       else c.error(e.value.loc, "run.rate_hz expects a number in [0.001, 100000] Hz, got " + Checker::describe(n));
+    } else if (e.key == "wake_ahead_us") {
+      if (n.IsScalar() && Checker::parseDouble(n.Scalar(), d) && d >= 0) r.wake_ahead_us = d, r.wake_ahead_loc = e.value.loc;
+      else c.error(e.value.loc, "run.wake_ahead_us expects a number of microseconds >= 0 (0: off), got " + Checker::describe(n));
     } else {
       c.error(e.key_loc, "unknown run option '" + e.key + "'; valid: " + text::join(keys) + text::didYouMean(e.key, keys));
     }
   }
+  // Rules between options, checked once all are read (a --set may give either).
+  const double period_us = 1e6 / r.rate_hz;
+  if (r.wake_ahead_us > 0 && r.clock != ClockKind::Realtime)
+    c.error(r.wake_ahead_loc, "run.wake_ahead_us applies to clock: realtime only (there is no tick to wake ahead of)");
+  else if (r.wake_ahead_us >= period_us)
+    c.error(r.wake_ahead_loc, "run.wake_ahead_us is " + text::formatNumber(r.wake_ahead_us) + " us, but a frame lasts " +
+                                  text::formatNumber(period_us) + " us at run.rate_hz: it must be shorter (the threads would never rest)");
   return r;
 }
 

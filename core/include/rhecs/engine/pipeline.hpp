@@ -37,6 +37,12 @@ struct RunOptions {
   SourceLoc max_in_flight_loc;     ///< where it was given (line 0: not given)
   ClockKind clock = ClockKind::Simulated;
   double rate_hz = 60.0;
+  /// Realtime only: this long before each tick the engine's worker threads are woken and kept
+  /// spinning until the frame's source has run, so that its stages start at once rather than
+  /// after a sleeping thread's wake-up (tens of µs on a virtual machine). Costs that much CPU
+  /// time a frame per worker; 0: off.
+  double wake_ahead_us = 0;
+  SourceLoc wake_ahead_loc;  ///< where it was given (line 0: not given)
 };
 
 /// One input port bound to an upstream stage's output: `in: { port: stage.output }`, or
