@@ -503,9 +503,10 @@ struct Engine::Impl {
   }
 
   /// A worker's wake-ahead (run.wake_ahead_us): spins until the next frame's source has run, or
-  /// until `give_up` (a frame later) or a stop. Its fields are atomics because the pacer copies
-  /// it into a oneTBB task, which a worker reads after a hand-over inside libtbb that
-  /// ThreadSanitizer cannot see (happens_before.hpp); atomics it does not report.
+  /// until `give_up` (a millisecond after the tick at most), or the end of the run. It reads
+  /// atomics only, and its fields are atomics, because the pacer copies it into a oneTBB task
+  /// that a worker reads after a hand-over inside libtbb, which ThreadSanitizer cannot see
+  /// (happens_before.hpp); atomics it does not report.
   struct SpinUntilSourced {
     std::atomic<Impl*> e;
     std::atomic<std::uint64_t> target;
@@ -515,9 +516,8 @@ struct Engine::Impl {
     void operator()() const {
       Impl& impl = *e.load();
       const Clock::time_point until{Clock::duration(give_up.load())};
-      while (impl.sourced.load(std::memory_order_relaxed) < target.load() && Clock::now() < until && !impl.paced.load() &&
-             !impl.stopRequested())
-        spinPause();
+      // Only atomics are read (a stop is seen within the millisecond `until` allows at most).
+      while (impl.sourced.load(std::memory_order_relaxed) < target.load() && Clock::now() < until && !impl.paced.load()) spinPause();
       impl.spinning.fetch_sub(1);  // the last use of impl
     }
   };
