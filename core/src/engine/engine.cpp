@@ -739,7 +739,7 @@ struct Engine::Impl {
     flow::function_node<Msg, Msg> source_node(g, flow::serial, [&](const Msg& tick) {
       tick.take();  // before `this` is read: see frame_order.hpp
       Msg m = runSource(tick);
-      sourced.fetch_add(1);
+      if (realtime) sourced.fetch_add(1);  // only the realtime wake-ahead waits for it
       if (!realtime && tick.seq + 1 < static_cast<std::uint64_t>(pipeline.run.max_in_flight)) admit();
       return m;
     });
