@@ -43,7 +43,7 @@ target_include_directories(test_engine_unit PRIVATE "${PROJECT_SOURCE_DIR}/core/
 target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
 # Its validation tests check pipelines of the project's own stages (helpers.hpp loads them all).
 add_dependencies(test_engine_unit rhecs_control rhecs_eval rhecs_geometry rhecs_io rhecs_sim rhecs_vision)
-rhecs_test(test_batch unit/test_batch.cpp)
+rhecs_test(test_batch unit/test_batch.cpp unit/test_batch_plots.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)

@@ -115,7 +115,10 @@ std::function<void(const BatchResult&, std::size_t, std::size_t)> progressPrinte
 
 void printTableAndPlots(const BatchSpec& spec, const std::vector<BatchResult>& results) {
   std::cout << batchSummaryTable(spec, results);
-  for (const std::string& png : writeBatchPlots(spec, results)) std::cout << "plot: " << png << "\n";
+  const BatchPlots plots = writeBatchPlots(spec, results);
+  for (const std::string& file : plots.files) std::cout << "plot: " << file << "\n";
+  // The runs' results and summary are whole without them: a missing plot is said, not a failure.
+  for (const std::string& why : plots.problems) std::cerr << "warning: no plots: " << why << "\n";
 }
 
 }  // namespace

@@ -40,4 +40,6 @@ vary:
       model_based:  { base: ../sim_reach_model_based.yaml }
 repeat: { path: resources.world.params.seed, count: 5 }
 metrics: [errors.reach_error_mm, reach.success, reach.frames_to_arrive]
+# the paper's accuracy (§9), drawn across the error's box plots
+references: { errors.reach_error_mm: [{ value: 4, label: "paper, centre" }, { value: 6, label: "paper, edges" }] }
 output: ../../recording/batch/accuracy

@@ -2,4 +2,4 @@
 # (not of core: plugins never need it), so that the tests can drive it without the tool.
 add_library(rhecs_batch STATIC batch.cpp plots.cpp)
 target_include_directories(rhecs_batch PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/..")
-target_link_libraries(rhecs_batch PUBLIC rhecs_core PRIVATE yaml-cpp TBB::tbb opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(rhecs_batch PUBLIC rhecs_core PRIVATE yaml-cpp TBB::tbb)

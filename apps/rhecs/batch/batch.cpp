@@ -98,8 +98,8 @@ class BatchFileParser {
     BatchSpec spec;
     spec.file = path_;
     for (const auto& kv : root)
-      if (!std::set<std::string>{"base", "vary", "repeat", "metrics", "output"}.count(kv.first.as<std::string>()))
-        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' (valid: base, vary, repeat, metrics, output)");
+      if (!std::set<std::string>{"base", "vary", "repeat", "metrics", "output", "references"}.count(kv.first.as<std::string>()))
+        error(kv.first, "unknown key '" + kv.first.as<std::string>() + "' (valid: base, vary, repeat, metrics, output, references)");
     spec.base = resolvedPath(root, "base");
     spec.output = resolvedPath(root, "output");
     if (!root["output"]) error(SourceLoc{path_, 1, 1}, "missing 'output'");
@@ -110,6 +110,7 @@ class BatchFileParser {
     if (const YAML::Node r = root["repeat"]) repeat(r, spec);
     if (errors_.empty()) runCount(spec);
     metrics(root["metrics"], spec);
+    if (const YAML::Node r = root["references"]) references(r, spec);
     return spec;
   }
 
@@ -266,6 +267,34 @@ class BatchFileParser {
       }
       if (const std::string bad = unknownStatsMetric(x.Scalar()); !bad.empty()) error(x, bad);
       spec.metrics.push_back(x.Scalar()), spec.metric_locs.push_back(at(x));
+    }
+  }
+
+  /// references: { METRIC: [{ value: V, label: L }, ...] }, each METRIC one of `metrics`.
+  void references(const YAML::Node& r, BatchSpec& spec) {
+    const std::string form = "'references' maps a metric to the figures drawn across its plots, e.g. "
+                             "{ errors.reach_error_mm: [{ value: 4, label: \"paper, centre\" }] }";
+    if (!r.IsMap()) return error(r, form);
+    for (const auto& kv : r) {
+      const std::string metric = kv.first.Scalar();
+      const auto m = std::find(spec.metrics.begin(), spec.metrics.end(), metric);
+      if (m == spec.metrics.end()) {
+        error(kv.first, "reference for '" + metric + "', which is not one of 'metrics'");
+        continue;
+      }
+      if (!kv.second.IsSequence()) {
+        error(kv.second, form);
+        continue;
+      }
+      for (const YAML::Node& x : kv.second) {
+        double value = 0;
+        if (!x.IsMap() || !x["value"] || !x["label"] || x.size() != 2 || !YAML::convert<double>::decode(x["value"], value) ||
+            !std::isfinite(value) || !x["label"].IsScalar()) {
+          error(x, "a reference is { value: NUMBER, label: TEXT }");
+          continue;
+        }
+        spec.references.push_back({static_cast<std::size_t>(m - spec.metrics.begin()), value, x["label"].Scalar()});
+      }
     }
   }
 

@@ -18,6 +18,8 @@
 //   repeat: { path: resources.world.params.seed, seeds: [1, 2, 3] }   # or count: N (seeds 1..N)
 //   metrics: [errors.reach_error_mm, reach.frames_to_arrive, stats.frames_per_s, stats.tip.p99_us]
 //   output: results/reach                  # relative to this file
+//   references:                            # optional: figures drawn across a metric's plots
+//     errors.reach_error_mm: [{ value: 4, label: "paper, centre" }, { value: 6, label: "paper, edges" }]
 //
 // An alternative may name its own base pipeline besides its overrides, to compare pipelines
 // whose graphs differ (its overrides, if any, apply to that file):
@@ -56,6 +58,14 @@ struct BatchAxis {
   std::vector<std::string> bases;  ///< per choice: its own base pipeline (resolved), or empty: the batch's
 };
 
+/// A published figure to draw across a metric's box plots (e.g. the paper's 4 mm at the centre):
+///   references: { errors.reach_error_mm: [{ value: 4, label: "paper, centre" }] }
+struct BatchReference {
+  std::size_t metric = 0;  ///< index into BatchSpec::metrics
+  double value = 0;
+  std::string label;
+};
+
 struct BatchSpec {
   std::string file;  ///< the batch file
   std::string base;  ///< the base pipeline, resolved against the batch file's folder; may be empty
@@ -66,6 +76,7 @@ struct BatchSpec {
   SourceLoc repeat_loc;
   std::vector<std::string> metrics;
   std::vector<SourceLoc> metric_locs;
+  std::vector<BatchReference> references;
   std::string output;  ///< resolved against the batch file's folder
 };
 

@@ -1,27 +1,34 @@
 #include "batch/plots.hpp"
 
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <optional>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#include <sstream>
 
+#include "rhecs/engine/output_file.hpp"
 #include "rhecs/engine/stats.hpp"
+
+extern char** environ;
 
 namespace rhecs::app {
 
+namespace fs = std::filesystem;
+
 namespace {
 
-std::string join(const std::vector<std::string>& labels) {
+std::string join(const std::vector<std::string>& labels, std::size_t from = 0) {
   std::string s;
-  for (const auto& l : labels) s += (s.empty() ? "" : " / ") + l;
+  for (std::size_t i = from; i < labels.size(); ++i) s += (s.empty() ? "" : " / ") + labels[i];
   return s;
-}
-
-void text(cv::Mat& im, const std::string& s, cv::Point p, double scale = 0.4, cv::Scalar c = {40, 40, 40}) {
-  cv::putText(im, s, p, cv::FONT_HERSHEY_SIMPLEX, scale, c, 1, cv::LINE_AA);
 }
 
 std::string fileName(const std::string& metric) {
@@ -31,113 +38,278 @@ std::string fileName(const std::string& metric) {
   return f;
 }
 
-/// Per variant (in order of appearance): its labels, and the metric's values over its successful runs.
-using Variants = std::vector<std::pair<std::vector<std::string>, std::vector<double>>>;
-Variants byVariant(const std::vector<BatchResult>& results, std::size_t m) {
-  Variants out;
-  std::map<std::vector<std::string>, std::size_t> index;
-  for (const BatchResult& r : results) {
-    auto [it, added] = index.try_emplace(r.run.labels, out.size());
-    if (added) out.push_back({r.run.labels, {}});
-    if (r.measured() && !std::isnan(r.metrics[m])) out[it->second].second.push_back(r.metrics[m]);
+/// A gnuplot string literal (double quotes: backslash and quote escaped; the terminals are
+/// `noenhanced`, so _ and ^ in names stay as they are).
+std::string quoted(const std::string& s) {
+  std::string q = "\"";
+  for (const char c : s) {
+    if (c == '"' || c == '\\') q += '\\';
+    q += c == '\n' ? ' ' : c;
   }
+  return q + "\"";
+}
+
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.9g", v);
+  return b;
+}
+
+/// The panel and the name along its axis of a run's variant (see BoxPanels).
+std::pair<std::string, std::string> placeOf(const BatchSpec& spec, const std::vector<std::string>& labels) {
+  if (spec.axes.size() >= 2) return {labels[0], join(labels, 1)};
+  return {"", spec.axes.empty() ? "all runs" : join(labels)};
+}
+
+/// The metric's values over each variant's measured runs, by panel and name.
+using Values = std::map<std::pair<std::string, std::string>, std::vector<double>>;
+Values valuesOf(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t m) {
+  Values out;
+  for (const BatchResult& r : results)
+    if (r.measured() && !std::isnan(r.metrics[m])) out[placeOf(spec, r.run.labels)].push_back(r.metrics[m]);
   return out;
 }
 
-/// The value axis of one metric's plots: from its least to its greatest value, log10 when they
-/// are positive and span more than two decades.
-struct Scale {
-  double a = 0, b = 1;
+/// The value axis shared by every panel: the values and the batch's reference lines, log10
+/// when they are all positive and span more than two decades; a margin either side.
+struct Range {
+  double lo = 0, hi = 1;
   bool log = false;
-  double operator()(double x) const { return log ? std::log10(x) : x; }
-  double fraction(double x) const { return ((*this)(x) - a) / (b - a); }  ///< 0 at the least value, 1 at the greatest
 };
-
-std::optional<Scale> scaleOf(const std::vector<std::pair<std::vector<std::string>, std::vector<double>>>& variants) {
+std::optional<Range> rangeOf(const Values& values, const std::vector<BatchReference>& references) {
   double lo = INFINITY, hi = -INFINITY;
-  for (const auto& [labels, v] : variants)
-    for (double x : v) lo = std::min(lo, x), hi = std::max(hi, x);
+  for (const auto& [where, v] : values)
+    for (const double x : v) lo = std::min(lo, x), hi = std::max(hi, x);
   if (!(hi >= lo)) return std::nullopt;  // no values at all
-  Scale s;
+  for (const BatchReference& r : references) lo = std::min(lo, r.value), hi = std::max(hi, r.value);
+  Range s;
   s.log = lo > 0 && hi / lo > 100;
-  s.a = s(lo), s.b = s(hi);
-  if (s.b - s.a < 1e-12) s.a -= 0.5, s.b += 0.5;
+  if (s.log) {
+    s.lo = lo / 1.5, s.hi = hi * 1.5;
+  } else {
+    const double pad = hi > lo ? 0.06 * (hi - lo) : std::max(0.5, 0.1 * std::abs(hi));
+    s.lo = lo - pad, s.hi = hi + pad;
+  }
   return s;
 }
 
-/// Per variant: the quartiles as a box, the median in red, whiskers from min to max.
-cv::Mat boxPlot(const std::string& metric, const Variants& variants, const Scale& scale) {
-  const int n = static_cast<int>(variants.size()), plot_w = std::max(560, 36 * n), left = 70, top = 30, plot_h = 300;
-  const int legend_h = 14 * n + 20;
-  cv::Mat im(top + plot_h + 40 + legend_h, left + plot_w + 20, CV_8UC3, cv::Scalar(255, 255, 255));
-  auto y = [&](double x) { return top + static_cast<int>(std::lround(plot_h * (1 - scale.fraction(x)))); };
-  cv::rectangle(im, {left, top}, {left + plot_w, top + plot_h}, {120, 120, 120});
-  text(im, metric + (scale.log ? " (log scale)" : "") + ": quartiles, median (red), min..max over the seeds", {left, 18}, 0.42);
-  for (int t = 0; t <= 4; ++t) {
-    const double at = scale.a + (scale.b - scale.a) * t / 4, v = scale.log ? std::pow(10.0, at) : at;
-    char s[32];
-    std::snprintf(s, sizeof s, "%.3g", v);
-    cv::line(im, {left - 4, y(v)}, {left + plot_w, y(v)}, {230, 230, 230});
-    text(im, s, {4, y(v) + 4});
-  }
-  for (int i = 0; i < n; ++i) {
-    const auto& [labels, v] = variants[static_cast<std::size_t>(i)];
-    const int cx = left + static_cast<int>((i + 0.5) * plot_w / n), half = std::max(4, plot_w / n / 4);
-    text(im, std::to_string(i), {cx - 4, top + plot_h + 16});
-    text(im, std::to_string(i) + ": " + join(labels), {left, top + plot_h + 40 + 14 * i});
-    if (v.empty()) continue;
-    const cv::Scalar c(180, 110, 30);
-    cv::line(im, {cx, y(percentile(v, 0))}, {cx, y(percentile(v, 1))}, c);
-    cv::rectangle(im, {cx - half, y(percentile(v, 0.75))}, {cx + half, y(percentile(v, 0.25))}, c, cv::FILLED);
-    cv::line(im, {cx - half - 2, y(percentile(v, 0.5))}, {cx + half + 2, y(percentile(v, 0.5))}, {20, 20, 160}, 2);
-  }
-  return im;
+std::vector<BatchReference> referencesOf(const BatchSpec& spec, std::size_t metric) {
+  std::vector<BatchReference> out;
+  for (const BatchReference& r : spec.references)
+    if (r.metric == metric) out.push_back(r);
+  return out;
 }
 
-/// The median over the seeds of each variant of a batch of two axes: axis 1 down, axis 2 across.
-cv::Mat heatMap(const std::string& metric, const BatchAxis& rows, const BatchAxis& cols, const Variants& variants,
-                const Scale& scale) {
-  const int cell = 70, l2 = 110, t2 = 62;
-  cv::Mat heat(t2 + cell * static_cast<int>(rows.labels.size()) + 10, l2 + cell * static_cast<int>(cols.labels.size()) + 10, CV_8UC3,
-               cv::Scalar(255, 255, 255));
-  text(heat, metric + ", median" + (scale.log ? " (colour: log)" : ""), {8, 18}, 0.45);
-  text(heat, "rows: " + rows.name + ", columns: " + cols.name, {8, 36});
-  for (std::size_t r = 0; r < rows.labels.size(); ++r) text(heat, rows.labels[r], {8, t2 + cell * static_cast<int>(r) + cell / 2});
-  for (std::size_t c = 0; c < cols.labels.size(); ++c) text(heat, cols.labels[c], {l2 + cell * static_cast<int>(c) + 4, t2 - 4});
-  for (const auto& [labels, v] : variants) {
-    if (v.empty() || labels.size() != 2) continue;
-    const auto r = std::find(rows.labels.begin(), rows.labels.end(), labels[0]) - rows.labels.begin();
-    const auto c = std::find(cols.labels.begin(), cols.labels.end(), labels[1]) - cols.labels.begin();
-    const double med = percentile(v, 0.5), f = std::clamp(scale.fraction(med), 0.0, 1.0);
-    cv::Mat one(1, 1, CV_8U, cv::Scalar(static_cast<int>(f * 255)));
-    cv::Mat coloured;
-    cv::applyColorMap(one, coloured, cv::COLORMAP_VIRIDIS);
-    const cv::Vec3b col = coloured.at<cv::Vec3b>(0, 0);
-    const cv::Rect box_px(l2 + cell * static_cast<int>(c), t2 + cell * static_cast<int>(r), cell - 2, cell - 2);
-    cv::rectangle(heat, box_px, cv::Scalar(col[0], col[1], col[2]), cv::FILLED);
-    char s[32];
-    std::snprintf(s, sizeof s, "%.3g", med);
-    text(heat, s, {box_px.x + 6, box_px.y + cell / 2}, 0.4, f > 0.6 ? cv::Scalar(0, 0, 0) : cv::Scalar(255, 255, 255));
+/// The script's frame: both images from one body (`body` plots onto the current terminal).
+std::string bothFormats(const std::string& base, int width_px, int height_px, const std::string& body) {
+  std::ostringstream s;
+  const std::string size = std::to_string(width_px) + "," + std::to_string(height_px);
+  s << "do for [format in \"png svg\"] {\n"
+    << "  if (format eq \"png\") { set terminal pngcairo noenhanced size " << size << " font \"sans,9\" }\n"
+    << "  else { set terminal svg noenhanced size " << size << " font \"sans,9\" background \"white\" }\n"
+    << "  set output " << quoted(base + ".") << " . format . \".part\"\n"
+    << body << "  unset output\n}\n";
+  return s.str();
+}
+
+/// Dashed reference lines across the current panel, each labelled at its left end.
+std::string referenceLines(const std::vector<BatchReference>& references) {
+  std::ostringstream s;
+  int tag = 1;
+  for (const BatchReference& r : references) {
+    s << "  set arrow " << tag << " from graph 0, first " << num(r.value) << " to graph 1, first " << num(r.value)
+      << " nohead dt 2 lw 1.5 lc rgb \"#b03030\" front\n";
+    // Alternately at the left and the right end: two figures close together (4 and 6 mm) stay legible.
+    s << "  set label " << tag << " " << quoted(r.label + " (" + num(r.value) + ")")
+      << (tag % 2 ? " at graph 0.02, first " : " at graph 0.98, first ") << num(r.value) << (tag % 2 ? " left" : " right")
+      << " offset 0,0.6 textcolor rgb \"#b03030\" front\n";
+    ++tag;
   }
-  return heat;
+  return s.str();
+}
+
+/// What the variants along a box panel's axis vary: the axes after the panels' one.
+std::string innerAxes(const BatchSpec& spec) {
+  std::vector<std::string> names;
+  for (std::size_t i = spec.axes.size() >= 2 ? 1 : 0; i < spec.axes.size(); ++i) names.push_back(spec.axes[i].name);
+  return join(names);
 }
 
 }  // namespace
 
-std::vector<std::string> writeBatchPlots(const BatchSpec& spec, const std::vector<BatchResult>& results) {
-  std::vector<std::string> files;
-  auto write = [&](const std::string& metric, const char* kind, const cv::Mat& im) {
-    const std::string f = (std::filesystem::path(spec.output) / (fileName(metric) + kind)).string();
-    if (cv::imwrite(f, im)) files.push_back(f);
+BoxPanels boxPanels(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  BoxPanels out;
+  if (spec.axes.size() >= 2) out.axis = spec.axes[0].name, out.panels = spec.axes[0].labels;
+  else out.panels = {""};
+  out.variants.resize(out.panels.size());
+  for (const BatchResult& r : results) {
+    const auto [panel, name] = placeOf(spec, r.run.labels);
+    const auto p = std::find(out.panels.begin(), out.panels.end(), panel) - out.panels.begin();
+    if (p == static_cast<long>(out.panels.size())) continue;  // not a choice of this batch (cannot happen for its own results)
+    std::vector<std::string>& names = out.variants[static_cast<std::size_t>(p)];
+    if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+  }
+  return out;
+}
+
+std::string boxPlotScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
+                          const std::string& base) {
+  const Values values = valuesOf(spec, results, metric);
+  const std::vector<BatchReference> refs = referencesOf(spec, metric);
+  const std::optional<Range> range = rangeOf(values, refs);
+  if (!range) return "";
+  const BoxPanels layout = boxPanels(spec, results);
+  std::ostringstream s;
+  s << "# " << spec.metrics[metric] << " over the seeds of " << spec.file << " (rhecs batch: rerun with gnuplot THIS_FILE)\n";
+  // Per panel: x, min, lower quartile, median, upper quartile, max of each variant measured.
+  std::size_t most = 1;
+  for (std::size_t p = 0; p < layout.panels.size(); ++p) {
+    most = std::max(most, layout.variants[p].size());
+    s << "$panel" << p << " << EOD\n";
+    for (std::size_t i = 0; i < layout.variants[p].size(); ++i) {
+      const auto it = values.find({layout.panels[p], layout.variants[p][i]});
+      if (it == values.end()) continue;  // no measured run: its name stays on the axis, with no box
+      const std::vector<double>& v = it->second;
+      s << i << " " << num(percentile(v, 0)) << " " << num(percentile(v, 0.25)) << " " << num(percentile(v, 0.5)) << " "
+        << num(percentile(v, 0.75)) << " " << num(percentile(v, 1)) << "\n";
+    }
+    s << "EOD\n";
+  }
+  const int panels = static_cast<int>(layout.panels.size()), columns = std::min(panels, 3);
+  const int rows = (panels + columns - 1) / columns;
+  // The names stand upright under their boxes: the bottom margin (in lines of text) holds the
+  // longest, a character about 0.45 of a line wide, and the axis's own label.
+  std::size_t longest = 1;
+  for (const auto& names : layout.variants)
+    for (const std::string& n : names) longest = std::max(longest, n.size());
+  const int bottom_lines = 3 + static_cast<int>(std::ceil(0.45 * static_cast<double>(longest)));
+  const int panel_w = std::max(320, 48 * static_cast<int>(most)), panel_h = 300 + 13 * bottom_lines;
+  std::ostringstream body;
+  body << "  set multiplot layout " << rows << "," << columns << " title "
+       << quoted(spec.metrics[metric] + ": quartiles (box), median (bar), min to max (whiskers) over the seeds") << "\n"
+       << "  set yrange [" << num(range->lo) << ":" << num(range->hi) << "]\n"
+       << (range->log ? "  set logscale y\n" : "  unset logscale y\n")
+       << "  set grid ytics lc rgb \"#dddddd\"\n  set xtics rotate by 90 right nomirror\n  set bmargin " << bottom_lines
+       << "\n  unset key\n"
+       << "  set style fill solid 0.35 border lc rgb \"#1f5f9f\"\n  set boxwidth 0.5\n"
+       << "  set xlabel " << quoted(innerAxes(spec)) << "\n";
+  for (std::size_t p = 0; p < layout.panels.size(); ++p) {
+    body << "  set title " << quoted(layout.axis.empty() ? "" : layout.axis + " = " + layout.panels[p]) << "\n"
+         << "  set xrange [-0.6:" << num(static_cast<double>(layout.variants[p].size()) - 0.4) << "]\n  set xtics (";
+    for (std::size_t i = 0; i < layout.variants[p].size(); ++i) body << (i ? ", " : "") << quoted(layout.variants[p][i]) << " " << i;
+    body << ")\n" << referenceLines(refs) << "  plot $panel" << p
+         << " using 1:3:2:6:5 with candlesticks whiskerbars 0.5 lc rgb \"#1f5f9f\" notitle, \\\n       $panel" << p
+         << " using 1:4:4:4:4 with candlesticks lw 2.5 lc rgb \"#c03000\" notitle\n";
+  }
+  body << "  unset multiplot\n";
+  s << bothFormats(base, columns * panel_w, rows * panel_h + 40, body.str());
+  return s.str();
+}
+
+std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
+                          const std::string& base) {
+  if (spec.axes.size() != 2) return "";
+  const BatchAxis& rows = spec.axes[0];
+  const BatchAxis& cols = spec.axes[1];
+  const Values values = valuesOf(spec, results, metric);
+  if (values.empty()) return "";
+  std::ostringstream s;
+  // The colour bar spans the medians; a label is dark on the palette's light end.
+  double lo = INFINITY, hi = -INFINITY;
+  for (const auto& [where, v] : values) lo = std::min(lo, percentile(v, 0.5)), hi = std::max(hi, percentile(v, 0.5));
+  const bool log = lo > 0 && hi / lo > 100;
+  if (hi - lo < 1e-12 * std::max(1.0, std::abs(hi))) lo -= 0.5, hi += 0.5;
+  const double light = log ? lo * std::pow(hi / lo, 0.6) : lo + 0.6 * (hi - lo);
+  s << "# the median of " << spec.metrics[metric] << " over the seeds of " << spec.file
+    << " (rhecs batch: rerun with gnuplot THIS_FILE)\n$cells << EOD\n";
+  for (std::size_t r = 0; r < rows.labels.size(); ++r)
+    for (std::size_t c = 0; c < cols.labels.size(); ++c)
+      if (const auto it = values.find({rows.labels[r], cols.labels[c]}); it != values.end())
+        s << c << " " << r << " " << num(percentile(it->second, 0.5)) << "\n";
+  s << "EOD\n";
+  auto tics = [](const std::vector<std::string>& labels) {
+    std::string t = "(";
+    for (std::size_t i = 0; i < labels.size(); ++i) t += (i ? ", " : "") + quoted(labels[i]) + " " + std::to_string(i);
+    return t + ")";
+  };
+  std::ostringstream body;
+  body << "  set title " << quoted(spec.metrics[metric] + ", median over the seeds") << "\n"
+       << "  set xlabel " << quoted(cols.name) << "\n  set ylabel " << quoted(rows.name) << "\n"
+       << "  set cblabel " << quoted(spec.metrics[metric] + (log ? " (log scale)" : "")) << "\n"
+       << "  set xtics " << tics(cols.labels) << " rotate by -30 left\n  set ytics " << tics(rows.labels) << "\n"
+       << "  set xrange [-0.5:" << num(static_cast<double>(cols.labels.size()) - 0.5) << "]\n"
+       << "  set yrange [" << num(static_cast<double>(rows.labels.size()) - 0.5) << ":-0.5]\n"
+       << "  set cbrange [" << num(lo) << ":" << num(hi) << "]\n"
+       << (log ? "  set logscale cb\n" : "  unset logscale cb\n")
+       // viridis, from dark to light
+       << "  set palette defined (0 \"#440154\", 0.25 \"#3b528b\", 0.5 \"#21918c\", 0.75 \"#5ec962\", 1 \"#fde725\")\n"
+       << "  set colorbox\n  unset key\n  set style fill solid 1.0 noborder\n"
+       << "  plot $cells using 1:2:(0.5):(0.5):3 with boxxyerror fc palette notitle, \\\n"
+       << "       $cells using 1:2:(sprintf(\"%.3g\", $3)):($3 > " << num(light)
+       << " ? 0 : 0xffffff) with labels textcolor rgb variable notitle\n";
+  const int width = 260 + 90 * static_cast<int>(cols.labels.size()), height = 200 + 42 * static_cast<int>(rows.labels.size());
+  s << bothFormats(base, width, height, body.str());
+  return s.str();
+}
+
+namespace {
+
+/// Runs `gnuplot SCRIPT`, its messages into MESSAGES; "" when it succeeded, else why not.
+std::string runGnuplot(const std::string& script, const std::string& messages) {
+  posix_spawn_file_actions_t files;
+  posix_spawn_file_actions_init(&files);
+  posix_spawn_file_actions_addopen(&files, 1, messages.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&files, 1, 2);
+  std::string program = "gnuplot", path = script;
+  char* argv[] = {program.data(), path.data(), nullptr};
+  pid_t pid = 0;
+  const int spawned = posix_spawnp(&pid, "gnuplot", &files, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&files);
+  if (spawned != 0)
+    return "gnuplot could not be started (" + std::string(std::strerror(spawned)) +
+           "): Debian's gnuplot-nox draws the plots (apt-get install gnuplot-nox)";
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
+  std::ifstream in(messages);
+  std::string said((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (said.size() > 600) said = "..." + said.substr(said.size() - 600);
+  return "gnuplot failed on " + script + ": " + said;
+}
+
+}  // namespace
+
+BatchPlots writeBatchPlots(const BatchSpec& spec, const std::vector<BatchResult>& results) {
+  BatchPlots out;
+  std::error_code made;
+  fs::create_directories(spec.output, made);
+  auto draw = [&](const std::string& base, const std::string& script) {
+    if (script.empty() || !out.problems.empty()) return;  // nothing to draw, or gnuplot cannot
+    const std::string gp = base + ".gp", messages = base + ".gp.log";
+    try {
+      writeFileAtomically(gp, script);
+    } catch (const std::exception& e) {
+      return out.problems.push_back(e.what());
+    }
+    const std::string why = runGnuplot(gp, messages);
+    std::error_code ignored;
+    fs::remove(messages, ignored);
+    if (!why.empty()) {
+      for (const char* format : {".png", ".svg"}) fs::remove(base + format + ".part", ignored);
+      return out.problems.push_back(why);
+    }
+    for (const char* format : {".png", ".svg"}) {
+      fs::rename(base + format + ".part", base + format);  // whole, or the last whole one stays
+      out.files.push_back(base + format);
+    }
   };
   for (std::size_t m = 0; m < spec.metrics.size(); ++m) {
-    const Variants variants = byVariant(results, m);
-    const std::optional<Scale> scale = scaleOf(variants);
-    if (!scale) continue;
-    write(spec.metrics[m], ".box.png", boxPlot(spec.metrics[m], variants, *scale));
-    if (spec.axes.size() == 2) write(spec.metrics[m], ".heat.png", heatMap(spec.metrics[m], spec.axes[0], spec.axes[1], variants, *scale));
+    const std::string base = (fs::path(spec.output) / fileName(spec.metrics[m])).string();
+    draw(base + ".box", boxPlotScript(spec, results, m, base + ".box"));
+    draw(base + ".heat", heatMapScript(spec, results, m, base + ".heat"));
   }
-  return files;
+  return out;
 }
 
 }  // namespace rhecs::app
