@@ -11,6 +11,7 @@
 
 #include "batch/batch.hpp"
 #include "batch/plots.hpp"
+#include "batch/report.hpp"
 #include "rhecs/engine/interrupt.hpp"
 #include "rhecs/engine/memory.hpp"
 
@@ -42,13 +43,25 @@ and never replaces the output's results.csv with one of fewer runs.
   out.merge->add_option("RESULTS.csv", args.merge_results, "a shard's results")->option_text("RESULTS.csv...");
 }
 
+void addReport(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) {
+  out.report = addCommand(*batch, "report", "write one HTML page of a batch's output folder");
+  help.usage(out.report, "rhecs batch report DIR");
+  out.report->footer(R"(Writes DIR/report.html, one self-contained page (nothing loaded from elsewhere): the batch
+file as it was run (DIR/batch.yaml), the summary table (sortable by a click on a column), the
+plots (their SVG inline) and the runs that were not ok, each with its reason and the end of its
+log. DIR is a batch's output folder. Exit 2 when it is not one.
+)");
+  out.report->add_option("DIR", args.report_dir, "the batch's output folder")->option_text("DIR");
+}
+
 }  // namespace
 
 BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& log) {
   BatchCommands out;
   out.run = addCommand(app, "batch", "run every combination of a batch file, tabulate the results");
   help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--max-runs N] [--log-level LEVEL] [--quiet]\n"
-                      "       rhecs batch merge FILE RESULTS.csv...");
+                      "       rhecs batch merge FILE RESULTS.csv...\n"
+                      "       rhecs batch report DIR");
   out.run->footer(R"(Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
 repeat with, the metrics to collect; see apps/rhecs/batch/batch.hpp), each in its own engine,
 N at a time. Every combination is checked before anything runs. Writes into OUTPUT:
@@ -79,6 +92,7 @@ and at 4 × the hardware threads. A batch of more than 100000 runs is refused (-
   out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
   log.addTo(out.run);
   addMerge(out.run, help, args, out);
+  addReport(out.run, help, args, out);
   return out;
 }
 
@@ -175,6 +189,25 @@ int cmdBatchMerge(const BatchArgs& args) {
     return kBadInput;
   }
   return kOk;
+}
+
+}  // namespace rhecs::app
+
+namespace rhecs::app {
+
+int cmdBatchReport(const BatchArgs& args) {
+  if (args.report_dir.empty()) {
+    std::cerr << "rhecs: batch report needs the batch's output folder DIR ('rhecs batch report --help')\n";
+    return kBadInput;
+  }
+  try {
+    const std::string page = writeBatchReport(args.report_dir);
+    std::cout << "report: " << page << "\n";
+    return kOk;
+  } catch (const std::exception& e) {
+    std::cerr << "rhecs: " << e.what() << "\n";
+    return kBadInput;
+  }
 }
 
 }  // namespace rhecs::app

@@ -1,5 +1,5 @@
 #pragma once
-// `rhecs batch FILE` and `rhecs batch merge FILE RESULTS.csv...`.
+// `rhecs batch FILE`, `rhecs batch merge FILE RESULTS.csv...` and `rhecs batch report DIR`.
 #include <string>
 #include <vector>
 
@@ -14,15 +14,18 @@ struct BatchArgs {
   bool resume = false;
   std::string merge_file;
   std::vector<std::string> merge_results;
+  std::string report_dir;
 };
 
 struct BatchCommands {
   CLI::App* run = nullptr;    ///< batch
   CLI::App* merge = nullptr;  ///< batch merge
+  CLI::App* report = nullptr;  ///< batch report
 };
 BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& log);
 
 int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args, const LogOptions& log);
 int cmdBatchMerge(const BatchArgs& args);
+int cmdBatchReport(const BatchArgs& args);
 
 }  // namespace rhecs::app

@@ -197,7 +197,7 @@ TEST(Cli, UsageErrorsExitTwo) {
   EXPECT_EQ(runTool({"batch", "--jobs", "0", "b.yaml"}).exit_code, 2);
   EXPECT_EQ(runTool({"batch", "--shard", "2/2", "b.yaml"}).exit_code, 2);
   EXPECT_EQ(runTool({"batch", "merge", "b.yaml"}).exit_code, 2);
-  for (const std::string cmd : {"run", "validate", "stages", "describe", "graph", "batch", "batch merge"}) {
+  for (const std::string cmd : {"run", "validate", "stages", "describe", "graph", "batch", "batch merge", "batch report"}) {
     std::vector<std::string> args = {cmd.substr(0, cmd.find(' '))};
     if (cmd.find(' ') != std::string::npos) args.push_back(cmd.substr(cmd.find(' ') + 1));
     args.push_back("--help");
@@ -230,6 +230,16 @@ TEST(Cli, BatchRunsTheCombinationsTabulatesAndPlots) {
   EXPECT_TRUE(fs::exists(dir / "out" / "results.csv"));
   EXPECT_TRUE(fs::exists(dir / "out" / "summary.csv"));
   EXPECT_GT(fs::file_size(dir / "out" / "check.rms_error.box.png"), 1000u);
+  EXPECT_GT(fs::file_size(dir / "out" / "check.rms_error.box.svg"), 1000u);
+  // Its report: the page of the folder (tests/unit/test_batch_plots.cpp reads it); a folder that
+  // is no batch's output is refused, exit 2, naming what is missing.
+  Result report = runTool({"batch", "report", (dir / "out").string()});
+  EXPECT_EQ(report.exit_code, 0) << report.err;
+  EXPECT_EQ(report.out, "report: " + (dir / "out" / "report.html").string() + "\n");
+  EXPECT_GT(fs::file_size(dir / "out" / "report.html"), 1000u);
+  Result not_one = runTool({"batch", "report", dir.string()});
+  EXPECT_EQ(not_one.exit_code, 2);
+  EXPECT_NE(not_one.err.find((dir / "batch.yaml").string() + ": no such file"), std::string::npos) << not_one.err;
   // Each row is what `rhecs run` gives for that combination on its own.
   Result one = runTool({"run", kDefault, "--set", "stages.smooth.params.cutoff_hz=8", "--set", "stages.noisy.params.seed=2"});
   ASSERT_EQ(one.exit_code, 0) << one.err;

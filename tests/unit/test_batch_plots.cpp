@@ -186,3 +186,116 @@ TEST(BatchPlots, AReferenceMustNameAMetricAndGiveAValueAndALabel) {
       << errorOf("references: [4, 6]\n");
   EXPECT_EQ(errorOf("references: { sink.frames_seen: [{ value: 4, label: \"paper, centre\" }] }\n"), "no error");
 }
+
+// ---- rhecs batch report ----
+
+#include "batch/report.hpp"
+
+namespace {
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+long occurrences(const std::string& text, const std::string& what) {
+  long n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + what.size())) ++n;
+  return n;
+}
+
+/// A batch of 2 × 2 variants and 2 seeds whose `fails` alternative throws at frame 5, run, plotted
+/// and reported; returns its output folder.
+fs::path reportedBatch(const std::string& name) {
+  const fs::path dir = freshFolder(name);
+  const rhecs::BatchSpec spec = batchIn(dir, R"(base: base.yaml
+vary:
+  - { name: sink, alternatives: { fine: { stages.sink.params.throw_at: -1 }, fails: { stages.sink.params.throw_at: 5 } } }
+  - { name: frames, path: run.frames, values: [10, 20] }
+repeat: { path: stages.src.params.spin_us, seeds: [0, 1] }
+metrics: [sink.frames_seen]
+output: out
+)");
+  rhecs::BatchOptions options;
+  options.jobs = 2;
+  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  EXPECT_EQ(results.size(), 8u);
+  rhecs::writeBatchSummary(spec, results);
+  EXPECT_TRUE(rhecs::app::writeBatchPlots(spec, results).problems.empty());
+  // A run's log with more lines than the page shows of it (its stages' lines, as a run would write).
+  const auto not_ok = std::find_if(results.begin(), results.end(), [](const rhecs::BatchResult& r) { return r.status != "ok"; });
+  EXPECT_NE(not_ok, results.end());
+  if (not_ok != results.end()) {
+    std::ofstream log(rhecs::batchLogPath(spec, not_ok->run));
+    for (int i = 1; i <= 20; ++i) log << "info  sink frame " << i << ": line " << i << "\n";
+  }
+  rhecs::app::writeBatchReport((dir / "out").string());
+  return dir / "out";
+}
+
+}  // namespace
+
+TEST(BatchReport, OnePageWithTheBatchFileTheSummaryThePlotsAndTheRunsNotOk) {
+  const fs::path out = reportedBatch("report_page");
+  const std::string html = readAll(out / "report.html");
+  // The batch file as it was run, escaped (its braces and quotes as text, not markup).
+  EXPECT_NE(html.find("{ name: sink, alternatives: { fine: { stages.sink.params.throw_at: -1 }"), std::string::npos);
+  // The summary: a header and a row per variant, with summary.csv's own fields.
+  const std::string table = html.substr(html.find("<table class=\"sortable\" id=\"summary\">"));
+  EXPECT_EQ(occurrences(table.substr(0, table.find("</table>")), "<tr>"), 5);  // header + 4 variants
+  EXPECT_NE(table.find("<th title=\"sort by this column\">sink.frames_seen.median</th>"), std::string::npos);
+  // Every plot inline: the box plots and the heat map of the one metric, nothing loaded.
+  EXPECT_EQ(occurrences(html, "<svg"), 2);
+  EXPECT_EQ(occurrences(html, "src="), 0);
+  EXPECT_EQ(occurrences(html, "href=\"http"), 0);
+  // The four runs of `fails` with their reason and the end of their log.
+  const std::string failed = html.substr(html.find("<table id=\"failed\">"));
+  EXPECT_EQ(occurrences(failed.substr(0, failed.find("</table>")), "<tr>"), 5);  // header + 4 runs
+  EXPECT_EQ(occurrences(failed, "boom at frame 5"), 4) << failed;  // each run's reason
+  // The log of a run not ok: its last 15 lines (6 to 20), under the run's reason; empty logs are left out.
+  EXPECT_EQ(occurrences(failed, "the end of its log"), 1);
+  EXPECT_EQ(occurrences(failed, ": line 5\n"), 0);
+  EXPECT_EQ(occurrences(failed, ": line 6\n"), 1);
+  EXPECT_EQ(occurrences(failed, ": line 20\n"), 1);
+}
+
+TEST(BatchReport, AFolderThatIsNotABatchsOutputIsRefusedNamingTheFile) {
+  const fs::path dir = freshFolder("report_not_a_batch");
+  try {
+    rhecs::app::batchReportHtml(dir.string());
+    ADD_FAILURE() << "no error";
+  } catch (const rhecs::app::ReportInputError& e) {
+    EXPECT_NE(std::string(e.what()).find((dir / "batch.yaml").string() + ": no such file"), std::string::npos) << e.what();
+  }
+  std::ofstream(dir / "batch.yaml") << "base: b.yaml\nmetrics: [sink.frames_seen]\noutput: out\n";
+  std::ofstream(dir / "results.csv") << "not,a,results,file\n";
+  try {
+    rhecs::app::batchReportHtml(dir.string());
+    ADD_FAILURE() << "no error";
+  } catch (const rhecs::app::ReportInputError& e) {
+    EXPECT_NE(std::string(e.what()).find("results.csv"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not a results.csv of this batch"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir / "report.html"));
+}
+
+TEST(BatchReport, OpensInAHeadlessChromiumWithNoConsoleErrors) {
+  // Debian's chromium (.ci/deps installs it), headless: the page's DOM as the browser built it,
+  // and the browser's console lines (each an "INFO:CONSOLE" line with --enable-logging=stderr).
+  const fs::path out = reportedBatch("report_browser");
+  auto open = [&](const fs::path& page, std::string& dom) {
+    const fs::path dom_file = out / "dom.html", log_file = out / "browser.log";
+    const std::string command = "chromium --headless --no-sandbox --disable-gpu --enable-logging=stderr --v=0 --dump-dom 'file://" +
+                                page.string() + "' > '" + dom_file.string() + "' 2> '" + log_file.string() + "'";
+    EXPECT_EQ(std::system(command.c_str()), 0) << command << "\n" << readAll(log_file);
+    dom = readAll(dom_file);
+    return occurrences(readAll(log_file), ":CONSOLE");
+  };
+  std::string dom;
+  EXPECT_EQ(open(out / "report.html", dom), 0) << readAll(out / "browser.log");
+  EXPECT_NE(dom.find("<table class=\"sortable\" id=\"summary\">"), std::string::npos);
+  EXPECT_EQ(occurrences(dom, "<svg"), 2);
+  // The probe sees a page's console errors: a script that fails reports one.
+  std::ofstream(out / "broken.html") << "<html><body><script>notDefined();</script></body></html>";
+  EXPECT_EQ(open(out / "broken.html", dom), 1);
+}

@@ -56,6 +56,8 @@ std::string csvField(const std::string& s) {
   return q + "\"";
 }
 
+}  // namespace
+
 std::vector<std::string> csvSplit(const std::string& line) {
   std::vector<std::string> out(1);
   bool quoted = false;
@@ -71,6 +73,8 @@ std::vector<std::string> csvSplit(const std::string& line) {
   }
   return out;
 }
+
+namespace {
 
 std::string number(double v) {
   if (std::isnan(v)) return "";
@@ -763,6 +767,16 @@ void notify(const BatchOptions& options, const std::string& what) {
 /// dropped: the file rewritten without it), else a fresh file with the header only.
 /// The output folder, ready for the batch's files; bad input (exit 2) when it, or its
 /// results.csv, is something else already there.
+/// OUTPUT/batch.yaml: the batch file as it was run, for `rhecs batch report` (the folder then
+/// says what it holds without the file that made it).
+void keepBatchFile(const BatchSpec& spec) {
+  const TextFile file = readTextFile(spec.file);
+  if (!file.ok()) return;  // a batch given as text (the tests): nothing to keep
+  const fs::path copy = fs::path(spec.output) / kBatchFileCopy;
+  if (std::error_code ec; fs::equivalent(copy, spec.file, ec)) return;  // its output is its own folder, and it is named so
+  writeFileAtomically(copy.string(), file.text);
+}
+
 void prepareOutput(const BatchSpec& spec, const std::string& results_path) {
   std::error_code ec;
   if (fs::exists(spec.output, ec) && !fs::is_directory(spec.output, ec))
@@ -770,6 +784,7 @@ void prepareOutput(const BatchSpec& spec, const std::string& results_path) {
   fs::create_directories(spec.output);
   if (fs::exists(results_path, ec) && !fs::is_regular_file(results_path, ec))
     throw BatchInputError(results_path + ": not a regular file (a folder?): the batch writes its results here; move it away");
+  keepBatchFile(spec);
 }
 
 std::map<std::string, BatchResult> startResults(const BatchSpec& spec, const BatchOptions& options, const std::string& path) {
@@ -876,6 +891,7 @@ std::vector<BatchResult> mergeBatchResults(const BatchSpec& spec, const std::vec
     for (auto& r : readBatchResults(spec, path)) all[r.run.key()] = r;
   const std::vector<BatchResult> out = byIndex(all);
   fs::create_directories(spec.output);
+  keepBatchFile(spec);
   const fs::path target = fs::path(spec.output) / "results.csv";
   if (std::error_code ec; fs::exists(target, ec)) {
     const std::size_t had = readResults(spec, target.string()).results.size();

@@ -33,7 +33,8 @@
 // Only one axis may do so; the top-level `base` is then needed only for its alternatives that
 // name none. Every combination loads its own base, and is checked before anything runs.
 //
-// OUTPUT gets results.csv (a row per run), summary.csv (a row per variant), the plots, and
+// OUTPUT gets results.csv (a row per run), summary.csv (a row per variant), the plots, a copy of
+// the batch file (batch.yaml, for `rhecs batch report OUTPUT`), and
 // logs/run-NNNN.log: each run's own log (the stages' and the engine's lines; NNNN is the run's
 // index in results.csv).
 #include <atomic>
@@ -163,6 +164,12 @@ BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Regist
 /// median, p90, mean, std of each metric over its seeds) and a log per run. Returns every result
 /// recorded, those read back from results.csv with --resume included (not the interrupted ones).
 std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
+
+/// The batch file as it was run, kept in its output folder (runBatch, mergeBatchResults).
+inline constexpr const char* kBatchFileCopy = "batch.yaml";
+
+/// The fields of one CSV line as results.csv and summary.csv write them (RFC 4180 quoting).
+std::vector<std::string> csvSplit(const std::string& line);
 
 /// Writes summary.csv into spec.output for these results (a temporary file, then renamed).
 void writeBatchSummary(const BatchSpec& spec, const std::vector<BatchResult>& results);

@@ -31,12 +31,6 @@ std::string join(const std::vector<std::string>& labels, std::size_t from = 0) {
   return s;
 }
 
-std::string fileName(const std::string& metric) {
-  std::string f = metric;
-  for (char& c : f)
-    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_') c = '_';
-  return f;
-}
 
 /// A gnuplot string literal (double quotes: backslash and quote escaped; the terminals are
 /// `noenhanced`, so _ and ^ in names stay as they are).
@@ -136,6 +130,13 @@ std::string innerAxes(const BatchSpec& spec) {
 }
 
 }  // namespace
+
+std::string plotBaseName(const std::string& metric) {
+  std::string f = metric;
+  for (char& c : f)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_') c = '_';
+  return f;
+}
 
 BoxPanels boxPanels(const BatchSpec& spec, const std::vector<BatchResult>& results) {
   BoxPanels out;
@@ -305,7 +306,7 @@ BatchPlots writeBatchPlots(const BatchSpec& spec, const std::vector<BatchResult>
     }
   };
   for (std::size_t m = 0; m < spec.metrics.size(); ++m) {
-    const std::string base = (fs::path(spec.output) / fileName(spec.metrics[m])).string();
+    const std::string base = (fs::path(spec.output) / plotBaseName(spec.metrics[m])).string();
     draw(base + ".box", boxPlotScript(spec, results, m, base + ".box"));
     draw(base + ".heat", heatMapScript(spec, results, m, base + ".heat"));
   }

@@ -38,6 +38,10 @@ std::string boxPlotScript(const BatchSpec& spec, const std::vector<BatchResult>&
 std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
                           const std::string& base);
 
+/// A metric's plots' file name, without the kind and extension (characters a file name may not
+/// hold replaced by _).
+std::string plotBaseName(const std::string& metric);
+
 /// Writes OUTPUT/METRIC.box.{png,svg,gp} and, for two axes, OUTPUT/METRIC.heat.{png,svg,gp}.
 /// Each image is drawn into a temporary name and renamed when gnuplot has succeeded, so a stop
 /// leaves the last whole plot or none.
