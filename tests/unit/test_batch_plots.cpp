@@ -5,11 +5,13 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <regex>
 
 #include "helpers.hpp"
 #include "batch/batch.hpp"
 #include "batch/plots.hpp"
+#include "rhecs/text_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -169,6 +171,64 @@ TEST(BatchPlots, WithoutGnuplotTheReasonIsSaidAndNoImageIsLeftHalfWritten) {
   EXPECT_TRUE(fs::exists(dir / "out" / "results.csv"));  // the results do not depend on the plots
 }
 
+TEST(BatchPlots, NamesWithQuotesPercentAndMarkupAnInfiniteValueAndAScriptThatRerunsWhereItIs) {
+  const fs::path dir = freshFolder("plots_odd_names");
+  const rhecs::BatchSpec spec = batchIn(dir, R"(base: base.yaml
+vary:
+  - { name: share, alternatives: { "a<b&\"c\" 10%": {}, "plain": {} } }
+metrics: [sink.frames_seen]
+output: out
+)");
+  std::vector<rhecs::BatchResult> results;
+  for (const rhecs::BatchRun& run : rhecs::expandBatch(spec)) {
+    rhecs::BatchResult r;
+    r.run = run, r.status = "ok", r.metrics = {run.labels[0] == "plain" ? 3.0 : 5.0};
+    results.push_back(r);
+  }
+  results[0].metrics[0] = INFINITY;  // e.g. a rate over zero time: left out, and said so
+  rhecs::BatchResult finite = results[0];
+  finite.run.seed = 9, finite.metrics = {4.0};
+  results.push_back(finite);
+  const rhecs::app::BatchPlots plots = rhecs::app::writeBatchPlots(spec, results);
+  ASSERT_TRUE(plots.problems.empty()) << plots.problems[0];
+  const fs::path svg = dir / "out" / "sink.frames_seen.box.svg";
+  const auto texts = svgTexts(svg);
+  EXPECT_EQ(count(texts, "a&lt;b&amp;\"c\" 10%"), 1) << ::testing::PrintToString(texts);  // SVG's own escapes
+  EXPECT_EQ(count(texts, "plain"), 1);
+  EXPECT_NE(texts[0].find("(1 infinite values left out)"), std::string::npos) << texts[0];
+  // The kept script redraws its plot where it lies, without rhecs (README: edit it and rerun).
+  fs::remove(svg);
+  const std::string rerun = "cd '" + (dir / "out").string() + "' && gnuplot sink.frames_seen.box.gp 2>&1";
+  EXPECT_EQ(std::system(rerun.c_str()), 0) << rerun;
+  EXPECT_EQ(svgTexts(svg), texts);
+  EXPECT_FALSE(fs::exists(svg.string() + ".part"));
+}
+
+TEST(BatchPlots, AGnuplotThatFailsIsReportedPerPlotAndLeavesNoPartialImage) {
+  // A stand-in for gnuplot on PATH that complains and fails: each plot is tried and reported.
+  const fs::path dir = freshFolder("plots_gnuplot_fails");
+  const rhecs::BatchSpec spec = batchIn(dir, "base: base.yaml\nvary:\n  - { name: a, path: run.frames, values: [3, 4] }\n"
+                                             "  - { name: b, path: stages.sink.params.sleep_us, values: [0, 1] }\n"
+                                             "metrics: [sink.frames_seen]\noutput: out\n");
+  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), {});
+  ASSERT_EQ(results.size(), 4u);
+  fs::create_directories(dir / "bin");
+  std::ofstream(dir / "bin" / "gnuplot") << "#!/bin/sh\necho 'line 3: no such thing' >&2\n: > \"$(pwd)/half.png.part\"\nexit 1\n";
+  fs::permissions(dir / "bin" / "gnuplot", fs::perms::owner_all);
+  const std::string path = std::getenv("PATH");
+  setenv("PATH", ((dir / "bin").string() + ":" + path).c_str(), 1);
+  const rhecs::app::BatchPlots plots = rhecs::app::writeBatchPlots(spec, results);
+  setenv("PATH", path.c_str(), 1);
+  EXPECT_TRUE(plots.files.empty());
+  ASSERT_EQ(plots.problems.size(), 2u);  // the box plots and the heat map, each tried
+  for (const std::string& why : plots.problems) {
+    EXPECT_NE(why.find("gnuplot failed on "), std::string::npos) << why;
+    EXPECT_NE(why.find("line 3: no such thing"), std::string::npos) << why;
+  }
+  for (const auto& e : fs::directory_iterator(dir / "out"))
+    EXPECT_TRUE(e.path().extension() != ".png" && e.path().extension() != ".svg") << e.path();
+}
+
 TEST(BatchPlots, AReferenceMustNameAMetricAndGiveAValueAndALabel) {
   const fs::path dir = freshFolder("plots_bad_reference");
   std::ofstream(dir / "base.yaml") << "stages:\n  src:  { type: test.source }\n  sink: { type: test.sink, in: { in: src.value } }\n";
@@ -193,10 +253,7 @@ TEST(BatchPlots, AReferenceMustNameAMetricAndGiveAValueAndALabel) {
 
 namespace {
 
-std::string readAll(const fs::path& p) {
-  std::ifstream in(p);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
+std::string readAll(const fs::path& p) { return rhecs::readTextFile(p.string(), std::numeric_limits<std::size_t>::max()).text; }
 
 long occurrences(const std::string& text, const std::string& what) {
   long n = 0;
@@ -210,7 +267,7 @@ fs::path reportedBatch(const std::string& name) {
   const fs::path dir = freshFolder(name);
   const rhecs::BatchSpec spec = batchIn(dir, R"(base: base.yaml
 vary:
-  - { name: sink, alternatives: { fine: { stages.sink.params.throw_at: -1 }, fails: { stages.sink.params.throw_at: 5 } } }
+  - { name: sink, alternatives: { fine: { stages.sink.params.throw_at: -1 }, "fails & <b>": { stages.sink.params.throw_at: 5 } } }
   - { name: frames, path: run.frames, values: [10, 20] }
 repeat: { path: stages.src.params.spin_us, seeds: [0, 1] }
 metrics: [sink.frames_seen]
@@ -252,6 +309,10 @@ TEST(BatchReport, OnePageWithTheBatchFileTheSummaryThePlotsAndTheRunsNotOk) {
   const std::string failed = html.substr(html.find("<table id=\"failed\">"));
   EXPECT_EQ(occurrences(failed.substr(0, failed.find("</table>")), "<tr>"), 5);  // header + 4 runs
   EXPECT_EQ(occurrences(failed, "boom at frame 5"), 4) << failed;  // each run's reason
+  // Names are text, not markup: the alternative "fails & <b>" escaped wherever it is shown.
+  EXPECT_EQ(occurrences(html, "<b>"), 0);
+  EXPECT_EQ(occurrences(failed, "<td>fails &amp; &lt;b&gt;</td>"), 4);
+  EXPECT_NE(html.find("&quot;fails &amp; &lt;b&gt;&quot;: { stages.sink.params.throw_at: 5 }"), std::string::npos);
   // The log of a run not ok: its last 15 lines (6 to 20), under the run's reason; empty logs are left out.
   EXPECT_EQ(occurrences(failed, "the end of its log"), 1);
   EXPECT_EQ(occurrences(failed, ": line 5\n"), 0);

@@ -16,6 +16,7 @@
 
 #include "rhecs/engine/output_file.hpp"
 #include "rhecs/engine/stats.hpp"
+#include "rhecs/text_file.hpp"
 
 extern char** environ;
 
@@ -34,7 +35,7 @@ std::string join(const std::vector<std::string>& labels, std::size_t from = 0) {
 
 /// A gnuplot string literal (double quotes: backslash and quote escaped; the terminals are
 /// `noenhanced`, so _ and ^ in names stay as they are).
-std::string quoted(const std::string& s) {
+std::string gpString(const std::string& s) {
   std::string q = "\"";
   for (const char c : s) {
     if (c == '"' || c == '\\') q += '\\';
@@ -55,12 +56,26 @@ std::pair<std::string, std::string> placeOf(const BatchSpec& spec, const std::ve
   return {"", spec.axes.empty() ? "all runs" : join(labels)};
 }
 
-/// The metric's values over each variant's measured runs, by panel and name.
+/// A tic label: gnuplot reads explicit tic labels as formats, so a % is doubled.
+std::string ticLabel(const std::string& s) {
+  std::string t;
+  for (const char c : s) t += c == '%' ? std::string("%%") : std::string(1, c);
+  return gpString(t);
+}
+
+/// The metric's finite values over each variant's measured runs, by panel and name; `infinite`
+/// counts those left out (±inf: no axis holds them).
 using Values = std::map<std::pair<std::string, std::string>, std::vector<double>>;
-Values valuesOf(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t m) {
+Values valuesOf(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t m, int* infinite = nullptr) {
   Values out;
-  for (const BatchResult& r : results)
-    if (r.measured() && !std::isnan(r.metrics[m])) out[placeOf(spec, r.run.labels)].push_back(r.metrics[m]);
+  for (const BatchResult& r : results) {
+    if (!r.measured() || std::isnan(r.metrics[m])) continue;
+    if (!std::isfinite(r.metrics[m])) {
+      if (infinite) ++*infinite;
+      continue;
+    }
+    out[placeOf(spec, r.run.labels)].push_back(r.metrics[m]);
+  }
   return out;
 }
 
@@ -94,14 +109,16 @@ std::vector<BatchReference> referencesOf(const BatchSpec& spec, std::size_t metr
   return out;
 }
 
-/// The script's frame: both images from one body (`body` plots onto the current terminal).
-std::string bothFormats(const std::string& base, int width_px, int height_px, const std::string& body) {
+/// The script's frame: both images from one body (`body` plots onto the current terminal), named
+/// NAME.png and NAME.svg in the folder gnuplot runs in (rhecs adds suffix='.part' and renames).
+std::string bothFormats(const std::string& name, int width_px, int height_px, const std::string& body) {
   std::ostringstream s;
   const std::string size = std::to_string(width_px) + "," + std::to_string(height_px);
-  s << "do for [format in \"png svg\"] {\n"
+  s << "if (!exists(\"suffix\")) suffix = \"\"\n"
+    << "do for [format in \"png svg\"] {\n"
     << "  if (format eq \"png\") { set terminal pngcairo noenhanced size " << size << " font \"sans,9\" }\n"
     << "  else { set terminal svg noenhanced size " << size << " font \"sans,9\" background \"white\" }\n"
-    << "  set output " << quoted(base + ".") << " . format . \".part\"\n"
+    << "  set output " << gpString(name + ".") << " . format . suffix\n"
     << body << "  unset output\n}\n";
   return s.str();
 }
@@ -114,7 +131,7 @@ std::string referenceLines(const std::vector<BatchReference>& references) {
     s << "  set arrow " << tag << " from graph 0, first " << num(r.value) << " to graph 1, first " << num(r.value)
       << " nohead dt 2 lw 1.5 lc rgb \"#b03030\" front\n";
     // Alternately at the left and the right end: two figures close together (4 and 6 mm) stay legible.
-    s << "  set label " << tag << " " << quoted(r.label + " (" + num(r.value) + ")")
+    s << "  set label " << tag << " " << gpString(r.label + " (" + num(r.value) + ")")
       << (tag % 2 ? " at graph 0.02, first " : " at graph 0.98, first ") << num(r.value) << (tag % 2 ? " left" : " right")
       << " offset 0,0.6 textcolor rgb \"#b03030\" front\n";
     ++tag;
@@ -150,16 +167,21 @@ BoxPanels boxPanels(const BatchSpec& spec, const std::vector<BatchResult>& resul
     std::vector<std::string>& names = out.variants[static_cast<std::size_t>(p)];
     if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
   }
+  // A choice no result has (a shard's, or an interrupted batch's): no panel.
+  for (std::size_t p = out.panels.size(); p-- > 0;)
+    if (out.variants[p].empty()) out.panels.erase(out.panels.begin() + static_cast<long>(p)), out.variants.erase(out.variants.begin() + static_cast<long>(p));
   return out;
 }
 
 std::string boxPlotScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
-                          const std::string& base) {
-  const Values values = valuesOf(spec, results, metric);
+                          const std::string& name) {
+  int infinite = 0;
+  const Values values = valuesOf(spec, results, metric, &infinite);
   const std::vector<BatchReference> refs = referencesOf(spec, metric);
   const std::optional<Range> range = rangeOf(values, refs);
   if (!range) return "";
   const BoxPanels layout = boxPanels(spec, results);
+  if (layout.panels.empty()) return "";
   std::ostringstream s;
   s << "# " << spec.metrics[metric] << " over the seeds of " << spec.file << " (rhecs batch: rerun with gnuplot THIS_FILE)\n";
   // Per panel: x, min, lower quartile, median, upper quartile, max of each variant measured.
@@ -187,28 +209,30 @@ std::string boxPlotScript(const BatchSpec& spec, const std::vector<BatchResult>&
   const int panel_w = std::max(320, 48 * static_cast<int>(most)), panel_h = 300 + 13 * bottom_lines;
   std::ostringstream body;
   body << "  set multiplot layout " << rows << "," << columns << " title "
-       << quoted(spec.metrics[metric] + ": quartiles (box), median (bar), min to max (whiskers) over the seeds") << "\n"
+       << gpString(spec.metrics[metric] + ": quartiles (box), median (bar), min to max (whiskers) over the seeds" +
+                 (infinite ? " (" + std::to_string(infinite) + " infinite values left out)" : std::string()))
+       << "\n"
        << "  set yrange [" << num(range->lo) << ":" << num(range->hi) << "]\n"
        << (range->log ? "  set logscale y\n" : "  unset logscale y\n")
        << "  set grid ytics lc rgb \"#dddddd\"\n  set xtics rotate by 90 right nomirror\n  set bmargin " << bottom_lines
        << "\n  unset key\n"
        << "  set style fill solid 0.35 border lc rgb \"#1f5f9f\"\n  set boxwidth 0.5\n"
-       << "  set xlabel " << quoted(innerAxes(spec)) << "\n";
+       << "  set xlabel " << gpString(innerAxes(spec)) << "\n";
   for (std::size_t p = 0; p < layout.panels.size(); ++p) {
-    body << "  set title " << quoted(layout.axis.empty() ? "" : layout.axis + " = " + layout.panels[p]) << "\n"
+    body << "  set title " << gpString(layout.axis.empty() ? "" : layout.axis + " = " + layout.panels[p]) << "\n"
          << "  set xrange [-0.6:" << num(static_cast<double>(layout.variants[p].size()) - 0.4) << "]\n  set xtics (";
-    for (std::size_t i = 0; i < layout.variants[p].size(); ++i) body << (i ? ", " : "") << quoted(layout.variants[p][i]) << " " << i;
+    for (std::size_t i = 0; i < layout.variants[p].size(); ++i) body << (i ? ", " : "") << ticLabel(layout.variants[p][i]) << " " << i;
     body << ")\n" << referenceLines(refs) << "  plot $panel" << p
          << " using 1:3:2:6:5 with candlesticks whiskerbars 0.5 lc rgb \"#1f5f9f\" notitle, \\\n       $panel" << p
-         << " using 1:4:4:4:4 with candlesticks lw 2.5 lc rgb \"#c03000\" notitle\n";
+         << " using 1:4:4:4:4 with candlesticks lw 2.5 lc rgb \"#c03000\" fs solid 0.35 border lc rgb \"#c03000\" notitle\n";
   }
   body << "  unset multiplot\n";
-  s << bothFormats(base, columns * panel_w, rows * panel_h + 40, body.str());
+  s << bothFormats(name, columns * panel_w, rows * panel_h + 40, body.str());
   return s.str();
 }
 
 std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
-                          const std::string& base) {
+                          const std::string& name) {
   if (spec.axes.size() != 2) return "";
   const BatchAxis& rows = spec.axes[0];
   const BatchAxis& cols = spec.axes[1];
@@ -230,13 +254,13 @@ std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>&
   s << "EOD\n";
   auto tics = [](const std::vector<std::string>& labels) {
     std::string t = "(";
-    for (std::size_t i = 0; i < labels.size(); ++i) t += (i ? ", " : "") + quoted(labels[i]) + " " + std::to_string(i);
+    for (std::size_t i = 0; i < labels.size(); ++i) t += (i ? ", " : "") + ticLabel(labels[i]) + " " + std::to_string(i);
     return t + ")";
   };
   std::ostringstream body;
-  body << "  set title " << quoted(spec.metrics[metric] + ", median over the seeds") << "\n"
-       << "  set xlabel " << quoted(cols.name) << "\n  set ylabel " << quoted(rows.name) << "\n"
-       << "  set cblabel " << quoted(spec.metrics[metric] + (log ? " (log scale)" : "")) << "\n"
+  body << "  set title " << gpString(spec.metrics[metric] + ", median over the seeds") << "\n"
+       << "  set xlabel " << gpString(cols.name) << "\n  set ylabel " << gpString(rows.name) << "\n"
+       << "  set cblabel " << gpString(spec.metrics[metric] + (log ? " (log scale)" : "")) << "\n"
        << "  set xtics " << tics(cols.labels) << " rotate by -30 left\n  set ytics " << tics(rows.labels) << "\n"
        << "  set xrange [-0.5:" << num(static_cast<double>(cols.labels.size()) - 0.5) << "]\n"
        << "  set yrange [" << num(static_cast<double>(rows.labels.size()) - 0.5) << ":-0.5]\n"
@@ -249,66 +273,81 @@ std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>&
        << "       $cells using 1:2:(sprintf(\"%.3g\", $3)):($3 > " << num(light)
        << " ? 0 : 0xffffff) with labels textcolor rgb variable notitle\n";
   const int width = 260 + 90 * static_cast<int>(cols.labels.size()), height = 200 + 42 * static_cast<int>(rows.labels.size());
-  s << bothFormats(base, width, height, body.str());
+  s << bothFormats(name, width, height, body.str());
   return s.str();
 }
 
 namespace {
 
-/// Runs `gnuplot SCRIPT`, its messages into MESSAGES; "" when it succeeded, else why not.
-std::string runGnuplot(const std::string& script, const std::string& messages) {
+struct GnuplotRun {
+  bool started = false;  ///< false: no gnuplot to run (the other plots cannot be drawn either)
+  std::string why;       ///< empty when it drew its images
+};
+
+/// Runs `gnuplot -d -e "suffix='.part'" NAME.gp` in `folder` (-d: none of the user's
+/// ~/.gnuplot, which would restyle the plots), its messages into the file `messages`.
+GnuplotRun runGnuplot(const fs::path& folder, const std::string& script_name, const fs::path& messages) {
   posix_spawn_file_actions_t files;
   posix_spawn_file_actions_init(&files);
   posix_spawn_file_actions_addopen(&files, 1, messages.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_adddup2(&files, 1, 2);
-  std::string program = "gnuplot", path = script;
-  char* argv[] = {program.data(), path.data(), nullptr};
+  posix_spawn_file_actions_addchdir_np(&files, folder.c_str());
+  std::string program = "gnuplot", defaults = "-d", e = "-e", suffix = "suffix='.part'", script = script_name;
+  char* argv[] = {program.data(), defaults.data(), e.data(), suffix.data(), script.data(), nullptr};
   pid_t pid = 0;
   const int spawned = posix_spawnp(&pid, "gnuplot", &files, nullptr, argv, environ);
   posix_spawn_file_actions_destroy(&files);
   if (spawned != 0)
-    return "gnuplot could not be started (" + std::string(std::strerror(spawned)) +
-           "): Debian's gnuplot-nox draws the plots (apt-get install gnuplot-nox)";
+    return {false, "gnuplot could not be started (" + std::string(std::strerror(spawned)) +
+                       "): Debian's gnuplot-nox draws the plots (apt-get install gnuplot-nox)"};
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  pid_t waited = 0;
+  while ((waited = waitpid(pid, &status, 0)) < 0 && errno == EINTR) {
   }
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
-  std::ifstream in(messages);
-  std::string said((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (waited < 0) return {true, "gnuplot on " + (folder / script_name).string() + ": " + std::strerror(errno)};
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return {true, ""};
+  const TextFile said_file = readTextFile(messages.string());
+  std::string said = said_file.ok() ? said_file.text : std::string();
+  while (!said.empty() && std::isspace(static_cast<unsigned char>(said.back()))) said.pop_back();
   if (said.size() > 600) said = "..." + said.substr(said.size() - 600);
-  return "gnuplot failed on " + script + ": " + said;
+  return {true, "gnuplot failed on " + (folder / script_name).string() + ": " + said};
 }
 
 }  // namespace
 
 BatchPlots writeBatchPlots(const BatchSpec& spec, const std::vector<BatchResult>& results) {
   BatchPlots out;
-  std::error_code made;
-  fs::create_directories(spec.output, made);
-  auto draw = [&](const std::string& base, const std::string& script) {
-    if (script.empty() || !out.problems.empty()) return;  // nothing to draw, or gnuplot cannot
-    const std::string gp = base + ".gp", messages = base + ".gp.log";
+  const fs::path folder = fs::absolute(spec.output);
+  std::error_code ec;
+  fs::create_directories(folder, ec);
+  bool can_run = true;
+  auto draw = [&](const std::string& name, const std::string& script) {
+    if (script.empty() || !can_run) return;  // nothing to draw, or no gnuplot
     try {
-      writeFileAtomically(gp, script);
+      writeFileAtomically((folder / (name + ".gp")).string(), script);
     } catch (const std::exception& e) {
       return out.problems.push_back(e.what());
     }
-    const std::string why = runGnuplot(gp, messages);
-    std::error_code ignored;
-    fs::remove(messages, ignored);
-    if (!why.empty()) {
-      for (const char* format : {".png", ".svg"}) fs::remove(base + format + ".part", ignored);
-      return out.problems.push_back(why);
-    }
+    const fs::path messages = folder / (name + ".gp.log");
+    const GnuplotRun run = runGnuplot(folder, name + ".gp", messages);
+    can_run = run.started;
+    fs::remove(messages, ec);
     for (const char* format : {".png", ".svg"}) {
-      fs::rename(base + format + ".part", base + format);  // whole, or the last whole one stays
-      out.files.push_back(base + format);
+      const fs::path part = folder / (name + format + ".part"), image = folder / (name + format);
+      if (!run.why.empty()) {
+        fs::remove(part, ec);
+        continue;
+      }
+      fs::rename(part, image, ec);  // whole, or the last whole one stays
+      if (ec) out.problems.push_back(image.string() + ": " + ec.message());
+      else out.files.push_back((fs::path(spec.output) / (name + format)).string());
     }
+    if (!run.why.empty()) out.problems.push_back(run.why);
   };
   for (std::size_t m = 0; m < spec.metrics.size(); ++m) {
-    const std::string base = (fs::path(spec.output) / plotBaseName(spec.metrics[m])).string();
-    draw(base + ".box", boxPlotScript(spec, results, m, base + ".box"));
-    draw(base + ".heat", heatMapScript(spec, results, m, base + ".heat"));
+    const std::string name = plotBaseName(spec.metrics[m]);
+    draw(name + ".box", boxPlotScript(spec, results, m, name + ".box"));
+    draw(name + ".heat", heatMapScript(spec, results, m, name + ".heat"));
   }
   return out;
 }

@@ -29,14 +29,14 @@ struct BoxPanels {
 };
 BoxPanels boxPanels(const BatchSpec& spec, const std::vector<BatchResult>& results);
 
-/// The gnuplot script of a metric's box plots: writes BASE.png and BASE.svg (BASE: a path with
-/// no extension). Empty when no run measured the metric.
+/// The gnuplot script of a metric's box plots: run in the output folder, it writes NAME.png and
+/// NAME.svg. Empty when no run measured the metric.
 std::string boxPlotScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
-                          const std::string& base);
+                          const std::string& name);
 /// The gnuplot script of a two-axis batch's heat map of a metric's median; empty when no run
 /// measured it or the batch has not exactly two axes.
 std::string heatMapScript(const BatchSpec& spec, const std::vector<BatchResult>& results, std::size_t metric,
-                          const std::string& base);
+                          const std::string& name);
 
 /// A metric's plots' file name, without the kind and extension (characters a file name may not
 /// hold replaced by _).

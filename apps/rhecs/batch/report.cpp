@@ -157,7 +157,9 @@ std::string batchReportHtml(const std::string& dir_text) {
   }
   const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
   std::ostringstream s;
-  const std::string title = "rhecs batch: " + fs::absolute(dir).lexically_normal().filename().string();
+  fs::path named = fs::absolute(dir).lexically_normal();
+  if (named.filename().empty()) named = named.parent_path();  // "out/" or "."
+  const std::string title = "rhecs batch: " + named.filename().string();
   s << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" << escaped(title) << "</title>\n"
     << kStyle << "</head><body>\n<h1>" << escaped(title) << "</h1>\n<p id=\"counts\">" << results.size() << " runs, " << failed
     << " not ok.</p>\n<h2>The batch file</h2>\n<pre id=\"batch\">" << escaped(batch_text) << "</pre>\n"
