@@ -34,12 +34,12 @@ namespace {
 
 /// Runs a pipeline on another thread and fails the test (instead of hanging) after 30 s.
 RunResult runWithDeadline(const std::string& yaml, const std::vector<std::string>& overrides = {},
-                          const std::atomic<bool>* stop = nullptr) {
+                          const std::atomic<bool>* stop = nullptr, rhecs::EngineOptions options = {}) {
   auto l = loadText(yaml, overrides);
   EXPECT_TRUE(l.ok()) << allErrors(l);
   if (!l.ok()) return {};
   Probe::get().reset();
-  rhecs::Engine engine(*l.pipeline);
+  rhecs::Engine engine(*l.pipeline, std::move(options));
   auto future = std::async(std::launch::async, [&] { return engine.run(stop); });
   if (future.wait_for(std::chrono::seconds(30)) != std::future_status::ready) {
     ADD_FAILURE() << "the run did not finish within 30 s (deadlock?)";
@@ -868,4 +868,63 @@ TEST(ForBothViews, RunsBothViewsAndReportsCameraOnesErrorWhicheverEndsFirst) {
     EXPECT_STREQ(e.what(), "camera 2");
   }
   EXPECT_TRUE(camera_1_ended);
+}
+
+namespace {
+/// Records what a RunWatcher is told: the outputs it was offered, and per frame its packets' values.
+struct RecordingWatcher : rhecs::RunWatcher {
+  std::vector<std::string> offered;  // "stage.port:type", in the order asked
+  std::vector<std::string> accepted;
+  std::mutex mutex;
+  std::map<std::uint64_t, std::map<std::size_t, std::int64_t>> values;  // frame → port → value
+  std::vector<std::uint64_t> done;
+  std::vector<std::size_t> seen_when_done;  // per frameDone: how many of its ports had been given
+  bool watches(const Port& p) override {
+    const std::string name = std::string(p.stage) + "." + std::string(p.port) + ":" + std::string(p.type);
+    offered.push_back(name);
+    const bool want = p.stage != "b";  // all but the second pass stage
+    if (want) accepted.push_back(name);
+    return want;
+  }
+  void output(std::size_t port, std::uint64_t frame, double, const rhecs::Packet& packet) override {
+    std::lock_guard lock(mutex);
+    values[frame][port] = packet.get<std::int64_t>();
+  }
+  void frameDone(std::uint64_t frame) override {
+    std::lock_guard lock(mutex);
+    done.push_back(frame);
+    seen_when_done.push_back(values[frame].size());
+  }
+};
+}  // namespace
+
+TEST(Engine, AWatcherIsGivenTheOutputsItAsksForOnEveryFrameAndToldWhenEachFrameIsDone) {
+  // Four frames in flight, two stateless stages: the watcher's calls come from several threads.
+  const std::string yaml = R"(stages:
+  src:  { type: test.source }
+  a:    { type: test.pass, in: { in: src.value } }
+  b:    { type: test.pass, in: { in: a.out } }
+  sink: { type: test.sink, in: { in: b.out } }
+run: { frames: 200, max_in_flight: 4 }
+)";
+  auto watcher = std::make_shared<RecordingWatcher>();
+  rhecs::EngineOptions options;
+  options.watcher = watcher;
+  const RunResult r = runWithDeadline(yaml, {}, nullptr, options);
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  // Asked once for every output of every stage (the sink has none), in the pipeline's order.
+  EXPECT_EQ(watcher->offered, (std::vector<std::string>{"src.value:int", "a.out:int", "b.out:int"}));
+  EXPECT_EQ(watcher->accepted, (std::vector<std::string>{"src.value:int", "a.out:int"}));
+  // Every frame's two accepted outputs, each the frame number the source emitted; b's never.
+  ASSERT_EQ(watcher->values.size(), 200u);
+  for (const auto& [frame, ports] : watcher->values) {
+    EXPECT_EQ(ports.size(), 2u) << "frame " << frame;
+    for (const auto& [port, value] : ports) EXPECT_EQ(value, static_cast<std::int64_t>(frame)) << "port " << port;
+  }
+  // Each frame done once, after both its outputs.
+  std::vector<std::uint64_t> done = watcher->done;
+  std::sort(done.begin(), done.end());
+  for (std::size_t i = 0; i < done.size(); ++i) ASSERT_EQ(done[i], i);
+  EXPECT_EQ(done.size(), 200u);
+  for (const std::size_t seen : watcher->seen_when_done) EXPECT_EQ(seen, 2u);
 }

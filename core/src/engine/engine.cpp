@@ -191,6 +191,8 @@ struct StageRuntime {
     Msg::Outputs outputs;
   };
   bool feeds_back = false;
+  // Its outputs a RunWatcher asked for: (output index, the watcher's number for it).
+  std::vector<std::pair<std::size_t, std::size_t>> watched;
   std::mutex delayed_mutex;
   Delayed delayed[2];
   std::unique_ptr<GraphNode> node;
@@ -233,8 +235,10 @@ struct Engine::Impl {
   std::size_t clockNode() const { return stages.size(); }
   std::size_t doneNode() const { return stages.size() + 1; }
 
+  std::shared_ptr<RunWatcher> watcher;
+
   Impl(const Pipeline& p, const EngineOptions& o)
-      : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine") {}
+      : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine"), watcher(o.watcher) {}
 
   std::string who(const StageRuntime& rt) const {
     return "stage '" + rt.spec->name + "' (" + rt.contract->type() + ")";
@@ -283,6 +287,9 @@ struct Engine::Impl {
     return d.seq == seq - 1 ? d.outputs : nullptr;
   }
   Msg remember(StageRuntime& rt, Msg m) {
+    if (!rt.watched.empty() && m.outputs)
+      for (const auto& [output, port] : rt.watched)
+        if (!m.outputs[output].empty()) watcher->output(port, m.index, m.time_s, m.outputs[output]);
     if (rt.feeds_back) {
       std::lock_guard lock(rt.delayed_mutex);
       rt.delayed[m.seq & 1] = {m.seq, m.outputs};
@@ -425,6 +432,18 @@ struct Engine::Impl {
       if (rt->upstreams.size() > kMaxUpstreams)
         throw std::logic_error(who(*rt) + " joins " + std::to_string(rt->upstreams.size()) +
                                " upstream stages; at most 8 are supported");
+    }
+    askTheWatcher();
+  }
+
+  /// Which outputs the watcher wants, numbered in the order it accepts them.
+  void askTheWatcher() {
+    if (!watcher) return;
+    std::size_t next = 0;
+    for (auto& rt : stages) {
+      const auto& outs = rt->contract->outputs();
+      for (std::size_t o = 0; o < outs.size(); ++o)
+        if (watcher->watches({rt->spec->name, outs[o].name, outs[o].type})) rt->watched.emplace_back(o, next++);
     }
   }
 
@@ -768,6 +787,7 @@ struct Engine::Impl {
       const std::optional<Clock::time_point> command_out = lastArrival(m, terminals, arrivals);
       if (!command_out) return flow::continue_msg();
       frameDone(m, *command_out);
+      if (watcher) watcher->frameDone(m.index);
       in_flight.fetch_sub(1);
       if (!realtime) admit();
       return flow::continue_msg();

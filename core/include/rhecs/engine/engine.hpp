@@ -14,6 +14,7 @@
 #include "rhecs/engine/log.hpp"
 #include "rhecs/engine/pipeline.hpp"
 #include "rhecs/engine/stats.hpp"
+#include "rhecs/engine/watch.hpp"
 
 namespace rhecs {
 
@@ -32,9 +33,13 @@ struct RunResult {
 };
 
 struct EngineOptions {
+  EngineOptions() = default;
+  EngineOptions(std::shared_ptr<LogSink> sink, LogLevel level) : log_sink(std::move(sink)), log_level(level) {}
   /// Where the stages' and the engine's lines go; null: standard error.
   std::shared_ptr<LogSink> log_sink;
   LogLevel log_level = LogLevel::Info;
+  /// Given the outputs it asks for, as stages return them (watch.hpp); null: none.
+  std::shared_ptr<RunWatcher> watcher;
 };
 
 class Engine {
