@@ -34,6 +34,12 @@ rhecs::BatchSpec batchIn(const fs::path& dir, const std::string& text) {
   return b.ok() ? *b.spec : rhecs::BatchSpec{};
 }
 
+std::vector<rhecs::BatchResult> runTwoAtATime(const rhecs::BatchSpec& spec) {
+  rhecs::BatchOptions options;
+  options.jobs = 2;
+  return rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+}
+
 /// The text of every <text> element of an SVG, trimmed, in document order.
 std::vector<std::string> svgTexts(const fs::path& svg) {
   std::ifstream in(svg);
@@ -83,9 +89,7 @@ metrics: [sink.frames_seen]
 references: { sink.frames_seen: [{ value: 25, label: "a quarter hundred" }] }
 output: out
 )");
-  rhecs::BatchOptions options;
-  options.jobs = 2;
-  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  const auto results = runTwoAtATime(spec);
   ASSERT_EQ(results.size(), 12u);
   const rhecs::app::BatchPlots plots = rhecs::app::writeBatchPlots(spec, results);
   ASSERT_TRUE(plots.problems.empty()) << plots.problems[0];
@@ -273,9 +277,7 @@ repeat: { path: stages.src.params.spin_us, seeds: [0, 1] }
 metrics: [sink.frames_seen]
 output: out
 )");
-  rhecs::BatchOptions options;
-  options.jobs = 2;
-  const auto results = rhecs::runBatch(spec, rhecs::test::testRegistry(), options);
+  const auto results = runTwoAtATime(spec);
   EXPECT_EQ(results.size(), 8u);
   rhecs::writeBatchSummary(spec, results);
   EXPECT_TRUE(rhecs::app::writeBatchPlots(spec, results).problems.empty());
