@@ -25,6 +25,7 @@ void VisualServo::setGoal(const Eigen::Vector4d& goal_px) {
 ControlStep VisualServo::step(const std::optional<Eigen::Vector4d>& tip_px, const Eigen::Vector3d& joints_rad, double dt_s) {
   ControlStep s;
   s.command.mode = JointCommandMode::Velocity;  // zero: hold where it is
+  s.goal_px = goal_px_;
   if (!tip_px) {
     // Lost: hold, and give up after the timeout. The integral is kept for when it is seen again.
     unseen_s_ += dt_s, window_.clear();
@@ -199,6 +200,7 @@ ControlStatus statusOf(const ControlStep& s, const Target& target) {
   st.arrived = s.arrived;
   st.error_px = s.error_px;
   st.recent = s.recent;
+  st.goal_px = s.goal_px;
   st.failure = s.failure;
   return st;
 }

@@ -27,6 +27,7 @@ struct ControlStep {
   JointCommand command;
   double error_px = std::numeric_limits<double>::quiet_NaN();  ///< VisualServo: the largest coordinate of Ĵ Ĵ⁺ e
   RecentError recent;    ///< VisualServo: that error over its last frames (up to 2 s)
+  std::optional<Eigen::Vector4d> goal_px;  ///< VisualServo: the goal it drives the tip to, distorted pixels (u1, v1, u2, v2)
   bool arrived = false;  ///< at the goal, by the controller's own test
   std::string failure;   ///< non-empty: the controller cannot go on (unreachable, lost too long)
 };

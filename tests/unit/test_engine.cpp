@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <future>
 #include <mutex>
 #include <random>
@@ -879,6 +881,17 @@ struct RecordingWatcher : rhecs::RunWatcher {
   std::map<std::uint64_t, std::map<std::size_t, std::int64_t>> values;  // frame → port → value
   std::vector<std::uint64_t> done;
   std::vector<std::size_t> seen_when_done;  // per frameDone: how many of its ports had been given
+  std::vector<std::string> stage_names;
+  std::map<std::size_t, std::set<std::uint64_t>> timed;  // stage → the frames it was timed on
+  void stages(const std::vector<std::string>& names) override { stage_names = names; }
+  void stageTimed(std::size_t stage, std::uint64_t frame, double seconds) override {
+    std::lock_guard lock(mutex);
+    if (seconds >= 0) timed[stage].insert(frame);
+  }
+  std::size_t doneCount() {
+    std::lock_guard lock(mutex);
+    return done.size();
+  }
   bool watches(const Port& p) override {
     const std::string name = std::string(p.stage) + "." + std::string(p.port) + ":" + std::string(p.type);
     offered.push_back(name);
@@ -927,4 +940,60 @@ run: { frames: 200, max_in_flight: 4 }
   for (std::size_t i = 0; i < done.size(); ++i) ASSERT_EQ(done[i], i);
   EXPECT_EQ(done.size(), 200u);
   for (const std::size_t seen : watcher->seen_when_done) EXPECT_EQ(seen, 2u);
+  // Every stage timed on every frame, named in the pipeline's order.
+  EXPECT_EQ(watcher->stage_names, (std::vector<std::string>{"src", "a", "b", "sink"}));
+  ASSERT_EQ(watcher->timed.size(), 4u);
+  for (const auto& [stage, frames] : watcher->timed) EXPECT_EQ(frames.size(), 200u) << "stage " << stage;
+}
+
+TEST(Engine, AGateHoldsAPausedRunStepsItAFrameAtATimeAndResumesIt) {
+  const std::string yaml = R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 40 }
+)";
+  for (const char* clock : {"simulated", "realtime"}) {
+    SCOPED_TRACE(clock);
+    auto watcher = std::make_shared<RecordingWatcher>();
+    rhecs::EngineOptions options;
+    options.watcher = watcher;
+    options.gate = std::make_shared<rhecs::FrameGate>();
+    options.gate->pause();  // before the first frame
+    auto run = std::async(std::launch::async, [&] {
+      return runWithDeadline(yaml, {std::string("run.clock=") + clock, "run.rate_hz=200"}, nullptr, options);
+    });
+    auto settle = [] { std::this_thread::sleep_for(std::chrono::milliseconds(100)); };
+    settle();
+    EXPECT_EQ(watcher->doneCount(), 0u) << "a paused run started a frame";
+    for (int k = 0; k < 3; ++k) options.gate->step();
+    settle();
+    EXPECT_EQ(watcher->doneCount(), 3u) << "three steps, three frames";
+    options.gate->step();
+    settle();
+    EXPECT_EQ(watcher->doneCount(), 4u);
+    options.gate->resume();
+    const RunResult r = run.get();
+    ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+    EXPECT_EQ(watcher->doneCount(), 40u);
+    // Paused for 300 ms at 200 Hz: the realtime clock counted none of it as late frames.
+    EXPECT_EQ(r.stats.dropped_frames, 0u);
+  }
+}
+
+TEST(Engine, AStopEndsAPausedRun) {
+  const std::string yaml = R"(stages:
+  src:  { type: test.source }
+  sink: { type: test.sink, in: { in: src.value } }
+run: { frames: 0 }
+)";
+  rhecs::EngineOptions options;
+  options.gate = std::make_shared<rhecs::FrameGate>();
+  options.gate->pause();
+  std::atomic<bool> stop{false};
+  auto run = std::async(std::launch::async, [&] { return runWithDeadline(yaml, {}, &stop, options); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  stop = true;
+  const RunResult r = run.get();
+  EXPECT_EQ(r.status, RunStatus::Interrupted);
+  EXPECT_EQ(r.stats.frames, 0u);
 }

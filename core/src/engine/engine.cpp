@@ -236,9 +236,10 @@ struct Engine::Impl {
   std::size_t doneNode() const { return stages.size() + 1; }
 
   std::shared_ptr<RunWatcher> watcher;
+  std::shared_ptr<FrameGate> gate;
 
   Impl(const Pipeline& p, const EngineOptions& o)
-      : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine"), watcher(o.watcher) {}
+      : pipeline(p), log(o.log_sink ? o.log_sink : streamLogSink(stderr), o.log_level, "engine"), watcher(o.watcher), gate(o.gate) {}
 
   std::string who(const StageRuntime& rt) const {
     return "stage '" + rt.spec->name + "' (" + rt.contract->type() + ")";
@@ -354,6 +355,7 @@ struct Engine::Impl {
     const auto t1 = Clock::now();
     const double dt = std::chrono::duration<double>(t1 - t0).count();
     count(rt, [&] { ++rt.frames, rt.busy_s += dt, rt.latency_us.add(dt * 1e6); });
+    if (watcher) watcher->stageTimed(rt.index, head.index, dt);
     if (rt.index == 0) out.source_out = t1;
     else if (rt.has_consumers) out.command_out = t1;  // the latest so far: its upstreams ended before it began
     if (!frame.taskFailure().empty()) failTask(rt, head.index, frame.taskFailure());
@@ -439,6 +441,9 @@ struct Engine::Impl {
   /// Which outputs the watcher wants, numbered in the order it accepts them.
   void askTheWatcher() {
     if (!watcher) return;
+    std::vector<std::string> names;
+    for (auto& rt : stages) names.push_back(rt->spec->name);
+    watcher->stages(names);
     std::size_t next = 0;
     for (auto& rt : stages) {
       const auto& outs = rt->contract->outputs();
@@ -569,6 +574,7 @@ struct Engine::Impl {
     std::optional<Msg> next() {
       for (;;) {
         if (e.stopRequested() || e.source_ended.load() || (opt.frames && next_seq >= opt.frames)) return std::nullopt;
+        if (!awaitGate()) continue;  // stopped while paused: the check above ends the run
         const std::uint64_t index = next_index++;
         double time_s = static_cast<double>(index) / opt.rate_hz;
         if (opt.clock == ClockKind::Realtime) {
@@ -593,6 +599,18 @@ struct Engine::Impl {
         e.in_flight.fetch_add(1);
         return Msg{next_seq++, index, time_s};
       }
+    }
+
+    /// Waits while the gate holds the run paused; false when the run stopped meanwhile. A
+    /// realtime run's ticks then count from now: the paused time drops no frames.
+    bool awaitGate() {
+      if (!e.gate || e.gate->admit()) return true;
+      const auto paused_at = Clock::now();
+      while (!e.gate->admit())
+        if (e.stopRequested()) return false;
+        else std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      if (opt.clock == ClockKind::Realtime) start += Clock::now() - paused_at;
+      return true;
     }
 
     /// Sleeps in slices, so that a stop is seen promptly.

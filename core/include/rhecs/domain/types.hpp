@@ -179,6 +179,7 @@ struct ControlStatus {
   bool arrived = false;         ///< at the goal, by the controller's own test
   double error_px = std::numeric_limits<double>::quiet_NaN();  ///< visual servo: the image error the hand can act on
   RecentError recent;           ///< visual servo: that error over its last frames
+  std::optional<Eigen::Vector4d> goal_px;  ///< visual servo: the goal it drives the tip to, distorted pixels (u1, v1, u2, v2)
   std::string failure;          ///< non-empty: the goal cannot be reached (unreachable, the tip lost), and why
 };
 

@@ -11,6 +11,7 @@
 #include <string>
 #include <string_view>
 
+#include "rhecs/engine/frame_gate.hpp"
 #include "rhecs/engine/log.hpp"
 #include "rhecs/engine/pipeline.hpp"
 #include "rhecs/engine/stats.hpp"
@@ -40,6 +41,8 @@ struct EngineOptions {
   LogLevel log_level = LogLevel::Info;
   /// Given the outputs it asks for, as stages return them (watch.hpp); null: none.
   std::shared_ptr<RunWatcher> watcher;
+  /// Asked before each frame is admitted: pause, step, resume (frame_gate.hpp); null: never paused.
+  std::shared_ptr<FrameGate> gate;
 };
 
 class Engine {

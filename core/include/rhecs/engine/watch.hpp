@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "rhecs/engine/packet.hpp"
 
@@ -22,6 +23,8 @@ class RunWatcher {
     std::string_view stage, port, type;  ///< valid during watches() only
   };
   virtual ~RunWatcher() = default;
+  /// Once, before watches(): the stages' names, in the pipeline's order (stageTimed()'s `stage`).
+  virtual void stages(const std::vector<std::string>& names) { (void)names; }
   /// Once per output of every stage, before the first frame: whether to be given its packets.
   /// Those accepted are numbered 0, 1, … in the order accepted: output()'s `port`.
   virtual bool watches(const Port& port) = 0;
@@ -29,6 +32,10 @@ class RunWatcher {
   virtual void output(std::size_t port, std::uint64_t frame_index, double time_s, const Packet& packet) = 0;
   /// Frame `frame_index` has left every stage (after all its output() calls).
   virtual void frameDone(std::uint64_t frame_index) = 0;
+  /// Stage `stage` spent `seconds` in its process() on frame `frame_index` (frames it ran on only).
+  virtual void stageTimed(std::size_t stage, std::uint64_t frame_index, double seconds) {
+    (void)stage, (void)frame_index, (void)seconds;
+  }
 };
 
 }  // namespace rhecs
