@@ -1,4 +1,5 @@
 // rhecs: run, check, inspect and draw pipelines; run batches of them.
+#include <csignal>
 #include <fstream>
 #include <iostream>
 #include <optional>
@@ -9,6 +10,7 @@
 #include "calibrate_command.hpp"
 #include "cli.hpp"
 #include "describe.hpp"
+#include "view_command.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/engine/interrupt.hpp"
 #include "rhecs/engine/pipeline.hpp"
@@ -21,6 +23,7 @@ namespace {
 
 struct PipelineOptions {
   std::string file, stats_file, frames;
+  std::optional<std::string> view;  ///< --view [ADDR:PORT]: "" the default address
   std::vector<std::string> overrides;
   /// --set in order, then --frames (it is the same as --set run.frames=N, and wins)
   std::vector<std::string> all() const {
@@ -49,26 +52,46 @@ int writeStatsFile(const std::string& path, const rhecs::RunResult& result) {
   return kRunFailed;
 }
 
+/// The live view when --view was given; an error message (exit 2) when it cannot be served.
+std::unique_ptr<ViewSession> startView(const PipelineOptions& p, const std::string& title, std::string& error) {
+  if (!p.view) return nullptr;
+  try {
+    return std::make_unique<ViewSession>(*p.view, title);
+  } catch (const std::exception& e) {
+    error = e.what();
+  }
+  return nullptr;
+}
+
 int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p, const LogOptions& log) {
   // From here on Ctrl-C and SIGTERM stop cleanly, even while plugins load: the run then ends at once.
   rhecs::InterruptGuard guard;
   rhecs::Registry registry;
   auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
+  std::string view_error;
+  const std::unique_ptr<ViewSession> view = startView(p, pipeline->name, view_error);
+  if (!view_error.empty()) return std::cerr << "rhecs: " << view_error << "\n", kBadInput;
   std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly, a second Ctrl-C at once"
             << std::endl;
   // The engine, its stages and their loggers are gone before the outcome is printed: nothing they
   // say can come after it.
   const rhecs::RunResult result = [&] {
-    rhecs::Engine engine(*pipeline, rhecs::EngineOptions{nullptr, log.level()});  // its lines: stderr
+    rhecs::EngineOptions options{nullptr, log.level()};  // its lines: stderr
+    if (view) view->attach(options);
+    rhecs::Engine engine(*pipeline, options);
     return engine.run(&guard.flag(), &guard.urgentFlag());
   }();
+  if (view) view->close();
   std::cout << result.stats.table() << std::flush;
   const int stats_written = writeStatsFile(p.stats_file, result);
   // The outcome is the last line on stderr: what a person or a script reads first.
   switch (result.status) {
     case rhecs::RunStatus::Completed: return stats_written;
     case rhecs::RunStatus::Interrupted:
+      if (view && view->stopped() && guard.signal() == SIGINT)
+        return std::cerr << "rhecs: stopped from the live view after " << result.stats.frames
+                         << " frames; devices stopped safely\n", guard.exitCode();
       std::cerr << "rhecs: interrupted by " << rhecs::InterruptGuard::signalName(guard.signal()) << " after "
                 << result.stats.frames << " frames" << (guard.urgentFlag() ? " (a second signal: the frames in flight cut short)" : "")
                 << "; devices stopped safely\n";
@@ -158,15 +181,24 @@ struct Commands {
 
 void addRun(CLI::App& app, Help& help, Commands& c) {
   CLI::App* run = addCommand(app, "run", "run a pipeline");
-  help.usage(run, "rhecs run FILE [--set path=value]... [--frames N] [--stats FILE] [--log-level LEVEL] [--quiet]");
+  help.usage(run, "rhecs run FILE [--set path=value]... [--frames N] [--stats FILE] [--view [ADDR:PORT]] [--log-level LEVEL] [--quiet]");
   run->footer(R"(Runs the pipeline FILE to its end (run.frames, the source's end, or Ctrl-C), then prints a
 table of per-stage statistics and the stages' summaries. The stages' messages go to stderr, a
 line each with its level, stage and frame; the run's outcome is the last line there.
+
+--view serves a live web page of the run: the camera views with every feature, the goal and
+the truth drawn on them, the task's phase, the errors over time, each stage's times; pause,
+step and stop (the same safe stop as Ctrl-C, exit 130). Its address is printed at the start.
+On 127.0.0.1 (the default, a free port) it is this machine's; on any other address, e.g.
+--view 0.0.0.0:8080, every request needs the token printed with the address.
 )");
   addPipelineOptions(run, c.pipeline);
   run->add_option("--frames", c.pipeline.frames, "same as --set run.frames=N")->option_text("N");
   run->add_option("--stats", c.pipeline.stats_file, "also write the statistics and the outcome as JSON to FILE")
       ->option_text("FILE");
+  run->add_option("--view", c.pipeline.view, "serve a live view of the run at ADDR:PORT, :PORT or PORT\n(default 127.0.0.1 and a free port)")
+      ->option_text("[ADDR:PORT]")
+      ->expected(0, 1);
   c.log.addTo(run);
 }
 

@@ -39,6 +39,8 @@ const std::atomic<bool>& InterruptGuard::flag() const { return g_stop; }
 const std::atomic<bool>& InterruptGuard::urgentFlag() const { return g_urgent; }
 int InterruptGuard::signal() const { return g_first_signal.load(); }
 
+void InterruptGuard::request(int signal) { onSignal(signal); }
+
 const char* InterruptGuard::signalName(int signal) {
   switch (signal) {
     case SIGINT: return "SIGINT";

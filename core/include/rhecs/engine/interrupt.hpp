@@ -27,6 +27,9 @@ class InterruptGuard {
   int signal() const;
   /// The exit status a process stopped by it reports: 128 + the signal (130, 143).
   int exitCode() const { return 128 + signal(); }
+  /// A stop asked from inside the process (the live view's stop): taken as `signal` coming, so
+  /// that it is the same stop as Ctrl-C's, a second one the same as a second Ctrl-C.
+  static void request(int signal);
   /// "SIGINT", "SIGTERM".
   static const char* signalName(int signal);
 };

@@ -1,0 +1,36 @@
+#include "view_command.hpp"
+
+#include <csignal>
+#include <iostream>
+
+#include "rhecs/engine/interrupt.hpp"
+
+namespace rhecs::app {
+
+ViewSession::ViewSession(const std::string& address, const std::string& title)
+    : watcher_(std::make_shared<view::ViewWatcher>()), gate_(std::make_shared<FrameGate>()) {
+  const view::ViewAddress at = view::parseViewAddress(address);
+  view::ViewControls controls{gate_, [this] {
+                                stopped_ = true;
+                                InterruptGuard::request(SIGINT);  // the same stop as Ctrl-C's
+                              }};
+  server_ = std::make_unique<view::LiveView>(watcher_, std::move(controls), at, title);
+  std::cerr << "rhecs: live view at " << server_->url()
+            << (at.loopback() ? "" : " (on this address every request needs its token)") << std::endl;
+}
+
+void ViewSession::attach(EngineOptions& options) const {
+  options.watcher = watcher_;
+  options.gate = gate_;
+}
+
+void ViewSession::close() {
+  if (!server_) return;
+  const view::LiveView::Sent sent = server_->sent();
+  server_.reset();
+  std::cerr << "rhecs: live view: " << sent.updates << " updates with images";
+  if (sent.seconds > 0) std::cerr << " in " << sent.seconds << " s (" << static_cast<double>(sent.updates - 1) / sent.seconds << "/s)";
+  std::cerr << ", of " << watcher_->framesDone() << " frames\n";
+}
+
+}  // namespace rhecs::app
