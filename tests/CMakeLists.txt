@@ -47,6 +47,24 @@ rhecs_test(test_batch unit/test_batch.cpp unit/test_batch_plots.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
+# Issue 17: what the live view gathers of a run (apps/rhecs/view/view_watcher.hpp).
+rhecs_test(test_view unit/test_view.cpp)
+target_link_libraries(test_view PRIVATE rhecs_view)
+
+# Issue 17: the live view and the batch report in a real browser, Debian's headless chromium
+# driven by playwright-core (tests/browser/package.json; bash .ci/deps installs it with npm ci):
+# Node.js's own test runner runs each file against the tool just built. A screenshot of the live
+# view is kept in test-artifacts/.
+find_program(RHECS_NODE node)
+if(NOT RHECS_NODE)
+  message(FATAL_ERROR "Node.js (node, 20 or later) is needed for the browser tests: bash .ci/deps installs it")
+endif()
+foreach(browser_test live_view view_access report)
+  add_test(NAME browser.${browser_test} COMMAND ${RHECS_NODE} --test ${PROJECT_SOURCE_DIR}/tests/browser/${browser_test}.test.mjs
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser.${browser_test} PROPERTIES TIMEOUT 180
+    ENVIRONMENT "RHECS_BINARY=$<TARGET_FILE:rhecs>;RHECS_BUILD_DIR=${PROJECT_BINARY_DIR};RHECS_ARTIFACT_DIR=${PROJECT_BINARY_DIR}/test-artifacts")
+endforeach()
 rhecs_test(test_domain unit/test_calibration_formats.cpp unit/test_camera_model.cpp unit/test_kinematics.cpp unit/test_stereo_rig.cpp unit/test_triangulation.cpp
   unit/test_control.cpp unit/test_tsai_calibration.cpp unit/test_system_calibration.cpp unit/test_taught_place.cpp)
 # rhecs_sim_model: the system calibration's study draws the simulator's own calibration errors.

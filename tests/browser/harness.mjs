@@ -23,6 +23,7 @@ export function runRhecs(args, options = {}) {
   let stderr = "";
   let resolveUrl, rejectUrl;
   const urlSeen = new Promise((resolve, reject) => (resolveUrl = resolve, rejectUrl = reject));
+  urlSeen.catch(() => {});  // awaited by the tests that need it; a run that fails early is theirs to report
   child.stdout.on("data", () => {});
   child.stderr.on("data", (chunk) => {
     stderr += chunk;

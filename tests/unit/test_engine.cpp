@@ -883,7 +883,9 @@ struct RecordingWatcher : rhecs::RunWatcher {
   std::vector<std::size_t> seen_when_done;  // per frameDone: how many of its ports had been given
   std::vector<std::string> stage_names;
   std::map<std::size_t, std::set<std::uint64_t>> timed;  // stage → the frames it was timed on
-  void stages(const std::vector<std::string>& names) override { stage_names = names; }
+  std::atomic<bool> wired_{false};
+  void stages(const std::vector<std::string>& names) override { stage_names = names, wired_ = true; }
+  bool wired() const { return wired_.load(); }
   void stageTimed(std::size_t stage, std::uint64_t frame, double seconds) override {
     std::lock_guard lock(mutex);
     if (seconds >= 0) timed[stage].insert(frame);
@@ -962,15 +964,18 @@ run: { frames: 40 }
     auto run = std::async(std::launch::async, [&] {
       return runWithDeadline(yaml, {std::string("run.clock=") + clock, "run.rate_hz=200"}, nullptr, options);
     });
-    auto settle = [] { std::this_thread::sleep_for(std::chrono::milliseconds(100)); };
-    settle();
-    EXPECT_EQ(watcher->doneCount(), 0u) << "a paused run started a frame";
+    // Polled, not slept: loading the plugins may take a while on a loaded machine.
+    auto reaches = [&](std::size_t n) {
+      for (int k = 0; k < 1000 && watcher->doneCount() < n; ++k) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));  // and no further
+      return watcher->doneCount();
+    };
+    while (!watcher->wired()) std::this_thread::sleep_for(std::chrono::milliseconds(5));  // the graph is built
+    EXPECT_EQ(reaches(0), 0u) << "a paused run started a frame";
     for (int k = 0; k < 3; ++k) options.gate->step();
-    settle();
-    EXPECT_EQ(watcher->doneCount(), 3u) << "three steps, three frames";
+    EXPECT_EQ(reaches(3), 3u) << "three steps, three frames";
     options.gate->step();
-    settle();
-    EXPECT_EQ(watcher->doneCount(), 4u);
+    EXPECT_EQ(reaches(4), 4u);
     options.gate->resume();
     const RunResult r = run.get();
     ASSERT_EQ(r.status, RunStatus::Completed) << r.error;

@@ -245,17 +245,24 @@ void reply(mg_connection* conn, const char* type, const std::string& body) {
   mg_write(conn, body.data(), body.size());
 }
 
+bool isUpgrade(mg_connection* conn) { return !header(conn, "Upgrade").empty(); }
+
 int refuse(mg_connection* conn, int status, const std::string& why) {
-  mg_send_http_error(conn, status, "%s", why.c_str());
+  if (!isUpgrade(conn)) return mg_send_http_error(conn, status, "%s", why.c_str()), status;
+  // civetweb's error reply to a WebSocket handshake leaves out the status line: written here.
+  mg_printf(conn, "HTTP/1.1 %d %s\r\nContent-Type: text/plain\r\nContent-Length: %zu\r\nConnection: close\r\n\r\n%s", status,
+            mg_get_response_code_text(conn, status), why.size(), why.c_str());
   return status;
 }
 
+/// Before every request: the token (off the loopback address), and a feed only for this
+/// server's own page.
 int authorize(mg_connection* conn, void* data) {
   const Impl& v = *static_cast<const Impl*>(data);
-  if (!v.tokenOk(conn)) {
-    refuse(conn, 403, "rhecs live view: this address needs the token printed when the run started (?token=...)\n");
-    return 0;
-  }
+  if (!v.tokenOk(conn))
+    return refuse(conn, 403, "rhecs live view: this address needs the token printed when the run started (?token=...)\n"), 0;
+  if (isUpgrade(conn) && !Impl::sameOrigin(conn))
+    return refuse(conn, 403, "rhecs live view: the feed is for this server's own page\n"), 0;
   return 1;
 }
 
@@ -301,10 +308,6 @@ int onControl(mg_connection* conn, void* data) {
   return 200;
 }
 
-int onFeedConnect(const mg_connection* conn, void*) {
-  return Impl::sameOrigin(const_cast<mg_connection*>(conn)) ? 0 : 1;  // 1: refused
-}
-
 void onFeedReady(mg_connection* conn, void*) { mg_set_user_connection_data(conn, new Impl::Feed); }
 
 int onFeedData(mg_connection* conn, int flags, char* text, std::size_t size, void* data) {
@@ -348,7 +351,8 @@ LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls cont
   server_ = mg_start2(&init, &error);
   if (!server_) {
     mg_exit_library();
-    throw ViewError("cannot serve the live view on " + ports + ": " + (why[0] ? why : "the server did not start"));
+    throw ViewError("cannot serve the live view on " + ports + ": " + (why[0] ? why : "the server did not start") +
+                    " (is the port in use, or the address not this machine's?)");
   }
   mg_server_port bound[1];
   port_ = mg_get_server_ports(server_, 1, bound) == 1 ? bound[0].port : address.port;
@@ -356,7 +360,7 @@ LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls cont
   mg_set_auth_handler(server_, "/", authorize, d);
   mg_set_request_handler(server_, "/state", onState, d);
   mg_set_request_handler(server_, "/control/", onControl, d);
-  mg_set_websocket_handler(server_, "/ws", onFeedConnect, onFeedReady, onFeedData, onFeedClose, d);
+  mg_set_websocket_handler(server_, "/ws", nullptr, onFeedReady, onFeedData, onFeedClose, d);
   mg_set_request_handler(server_, "/", onPage, d);
 }
 
