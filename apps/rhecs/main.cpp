@@ -53,10 +53,10 @@ int writeStatsFile(const std::string& path, const rhecs::RunResult& result) {
 }
 
 /// The live view when --view was given; an error message (exit 2) when it cannot be served.
-std::unique_ptr<ViewSession> startView(const PipelineOptions& p, const std::string& title, std::string& error) {
+std::unique_ptr<ViewSession> startView(const PipelineOptions& p, const rhecs::Pipeline& pipeline, std::string& error) {
   if (!p.view) return nullptr;
   try {
-    return std::make_unique<ViewSession>(*p.view, title);
+    return std::make_unique<ViewSession>(*p.view, pipeline);
   } catch (const std::exception& e) {
     error = e.what();
   }
@@ -70,7 +70,7 @@ int cmdRun(const std::vector<std::string>& plugin_dirs, const PipelineOptions& p
   auto pipeline = load(plugin_dirs, p, registry);
   if (!pipeline) return kBadInput;
   std::string view_error;
-  const std::unique_ptr<ViewSession> view = startView(p, pipeline->name, view_error);
+  const std::unique_ptr<ViewSession> view = startView(p, *pipeline, view_error);
   if (!view_error.empty()) return std::cerr << "rhecs: " << view_error << "\n", kBadInput;
   std::cerr << "rhecs: running " << pipeline->name << " (" << p.file << "); Ctrl-C stops cleanly, a second Ctrl-C at once"
             << std::endl;

@@ -7,14 +7,15 @@
 
 namespace rhecs::app {
 
-ViewSession::ViewSession(const std::string& address, const std::string& title)
+ViewSession::ViewSession(const std::string& address, const Pipeline& pipeline)
     : watcher_(std::make_shared<view::ViewWatcher>()), gate_(std::make_shared<FrameGate>()) {
   const view::ViewAddress at = view::parseViewAddress(address);
   view::ViewControls controls{gate_, [this] {
                                 stopped_ = true;
                                 InterruptGuard::request(SIGINT);  // the same stop as Ctrl-C's
                               }};
-  server_ = std::make_unique<view::LiveView>(watcher_, std::move(controls), at, title);
+  const view::ViewedRun run{pipeline.name, pipeline.run.clock != ClockKind::Simulated};
+  server_ = std::make_unique<view::LiveView>(watcher_, std::move(controls), at, run);
   std::cerr << "rhecs: live view at " << server_->url()
             << (at.loopback() ? "" : " (on this address every request needs its token)") << std::endl;
 }

@@ -13,9 +13,9 @@ namespace rhecs::app {
 /// A run's live view: the watcher the engine feeds, the gate its controls steer, the server.
 class ViewSession {
  public:
-  /// Serves the view for the pipeline `title` at `address` (parseViewAddress's forms) and prints
+  /// Serves the view of `pipeline`'s run at `address` (parseViewAddress's forms) and prints
   /// where. Throws std::invalid_argument (a bad address) or view::ViewError (cannot serve).
-  ViewSession(const std::string& address, const std::string& title);
+  ViewSession(const std::string& address, const Pipeline& pipeline);
   /// The watcher and the gate into the engine's options.
   void attach(EngineOptions& options) const;
   /// Its stop button was pressed (the stop it asked is the run's SIGINT stop).

@@ -48,8 +48,12 @@ export async function until(check, what, timeoutMs = 20000) {
   }
 }
 
-/// Debian's chromium, headless, with the flags this machine's closed network needs (no
-/// background connections); every console message and page error is kept in `consoleLines`.
+export const chromiumPath = process.env.RHECS_CHROMIUM || "/usr/bin/chromium";
+/// As root, without the sandbox; no background connections (a closed network refuses them).
+export const chromiumFlags = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+                              "--disable-component-update", "--disable-sync"];
+
+/// Debian's chromium, headless, driven by playwright-core.
 export async function openBrowser() {
   let playwright;
   try {
@@ -57,14 +61,10 @@ export async function openBrowser() {
   } catch (e) {
     throw new Error(`playwright-core is not installed in tests/browser (bash .ci/deps installs it with npm ci): ${e.message}`);
   }
-  const browser = await playwright.chromium.launch({
-    executablePath: process.env.RHECS_CHROMIUM || "/usr/bin/chromium",
-    args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync"],
-  });
-  return browser;
+  return playwright.chromium.launch({ executablePath: chromiumPath, args: chromiumFlags });
 }
 
+/// A page whose console messages and errors are all kept in `consoleLines`.
 export async function newPage(browser) {
   const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
   const consoleLines = [];

@@ -980,8 +980,9 @@ run: { frames: 40 }
     const RunResult r = run.get();
     ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
     EXPECT_EQ(watcher->doneCount(), 40u);
-    // Paused for 300 ms at 200 Hz: the realtime clock counted none of it as late frames.
-    EXPECT_EQ(r.stats.dropped_frames, 0u);
+    // Paused three times for 100 ms or more at 200 Hz: counted as late frames, that would be 20
+    // or more each. A loaded machine may still miss a 5 ms tick now and then.
+    EXPECT_LT(r.stats.dropped_frames, 5u);
   }
 }
 

@@ -126,7 +126,8 @@ std::string header(mg_connection* conn, const char* name) {
 struct LiveView::Impl {
   std::shared_ptr<const ViewWatcher> watcher;
   ViewControls controls;
-  std::string title, token;
+  ViewedRun run;
+  std::string token;
   const Clock::time_point started = Clock::now();
 
   /// The JPEGs of one frame's image port, shared by the pages that show it.
@@ -165,7 +166,7 @@ struct LiveView::Impl {
   }
 
   json state(const FrameView* f) const {
-    json s = {{"title", title}, {"frames_done", watcher->framesDone()}, {"paused", controls.gate->paused()},
+    json s = {{"title", run.title}, {"paced", run.paced}, {"frames_done", watcher->framesDone()}, {"paused", controls.gate->paused()},
               {"image_ports", watcher->imagePorts()}, {"stages", stagesJson(watcher->stageTimes())}};
     if (!f) return s;
     s["frame"] = f->index, s["time_s"] = f->time_s;
@@ -272,7 +273,7 @@ int onPage(mg_connection* conn, void* data) {
   if (uri != "/") return refuse(conn, 404, "rhecs live view: no " + uri + " (the page is /)\n");
   std::string page = kPage;
   const std::string at = "<title>";
-  if (auto p = page.find(at); p != std::string::npos) page.insert(p + at.size(), v.title + " · ");
+  if (auto p = page.find(at); p != std::string::npos) page.insert(p + at.size(), v.run.title + " · ");
   mg_response_header_start(conn, 200);
   mg_response_header_add(conn, "Content-Type", "text/html; charset=utf-8", -1);
   mg_response_header_add(conn, "Cache-Control", "no-store", -1);
@@ -333,9 +334,9 @@ void onFeedClose(const mg_connection* conn, void*) {
 
 }  // namespace
 
-LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls controls, const ViewAddress& address, std::string title)
+LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls controls, const ViewAddress& address, ViewedRun run)
     : impl_(std::make_unique<Impl>()), host_(address.host) {
-  impl_->watcher = std::move(watcher), impl_->controls = std::move(controls), impl_->title = std::move(title);
+  impl_->watcher = std::move(watcher), impl_->controls = std::move(controls), impl_->run = std::move(run);
   if (!address.loopback()) impl_->token = token_ = newToken();
   mg_init_library(MG_FEATURES_WEBSOCKET);
   const std::string ports = address.host + ":" + std::to_string(address.port);

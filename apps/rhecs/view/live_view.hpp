@@ -43,6 +43,14 @@ struct ViewControls {
   std::function<void()> stop;  ///< the run's safe stop (called from a server thread)
 };
 
+/// What the page says of the run: its name, and whether a clock paces it (realtime, or its
+/// source's): the page's default cap on its updates is the display's rate for a paced run, whose
+/// spare time the browser may have, and 4/s for an unpaced one, which every update slows.
+struct ViewedRun {
+  std::string title;
+  bool paced = false;
+};
+
 /// Serving failed (the address is in use, or not this machine's).
 class ViewError : public std::runtime_error {
  public:
@@ -51,7 +59,7 @@ class ViewError : public std::runtime_error {
 
 class LiveView {
  public:
-  LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls controls, const ViewAddress& address, std::string title);
+  LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls controls, const ViewAddress& address, ViewedRun run);
   ~LiveView();  ///< stops serving: open pages see the feed close
   LiveView(const LiveView&) = delete;
   LiveView& operator=(const LiveView&) = delete;
