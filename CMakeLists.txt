@@ -11,6 +11,9 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(RHECS_BUILD_TESTS "Build tests and benchmarks" ON)
+# OFF: the benchmarks are left out of `all` (still built by name); the sanitizer builds of CI,
+# whose time goes in compiling, run the tests only.
+option(RHECS_BUILD_BENCHMARKS "Build the benchmarks with the tests" ON)
 # address (ON means the same): ASan + UBSan; thread: ThreadSanitizer. fuzz (clang only): the
 # libFuzzer targets in tests/fuzz, with ASan + UBSan.
 set(RHECS_SANITIZE OFF CACHE STRING "OFF, address (or ON), thread, or fuzz")

@@ -217,3 +217,8 @@ rhecs_test(test_twin integration/test_twin.cpp)
 # rhecs_dynamixel_protocol: a test speaks to the twin's servos itself, as ServoGroup does.
 target_link_libraries(test_twin PRIVATE nlohmann_json::nlohmann_json rhecs_dynamixel_protocol)
 add_dependencies(test_twin rhecs_sim rhecs_dynamixel rhecs_camera rhecs_io rhecs_vision rhecs_geometry rhecs_eval rhecs_control)
+
+if(NOT RHECS_BUILD_BENCHMARKS)
+  set_target_properties(bench_engine bench_loop bench_sim bench_io bench_vision soak bench_camera bench_dynamixel
+                        PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()

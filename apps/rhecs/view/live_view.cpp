@@ -285,11 +285,15 @@ int onPage(mg_connection* conn, void* data) {
 
 int onState(mg_connection* conn, void* data) {
   const Impl& v = *static_cast<const Impl*>(data);
-  const auto frame = v.watcher->latest();
-  json s = v.state(frame.get());
-  s["view_updates"] = v.sentNow().updates;
-  reply(conn, "application/json", s.dump(-1, ' ', false, json::error_handler_t::replace));
-  return 200;
+  try {
+    const auto frame = v.watcher->latest();
+    json s = v.state(frame.get());
+    s["view_updates"] = v.sentNow().updates;
+    reply(conn, "application/json", s.dump(-1, ' ', false, json::error_handler_t::replace));
+    return 200;
+  } catch (const std::exception& e) {  // nothing may leave a C callback
+    return refuse(conn, 500, std::string("rhecs live view: ") + e.what() + "\n");
+  }
 }
 
 int onControl(mg_connection* conn, void* data) {
@@ -324,8 +328,12 @@ int onFeedData(mg_connection* conn, int flags, char* text, std::size_t size, voi
     const std::size_t port = ask["images"].get<std::size_t>();
     if (port != feed->image_port) feed->image_port = port, feed->images_frame.reset();
   }
-  const std::string message = v.update(*feed);
-  return mg_websocket_write(conn, MG_WEBSOCKET_OPCODE_BINARY, message.data(), message.size()) > 0 ? 1 : 0;
+  try {
+    const std::string message = v.update(*feed);
+    return mg_websocket_write(conn, MG_WEBSOCKET_OPCODE_BINARY, message.data(), message.size()) > 0 ? 1 : 0;
+  } catch (const std::exception&) {  // nothing may leave a C callback: the page's feed closes instead
+    return 0;
+  }
 }
 
 void onFeedClose(const mg_connection* conn, void*) {
