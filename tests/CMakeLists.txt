@@ -47,6 +47,9 @@ rhecs_test(test_batch unit/test_batch.cpp unit/test_batch_plots.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
+# Issue 18: the packet codec of a pipeline split across processes (plugins/net/packet_codec.hpp).
+rhecs_test(test_net unit/test_net_codec.cpp)
+target_link_libraries(test_net PRIVATE rhecs_net_codec nlohmann_json::nlohmann_json)
 # Issue 17: what the live view gathers of a run (apps/rhecs/view/view_watcher.hpp).
 rhecs_test(test_view unit/test_view.cpp)
 target_link_libraries(test_view PRIVATE rhecs_view)
