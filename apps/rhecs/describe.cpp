@@ -30,7 +30,8 @@ std::string paramLine(const ParamSpec& p) {
 
 std::string portLine(const PortSpec& p) {
   std::ostringstream o;
-  o << "  " << p.name << "  <" << p.type << ">" << (p.optional ? "  optional" : "") << "\n      " << p.doc << "\n";
+  const std::string type = p.type_param.empty() ? p.type : "the type parameter '" + p.type_param + "' names";
+  o << "  " << p.name << "  <" << type << ">" << (p.optional ? "  optional" : "") << "\n      " << p.doc << "\n";
   if (!p.names_param.empty()) o << "      carries one point, named by parameter '" << p.names_param << "'\n";
   if (!p.names_from.empty())
     o << "      carries the names that reach " << (p.names_from[0] == "*" ? std::string("its inputs") : p.names_from[0]) << "\n";

@@ -199,6 +199,17 @@ class Pass : public Stage {
   explicit Pass(const Config&) {}
   void process(Frame& f) override { f.outPacket("out", *f.packet("in")); }
 };
+/// A transport's contract: its ports carry the type its `packet` parameter names.
+class Carry : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("test.carry", "Passes on a packet of the type `packet` names (stateless).")
+        .inputTypedBy("in", "packet", "the packet").outputTypedBy("out", "packet", "the same packet")
+        .param("packet", std::string("int"), "the type carried").choices({"int", "double"}).stateless();
+  }
+  explicit Carry(const Config&) {}
+  void process(Frame& f) override { f.outPacket("out", *f.packet("in")); }
+};
 class PassSerial : public Stage {
  public:
   static StageContract contract() {
@@ -406,6 +417,7 @@ RHECS_PLUGIN(test_stages) {
   registry.addStage<Params>();
   registry.addStage<Pass>();
   registry.addStage<PassSerial>();
+  registry.addStage<Carry>();
   registry.addStage<Spin>();
   registry.addStage<Rss>();
   registry.addStage<FailStart>();

@@ -607,3 +607,44 @@ TEST(Validation, AStrayCommaIsAnErrorAtItsPlace) {
   ASSERT_EQ(second.errors.size(), 1u) << allErrors(second);
   EXPECT_TRUE(hasError(second, 8, 1, "a second one begins here")) << allErrors(second);
 }
+
+TEST(Validation, APortTypedByAParameterCarriesTheTypeThePipelineNames) {
+  // test.carry's ports carry the type its `packet` parameter names: checked at the edges.
+  const std::string ok = R"(stages:
+  src:   { type: test.source }
+  carry: { type: test.carry, in: { in: src.value } }
+  sink:  { type: test.sink, in: { in: carry.out } }
+)";
+  auto l = loadText(ok);
+  ASSERT_TRUE(l.ok()) << allErrors(l);
+  EXPECT_EQ(l.pipeline->stages[1].contract.inputs()[0].type, "int");
+  EXPECT_EQ(l.pipeline->stages[1].contract.outputs()[0].type, "int");
+  // The same stage told to carry doubles: its input no longer takes the source's ints, nor does
+  // the sink take its output.
+  auto wrong = loadText(ok, {"stages.carry.params.packet=double"});
+  EXPECT_TRUE(hasError(wrong, 3, 40, "takes 'double', but src.value is 'int'")) << allErrors(wrong);
+  EXPECT_TRUE(hasError(wrong, 4, 39, "takes 'int', but carry.out is 'double'")) << allErrors(wrong);
+  // A type not among its choices: refused at the parameter.
+  auto unknown = loadText(R"(stages:
+  src:   { type: test.source }
+  carry: { type: test.carry, in: { in: src.value }, params: { packet: image } }
+)");
+  EXPECT_TRUE(hasError(unknown, 3, 71, "'image' is not one of 'int' or 'double'")) << allErrors(unknown);
+  EXPECT_EQ(unknown.errors.size(), 1u) << "the edge is not reported again: " << allErrors(unknown);
+}
+
+TEST(Validation, AContractTypingAPortByAParameterMustDeclareItsChoices) {
+  auto problems = [](const rhecs::StageContract& c) {
+    std::string all;
+    for (const auto& p : rhecs::checkContract(c)) all += p + "\n";
+    return all;
+  };
+  const auto untyped = rhecs::StageContract("x.carry", "").inputTypedBy("in", "packet", "");
+  EXPECT_NE(problems(untyped).find("typed by 'packet', which must be a String parameter with a default and the types as its choices"),
+            std::string::npos);
+  const auto truth = rhecs::StageContract("x.carry", "").outputTypedBy("out", "packet", "")
+                         .param("packet", std::string("int"), "").choices({"int", "truth.ground_truth"});
+  EXPECT_NE(problems(truth).find("may carry ground truth: declare the stage .evaluation()"), std::string::npos);
+  EXPECT_EQ(problems(rhecs::StageContract("x.carry", "").outputTypedBy("out", "packet", "")
+                         .param("packet", std::string("int"), "").choices({"int", "truth.ground_truth"}).evaluation()), "");
+}

@@ -1,5 +1,6 @@
 #include "rhecs/engine/contract.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <set>
 
@@ -73,8 +74,15 @@ StageContract StageContract::resolved(const std::map<std::string, ParamValue, st
     const auto it = params.find(r.count_param);
     const auto* n = it == params.end() ? nullptr : std::get_if<std::int64_t>(&it->second);
     for (std::int64_t i = 0; n && i < *n; ++i)
-      c.inputs_.push_back({r.prefix + std::to_string(i), r.type, r.doc, false, {}, {}});
+      c.inputs_.push_back({r.prefix + std::to_string(i), r.type, r.doc, false, {}, {}, {}});
   }
+  for (auto* ports : {&c.inputs_, &c.outputs_})
+    for (PortSpec& port : *ports) {
+      if (port.type_param.empty()) continue;
+      const auto it = params.find(port.type_param);
+      const auto* type = it == params.end() ? nullptr : std::get_if<std::string>(&it->second);
+      port.type = type ? *type : std::string();
+    }
   return c;
 }
 
@@ -132,11 +140,18 @@ void checkOrders(const Contract& c, std::vector<std::string>& problems) {
   }
 }
 
-void checkPorts(const std::vector<PortSpec>& ports, const char* what, std::vector<std::string>& problems) {
+void checkPorts(const StageContract& c, const std::vector<PortSpec>& ports, const char* what, std::vector<std::string>& problems) {
   std::set<std::string> seen;
   for (const PortSpec& p : ports) {
     if (!isIdentifier(p.name)) problems.push_back(std::string(what) + " port name '" + p.name + "' is not an identifier");
     if (!seen.insert(p.name).second) problems.push_back(std::string(what) + " port '" + p.name + "' declared twice");
+    if (p.type_param.empty()) continue;
+    const ParamSpec* t = c.findParam(p.type_param);
+    if (!t || t->type != ParamType::String || t->choices.empty() || !t->default_value)
+      problems.push_back(std::string(what) + " '" + p.name + "': typed by '" + p.type_param +
+                         "', which must be a String parameter with a default and the types as its choices");
+    else if (std::any_of(t->choices.begin(), t->choices.end(), isTruthType) && !c.isEvaluation())
+      problems.push_back(std::string(what) + " '" + p.name + "' may carry ground truth: declare the stage .evaluation()");
   }
 }
 
@@ -145,12 +160,12 @@ void checkPorts(const std::vector<PortSpec>& ports, const char* what, std::vecto
 std::vector<std::string> checkContract(const StageContract& c) {
   std::vector<std::string> problems;
   if (!isDottedName(c.type())) problems.push_back("stage type '" + c.type() + "' is not a dotted name like 'family.stage'");
-  checkPorts(c.inputs(), "input", problems);
+  checkPorts(c, c.inputs(), "input", problems);
   if (c.inputs().size() > 32) problems.push_back("more than 32 inputs");
   for (const PortSpec& p : c.inputs())
     if (isTruthType(p.type) && !c.isEvaluation())
       problems.push_back("input '" + p.name + "' takes ground truth ('" + p.type + "'): declare the stage .evaluation()");
-  checkPorts(c.outputs(), "output", problems);
+  checkPorts(c, c.outputs(), "output", problems);
   checkParams(c.params(), problems);
   checkOrders(c, problems);
   for (const RepeatedPortSpec& r : c.repeatedInputs()) {

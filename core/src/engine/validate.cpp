@@ -291,6 +291,7 @@ struct Plan {
   void resourceTypes();
   void resourceParams();
   void stageTypes();
+  void stageParams(std::size_t i);  // first for every stage: a port typed by a parameter is known downstream
   void stage(std::size_t i);
   std::optional<InputBinding> bind(std::size_t i, const Entry& e, const PortSpec& port, const std::string& owner);
   void orderStages();
@@ -429,7 +430,7 @@ std::optional<InputBinding> Plan::bind(std::size_t i, const Entry& e, const Port
   }
   const StageType* up = stypes[it->second];
   if (!up) return std::nullopt;  // already reported: unknown type upstream
-  const auto& outs = up->contract.outputs();
+  const auto& outs = stages[it->second].contract.outputs();  // resolved: with the types its parameters name
   const auto out = std::find_if(outs.begin(), outs.end(), [&](auto& p) { return p.name == from_port; });
   if (out == outs.end()) {
     std::vector<std::string> names;
@@ -438,6 +439,7 @@ std::optional<InputBinding> Plan::bind(std::size_t i, const Entry& e, const Port
                              text::didYouMean(from_port, names) + "; outputs: " + text::join(names));
     return std::nullopt;
   }
+  if (port.type.empty() || out->type.empty()) return std::nullopt;  // typed by a parameter in error: reported there
   if (out->type != port.type) {
     c.error(e.value.loc, what + " takes '" + port.type + "', but " + ref + " is '" + out->type + "'");
     return std::nullopt;
@@ -455,7 +457,7 @@ std::optional<InputBinding> Plan::bind(std::size_t i, const Entry& e, const Port
   return b;
 }
 
-void Plan::stage(std::size_t i) {
+void Plan::stageParams(std::size_t i) {
   const spec::Node& st = s.stages[i];
   PipelineStage& ps = stages[i];
   ps.name = st.name;
@@ -466,6 +468,13 @@ void Plan::stage(std::size_t i) {
   ps.params = c.params(ps.type->contract.params(), st.params, owner, st.loc);
   checkOrders(ps.type->contract.orders(), ps.params, st, owner, c);
   ps.contract = ps.type->contract.resolved(ps.params);
+}
+
+void Plan::stage(std::size_t i) {
+  const spec::Node& st = s.stages[i];
+  PipelineStage& ps = stages[i];
+  if (!ps.type) return;
+  const std::string owner = ownerOf(st, true);
   const StageContract& contract = ps.contract;
   if (contract.isSource()) sources.push_back(i);
   for (const RepeatedPortSpec& r : contract.repeatedInputs())
@@ -637,6 +646,7 @@ PipelineLoad check(spec::Spec& s, const Registry& registry, std::vector<Diagnost
   plan.resourceTypes();
   plan.resourceParams();
   plan.stageTypes();
+  for (std::size_t i = 0; i < s.stages.size(); ++i) plan.stageParams(i);
   for (std::size_t i = 0; i < s.stages.size(); ++i) plan.stage(i);
   plan.orderStages();
   if (plan.ordered && errors.empty()) plan.featureNames();

@@ -23,6 +23,9 @@ struct PortSpec {
   /// String parameter's value; `names_from`: the union of what these inputs carry ("*": all).
   std::string names_param;
   std::vector<std::string> names_from;
+  /// Not empty: the port's type is this String parameter's value (a transport stage carries any
+  /// type); `type` is filled in by StageContract::resolved().
+  std::string type_param;
 };
 
 /// Inputs whose number is a parameter's value (vision.merge's `inputs: 3` gives in0, in1, in2),
@@ -101,6 +104,10 @@ class ParamDeclarations {
   Self& size(std::size_t n) { last().list_size = n; return self(); }
   /// A list of exactly n numbers, or an empty one (the default meaning "not given").
   Self& sizeOrEmpty(std::size_t n) { last().list_size = n; last().list_may_be_empty = true; return self(); }
+  Self& choices(const std::vector<std::string>& values) {
+    for (const std::string& v : values) last().choices.push_back(v);
+    return self();
+  }
   Self& choices(std::initializer_list<const char*> values) {
     for (const char* v : values) last().choices.emplace_back(v);
     return self();
@@ -145,17 +152,28 @@ class StageContract : public ParamDeclarations<StageContract> {
 
   template <class T>
   StageContract& input(std::string name, std::string doc) {
-    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}});
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}, {}});
     return *this;
   }
   template <class T>
   StageContract& optionalInput(std::string name, std::string doc) {
-    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), true, {}, {}});
+    inputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), true, {}, {}, {}});
     return *this;
   }
   template <class T>
   StageContract& output(std::string name, std::string doc) {
-    outputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}});
+    outputs_.push_back({std::move(name), std::string(PacketTraits<T>::name), std::move(doc), false, {}, {}, {}});
+    return *this;
+  }
+  /// An input, or an output, whose packet type is the value of the String parameter `type_param`
+  /// (declare it with the types it may take as its choices): a transport carries any type, and
+  /// validation checks the edges against the type the pipeline names.
+  StageContract& inputTypedBy(std::string name, std::string type_param, std::string doc) {
+    inputs_.push_back({std::move(name), {}, std::move(doc), false, {}, {}, std::move(type_param)});
+    return *this;
+  }
+  StageContract& outputTypedBy(std::string name, std::string type_param, std::string doc) {
+    outputs_.push_back({std::move(name), {}, std::move(doc), false, {}, {}, std::move(type_param)});
     return *this;
   }
   /// Inputs `prefix`0 … `prefix`(N−1), N the value of the Int parameter `count_param`.
@@ -189,7 +207,7 @@ class StageContract : public ParamDeclarations<StageContract> {
   WorldRole world() const { return world_; }
   const std::vector<RepeatedPortSpec>& repeatedInputs() const { return repeated_; }
   /// This contract for a stage with these parameters: its repeated inputs made concrete (added to
-  /// inputs(); none when the count is missing).
+  /// inputs(); none when the count is missing), its ports typed by a parameter given that type.
   StageContract resolved(const std::map<std::string, ParamValue, std::less<>>& params) const;
   /// A stage without inputs is a source: it starts every frame.
   bool isSource() const { return inputs_.empty() && repeated_.empty(); }

@@ -19,7 +19,7 @@
 namespace rhecs {
 
 /// Bumped whenever a change to core's headers breaks binary compatibility with plugins.
-inline constexpr int kPluginAbiVersion = 3;  // 3: ControlStatus::goal_px
+inline constexpr int kPluginAbiVersion = 4;  // 3: ControlStatus::goal_px; 4: PortSpec::type_param
 
 struct PluginEntry {
   int abi_version;
