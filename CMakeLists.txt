@@ -58,6 +58,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+find_package(cppzmq REQUIRED)  # ZeroMQ (libzmq3-dev) and its C++ header (cppzmq-dev): plugins/net
 # Only the modules used are linked (each target names its own); the list is what the project needs.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d videoio)
 find_package(Threads REQUIRED)

@@ -50,6 +50,12 @@ target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 # Issue 18: the packet codec of a pipeline split across processes (plugins/net/packet_codec.hpp).
 rhecs_test(test_net unit/test_net_codec.cpp)
 target_link_libraries(test_net PRIVATE rhecs_net_codec nlohmann_json::nlohmann_json)
+# Issue 18: net.publish → net.subscribe over ZeroMQ on 127.0.0.1, and a bare socket's messages.
+rhecs_test(test_net_transport integration/test_net_transport.cpp)
+target_link_libraries(test_net_transport PRIVATE rhecs_net_codec cppzmq)
+add_dependencies(test_net_transport rhecs_net)
+add_executable(bench_net bench/bench_net.cpp)
+target_link_libraries(bench_net PRIVATE rhecs_net_codec cppzmq benchmark::benchmark)
 # Issue 17: what the live view gathers of a run (apps/rhecs/view/view_watcher.hpp).
 rhecs_test(test_view unit/test_view.cpp)
 target_link_libraries(test_view PRIVATE rhecs_view)
@@ -222,6 +228,6 @@ target_link_libraries(test_twin PRIVATE nlohmann_json::nlohmann_json rhecs_dynam
 add_dependencies(test_twin rhecs_sim rhecs_dynamixel rhecs_camera rhecs_io rhecs_vision rhecs_geometry rhecs_eval rhecs_control)
 
 if(NOT RHECS_BUILD_BENCHMARKS)
-  set_target_properties(bench_engine bench_loop bench_sim bench_io bench_vision soak bench_camera bench_dynamixel
+  set_target_properties(bench_engine bench_loop bench_sim bench_io bench_vision soak bench_camera bench_dynamixel bench_net
                         PROPERTIES EXCLUDE_FROM_ALL ON)
 endif()

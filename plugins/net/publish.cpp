@@ -1,0 +1,74 @@
+// net.publish: every packet its input carries, sent over ZeroMQ (PUB) to the pipelines that
+// subscribe (net.subscribe), with its frame number and time: one half of a pipeline split
+// across processes or machines. A subscriber too slow to keep up loses packets (ZeroMQ's
+// high-water mark, `queue`); the graph never waits for it.
+#include <zmq.hpp>
+
+#include "endpoint.hpp"
+#include "packet_codec.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::net {
+
+class Publish : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("net.publish",
+                         "Sink: sends each packet of `in` (of the type `packet` names) with its frame number and time "
+                         "over ZeroMQ to the net.subscribe stages connected to `address`; binds 127.0.0.1 unless told "
+                         "otherwise. Images raw (sent from the packet, no copy), PNG or JPEG.")
+        .inputTypedBy("in", "packet", "the packets to send")
+        .param("packet", std::string("features.pixels"), "the packet type carried").choices(codecTypes())
+        .param("address", std::string("tcp://127.0.0.1:5560"), "where to bind, tcp://HOST:PORT (127.0.0.1: this machine only)")
+        .param("images", std::string("raw"), "how images travel").choices({"raw", "png", "jpeg"})
+        .param("jpeg_quality", std::int64_t{90}, "JPEG quality (images: jpeg)").range(1, 100)
+        .param("queue", std::int64_t{8}, "packets kept for a slow subscriber; newer ones are dropped for it").range(1, 100000)
+        .evaluation();  // it may carry the simulator's truth to an evaluation stage elsewhere
+  }
+
+  explicit Publish(const Config& c)
+      : endpoint_(parseEndpoint(c.param<std::string>("address"))), socket_(context_, zmq::socket_type::pub) {
+    if (!endpoint_.loopback())
+      throw std::runtime_error("address " + endpoint_.str() +
+                               " is not this machine's only (127.0.0.1): across machines the link needs CURVE keys, "
+                               "which net.publish does not take yet; bind 127.0.0.1 and forward the port (ssh -L)");
+    options_.images = imageEncodingFrom(c.param<std::string>("images"));
+    options_.jpeg_quality = static_cast<int>(c.param<std::int64_t>("jpeg_quality"));
+    socket_.set(zmq::sockopt::sndhwm, static_cast<int>(c.param<std::int64_t>("queue")));
+    socket_.set(zmq::sockopt::linger, 0);
+    try {
+      socket_.bind(endpoint_.str());
+    } catch (const zmq::error_t& e) {
+      throw std::runtime_error("cannot bind " + endpoint_.str() + ": " + e.what());
+    }
+  }
+
+  void process(Frame& f) override {
+    const Encoded e = encode({f.index(), f.time_s(), *f.packet("in")}, options_);
+    const bool more = !e.bodies.empty();
+    socket_.send(zmq::buffer(e.header), more ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    for (std::size_t k = 0; k < e.bodies.size(); ++k) {
+      // The body's bytes are sent from where they are; ZeroMQ lets go of `keep` when it is done.
+      auto* keep = new std::shared_ptr<const void>(e.bodies[k].keep);
+      zmq::message_t body(const_cast<std::uint8_t*>(e.bodies[k].data), e.bodies[k].size,
+                          [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }, keep);
+      socket_.send(body, k + 1 < e.bodies.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    }
+    ++sent_;
+  }
+
+  Metrics summary() const override { return {{"sent", static_cast<double>(sent_)}}; }
+
+ private:
+  Endpoint endpoint_;
+  EncodeOptions options_;
+  zmq::context_t context_{1};
+  zmq::socket_t socket_;
+  std::uint64_t sent_ = 0;
+};
+
+RHECS_REGISTER_STAGE(Publish);
+
+}  // namespace rhecs::net
+
+RHECS_PLUGIN(net) {}

@@ -1,0 +1,106 @@
+// net.subscribe: the packets a net.publish sends, as this pipeline's source: the other half of a
+// pipeline split across processes or machines. Each frame is the next packet that arrives, with
+// the publisher's frame number and time; frames it never got (a gap) are counted, and so is a
+// publisher that started again (its frames from 0 anew). A message that is not a packet of the
+// port's type is counted and dropped with a warning, never a crash. ZeroMQ reconnects by itself
+// when the publisher comes back.
+#include <chrono>
+#include <zmq.hpp>
+
+#include "endpoint.hpp"
+#include "packet_codec.hpp"
+#include "rhecs/rhecs.hpp"
+
+namespace rhecs::net {
+
+class Subscribe : public Stage {
+ public:
+  static StageContract contract() {
+    return StageContract("net.subscribe",
+                         "Source: the packets a net.publish at `address` sends, one a frame, with the publisher's "
+                         "frame number and time; counts the frames missed (gaps), the publisher's restarts and the "
+                         "messages refused (not a packet of this type).")
+        .outputTypedBy("out", "packet", "the packet")
+        .output<std::int64_t>("frame", "the publisher's frame number")
+        .output<double>("time_s", "the publisher's frame time")
+        .param("packet", std::string("features.pixels"), "the packet type carried").choices(codecTypes())
+        .param("address", std::string("tcp://127.0.0.1:5560"), "the publisher, tcp://HOST:PORT")
+        .param("timeout_s", 5.0, "no packet for this long: the run fails, or ends (on_timeout)").range(0.01, 3600).unit("s")
+        .param("on_timeout", std::string("fail"), "fail: the publisher is lost; end: its run is over").choices({"fail", "end"})
+        .evaluation();  // it may carry the simulator's truth to an evaluation stage
+  }
+
+  explicit Subscribe(const Config& c)
+      : type_(c.param<std::string>("packet")), endpoint_(parseEndpoint(c.param<std::string>("address"))),
+        timeout_s_(c.param<double>("timeout_s")), end_on_timeout_(c.param<std::string>("on_timeout") == "end"),
+        socket_(context_, zmq::socket_type::sub) {
+    socket_.set(zmq::sockopt::subscribe, "");
+    socket_.set(zmq::sockopt::linger, 0);
+    socket_.connect(endpoint_.str());  // no peer needed yet: ZeroMQ connects when it is there
+  }
+
+  void process(Frame& f) override {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s_);
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - std::chrono::steady_clock::now());
+      zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
+      if (left.count() <= 0 || zmq::poll(&item, 1, left) == 0) return timedOut(f);
+      if (std::optional<Stamped> s = receive(f)) return emit(f, *s);
+    }
+  }
+
+  Metrics summary() const override {
+    return {{"received", static_cast<double>(received_)}, {"gaps", static_cast<double>(gaps_)},
+            {"frames_missed", static_cast<double>(missed_)}, {"restarts", static_cast<double>(restarts_)},
+            {"refused", static_cast<double>(refused_)}};
+  }
+
+ private:
+  /// One whole message (a header and its bodies); none when it is not a packet of the type.
+  std::optional<Stamped> receive(Frame& f) {
+    std::vector<zmq::message_t> parts;
+    do {
+      parts.emplace_back();
+      (void)socket_.recv(parts.back(), zmq::recv_flags::none);
+    } while (parts.back().more());
+    std::vector<Body> bodies;
+    for (std::size_t k = 1; k < parts.size(); ++k) bodies.push_back({parts[k].data<std::uint8_t>(), parts[k].size(), nullptr});
+    try {
+      return decode(parts[0].data<std::uint8_t>(), parts[0].size(), bodies, type_);
+    } catch (const CodecError& e) {
+      if (++refused_ <= 10) f.log().warn("dropped a message from " + endpoint_.str() + ": " + e.what());
+      return std::nullopt;
+    }
+  }
+
+  void emit(Frame& f, const Stamped& s) {
+    if (last_ && s.frame > *last_ + 1) ++gaps_, missed_ += s.frame - *last_ - 1;
+    if (last_ && s.frame <= *last_) {
+      ++restarts_;
+      f.log().info("the publisher at " + endpoint_.str() + " started again (its frame " + std::to_string(s.frame) + " after " +
+                   std::to_string(*last_) + ")");
+    }
+    last_ = s.frame, ++received_;
+    f.outPacket("out", s.packet);
+    f.out("frame", static_cast<std::int64_t>(s.frame));
+    f.out("time_s", s.time_s);
+  }
+
+  void timedOut(Frame& f) {
+    if (end_on_timeout_) return f.endOfStream();
+    throw std::runtime_error("no packet from " + endpoint_.str() + " for " + formatted("%g", timeout_s_) + " s (timeout_s)");
+  }
+
+  std::string type_;
+  Endpoint endpoint_;
+  double timeout_s_;
+  bool end_on_timeout_;
+  zmq::context_t context_{1};
+  zmq::socket_t socket_;
+  std::optional<std::uint64_t> last_;
+  std::uint64_t received_ = 0, gaps_ = 0, missed_ = 0, restarts_ = 0, refused_ = 0;
+};
+
+RHECS_REGISTER_STAGE(Subscribe);
+
+}  // namespace rhecs::net
