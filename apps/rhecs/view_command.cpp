@@ -10,9 +10,9 @@ namespace rhecs::app {
 ViewSession::ViewSession(const std::string& address, const Pipeline& pipeline)
     : watcher_(std::make_shared<view::ViewWatcher>()), gate_(std::make_shared<FrameGate>()) {
   const view::ViewAddress at = view::parseViewAddress(address);
+  // The same stop as Ctrl-C's, once: a second press, or a second page, is not a second Ctrl-C.
   view::ViewControls controls{gate_, [this] {
-                                stopped_ = true;
-                                InterruptGuard::request(SIGINT);  // the same stop as Ctrl-C's
+                                if (!stopped_.exchange(true)) InterruptGuard::request(SIGINT);
                               }};
   const view::ViewedRun run{pipeline.name, pipeline.run.clock != ClockKind::Simulated};
   server_ = std::make_unique<view::LiveView>(watcher_, std::move(controls), at, run);

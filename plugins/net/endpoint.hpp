@@ -10,8 +10,8 @@ struct Endpoint {
   std::string host;
   int port = 0;
   std::string str() const { return "tcp://" + host + ":" + std::to_string(port); }
-  /// 127.x.x.x or localhost: this machine only.
-  bool loopback() const { return host.rfind("127.", 0) == 0 || host == "localhost"; }
+  /// 127.x.x.x: this machine only ("localhost" is not: ZeroMQ binds no names).
+  bool loopback() const { return host.rfind("127.", 0) == 0; }
 };
 
 /// Throws std::invalid_argument saying what is valid.

@@ -14,7 +14,31 @@ namespace {
 
 using json = nlohmann::json;
 constexpr int kVersion = 1;
-constexpr int kMaxImageSide = 1 << 15;
+constexpr int kMaxImageSide = 1 << 14;
+constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;  // 64 Mpx: 192 MiB as BGR
+constexpr std::size_t kMaxHeaderBytes = std::size_t{1} << 20;
+constexpr std::size_t kMaxDepth = 32;
+
+/// A first pass over a header that only counts its nesting: nlohmann's CBOR reader recurses per
+/// level, and a header of nested one-element arrays (0x81 0x81 …) would overflow the stack. A
+/// SAX callback that says no stops the reader before it goes deeper.
+struct NestingLimit final : nlohmann::json_sax<json> {
+  std::size_t depth = 0;
+  bool deeper() { return ++depth <= kMaxDepth; }
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override { return deeper(); }
+  bool key(string_t&) override { return true; }
+  bool end_object() override { return --depth, true; }
+  bool start_array(std::size_t) override { return deeper(); }
+  bool end_array() override { return --depth, true; }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override { return false; }
+};
 
 /// Where an encoded value's bodies go, and what keeps raw pixels alive meanwhile (the packet's
 /// value, set by the image types).
@@ -101,11 +125,19 @@ E enumAt(const json& j, const char* key, int n) {
 
 // --- images -------------------------------------------------------------------------------------
 
+/// The sides and channels an image may have (checked before anything is allocated for it).
+std::string imageProblem(std::uint64_t w, std::uint64_t h, std::uint64_t c) {
+  if (w >= 1 && h >= 1 && w <= kMaxImageSide && h <= kMaxImageSide && w * h <= kMaxImagePixels && (c == 1 || c == 3)) return "";
+  return "an image of " + std::to_string(w) + "x" + std::to_string(h) + "x" + std::to_string(c) +
+         " (1 or 3 channels, sides 1 to 16384, at most 64 Mpx)";
+}
+
+
 json imageOut(const Image& im, Out& out) {
-  if (im.width < 1 || im.height < 1 || im.width > kMaxImageSide || im.height > kMaxImageSide || (im.channels != 1 && im.channels != 3) ||
-      im.pixels.size() != static_cast<std::size_t>(im.width) * im.height * im.channels)
-    throw CodecError("an image of " + std::to_string(im.width) + "x" + std::to_string(im.height) + "x" + std::to_string(im.channels) +
-                     " with " + std::to_string(im.pixels.size()) + " bytes cannot be sent (1 or 3 channels, sides 1 to 32768)");
+  const auto w = static_cast<std::uint64_t>(std::max(im.width, 0)), h = static_cast<std::uint64_t>(std::max(im.height, 0));
+  const auto c = static_cast<std::uint64_t>(std::max(im.channels, 0));
+  if (const std::string why = imageProblem(w, h, c); !why.empty()) throw CodecError(why + " cannot be sent");
+  if (im.pixels.size() != w * h * c) throw CodecError("an image whose " + std::to_string(im.pixels.size()) + " bytes are not its pixels");
   json j = {{"width", im.width}, {"height", im.height}, {"channels", im.channels}, {"stamp_s", im.stamp_s}, {"body", out.bodies.size()}};
   if (out.options.images == ImageEncoding::Raw) {
     j["encoding"] = "raw";
@@ -124,29 +156,31 @@ json imageOut(const Image& im, Out& out) {
 
 Image imageIn(const json& j, const In& in) {
   const std::uint64_t w = count(j, "width"), h = count(j, "height"), c = count(j, "channels"), b = count(j, "body");
-  if (w < 1 || h < 1 || w > kMaxImageSide || h > kMaxImageSide || (c != 1 && c != 3))
-    throw CodecError("an image of " + std::to_string(w) + "x" + std::to_string(h) + "x" + std::to_string(c) +
-                     " (1 or 3 channels, sides 1 to 32768)");
+  if (const std::string why = imageProblem(w, h, c); !why.empty()) throw CodecError(why);
   if (b >= in.bodies.size()) throw CodecError("an image's body " + std::to_string(b) + " is missing");
   const Body& body = in.bodies[b];
   const std::string encoding = text(j, "encoding");
-  Image im(static_cast<int>(w), static_cast<int>(h), static_cast<int>(c));
-  im.stamp_s = number(j, "stamp_s");
+  const double stamp_s = number(j, "stamp_s");
   if (encoding == "raw") {
-    if (body.size != im.pixels.size())
-      throw CodecError("an image's " + std::to_string(body.size) + " bytes for " + std::to_string(im.pixels.size()) + " pixels' worth");
+    if (body.size != w * h * c)
+      throw CodecError("an image's " + std::to_string(body.size) + " bytes for " + std::to_string(w * h * c) + " pixels' worth");
+    Image im(static_cast<int>(w), static_cast<int>(h), static_cast<int>(c));
+    im.stamp_s = stamp_s;
     std::copy(body.data, body.data + body.size, im.pixels.begin());
     return im;
   }
   if (encoding != "png" && encoding != "jpeg") throw CodecError("an image encoded as '" + encoding + "' (raw, png or jpeg)");
+  // OpenCV refuses a PNG or JPEG that claims over 2^30 pixels; one that claims fewer but more
+  // than this image's is decoded, then refused.
   cv::Mat m;
   try {
     m = cv::imdecode(cv::Mat(1, static_cast<int>(body.size), CV_8U, const_cast<std::uint8_t*>(body.data)),
                      c == 1 ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
   } catch (const cv::Exception&) {
   }
-  if (m.empty() || m.cols != im.width || m.rows != im.height) throw CodecError("an image's " + encoding + " body does not decode to it");
-  return toImage(m, im.stamp_s);
+  if (m.empty() || static_cast<std::uint64_t>(m.cols) != w || static_cast<std::uint64_t>(m.rows) != h)
+    throw CodecError("an image's " + encoding + " body does not decode to it");
+  return toImage(m, stamp_s);
 }
 
 // --- the types ----------------------------------------------------------------------------------
@@ -399,8 +433,12 @@ Encoded encode(const Stamped& s, const EncodeOptions& options) {
 }
 
 Stamped decode(const std::uint8_t* header, std::size_t header_size, const std::vector<Body>& bodies, std::string_view expected_type) {
+  if (header_size > kMaxHeaderBytes) throw CodecError("a header of " + std::to_string(header_size) + " bytes (at most 1 MiB)");
   json h;
   try {
+    NestingLimit limit;
+    if (!json::sax_parse(header, header + header_size, &limit, json::input_format_t::cbor) && limit.depth > kMaxDepth)
+      throw CodecError("not a packet (its header nests deeper than " + std::to_string(kMaxDepth) + " levels)");
     h = json::from_cbor(header, header + header_size);
   } catch (const json::exception& e) {
     throw CodecError(std::string("not a packet (its header is not CBOR: ") + e.what() + ")");
@@ -421,6 +459,8 @@ Stamped decode(const std::uint8_t* header, std::size_t header_size, const std::v
     throw CodecError("a malformed '" + type + "': " + e.what());
   } catch (const json::exception& e) {  // a value of the right kind but out of its C++ type's range
     throw CodecError("a malformed '" + type + "': " + e.what());
+  } catch (const std::bad_alloc&) {
+    throw CodecError("a '" + type + "' too large to hold");
   }
   return s;
 }

@@ -1,7 +1,7 @@
 // net.publish: every packet its input carries, sent over ZeroMQ (PUB) to the pipelines that
 // subscribe (net.subscribe), with its frame number and time: one half of a pipeline split
-// across processes or machines. A subscriber too slow to keep up loses packets (ZeroMQ's
-// high-water mark, `queue`); the graph never waits for it.
+// across processes or machines. A subscriber too slow to keep up loses packets (at most `queue`
+// wait for it here, and as many at its end: ZeroMQ's high-water marks); the graph never waits.
 #include <zmq.hpp>
 
 #include "endpoint.hpp"

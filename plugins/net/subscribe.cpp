@@ -1,9 +1,12 @@
 // net.subscribe: the packets a net.publish sends, as this pipeline's source: the other half of a
-// pipeline split across processes or machines. Each frame is the next packet that arrives, with
+// pipeline split across processes or machines. Each frame is the next packet that arrives (at
+// most `queue` wait here while the pipeline is busy; newer ones are lost for it, and counted as a
+// gap when the next one comes), with
 // the publisher's frame number and time; frames it never got (a gap) are counted, and so is a
 // publisher that started again (its frames from 0 anew). A message that is not a packet of the
 // port's type is counted and dropped with a warning, never a crash. ZeroMQ reconnects by itself
 // when the publisher comes back.
+#include <cerrno>
 #include <chrono>
 #include <zmq.hpp>
 
@@ -27,6 +30,7 @@ class Subscribe : public Stage {
         .param("address", std::string("tcp://127.0.0.1:5560"), "the publisher, tcp://HOST:PORT")
         .param("timeout_s", 5.0, "no packet for this long: the run fails, or ends (on_timeout)").range(0.01, 3600).unit("s")
         .param("on_timeout", std::string("fail"), "fail: the publisher is lost; end: its run is over").choices({"fail", "end"})
+        .param("queue", std::int64_t{8}, "packets kept here while this pipeline is busy; newer ones are lost for it").range(1, 100000)
         .evaluation();  // it may carry the simulator's truth to an evaluation stage
   }
 
@@ -36,6 +40,8 @@ class Subscribe : public Stage {
         socket_(context_, zmq::socket_type::sub) {
     socket_.set(zmq::sockopt::subscribe, "");
     socket_.set(zmq::sockopt::linger, 0);
+    // ZeroMQ's default keeps 1000 messages: a busy pipeline would be served frames seconds old.
+    socket_.set(zmq::sockopt::rcvhwm, static_cast<int>(c.param<std::int64_t>("queue")));
     socket_.connect(endpoint_.str());  // no peer needed yet: ZeroMQ connects when it is there
   }
 
@@ -44,7 +50,13 @@ class Subscribe : public Stage {
     for (;;) {
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - std::chrono::steady_clock::now());
       zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
-      if (left.count() <= 0 || zmq::poll(&item, 1, left) == 0) return timedOut(f);
+      if (left.count() <= 0) return timedOut(f);
+      try {
+        if (zmq::poll(&item, 1, left) == 0) return timedOut(f);
+      } catch (const zmq::error_t& e) {
+        if (e.num() == EINTR) continue;  // a signal (Ctrl-C) came to this thread: the engine sees the stop
+        throw;
+      }
       if (std::optional<Stamped> s = receive(f)) return emit(f, *s);
     }
   }
@@ -67,7 +79,7 @@ class Subscribe : public Stage {
     for (std::size_t k = 1; k < parts.size(); ++k) bodies.push_back({parts[k].data<std::uint8_t>(), parts[k].size(), nullptr});
     try {
       return decode(parts[0].data<std::uint8_t>(), parts[0].size(), bodies, type_);
-    } catch (const CodecError& e) {
+    } catch (const std::exception& e) {  // a CodecError, or a message too large to hold
       if (++refused_ <= 10) f.log().warn("dropped a message from " + endpoint_.str() + ": " + e.what());
       return std::nullopt;
     }

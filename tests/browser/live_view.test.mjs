@@ -24,8 +24,7 @@ test("the live view shows a running pick and place, its overlay is the run's fea
     // Frames advance.
     const first = await until(drawn, "a first frame drawn");
     await until(async () => (await drawn()) > first + 5, "frames to advance");
-    const updates = await page.evaluate(() => window.rhecs.updates);
-    assert.ok(updates >= 3, `${updates} updates`);
+    await until(() => page.evaluate(() => window.rhecs.updates >= 3), "three updates drawn");
 
     // Paused: the run holds, and the page comes to show the frame it holds at.
     await page.click("#pause");

@@ -107,3 +107,29 @@ test("a bad --view address is refused before the run, naming what is valid", asy
     first.child.kill("SIGKILL");
   }
 });
+
+test("on the loopback address the view answers only to this machine's names (no DNS rebinding)", async () => {
+  const run = runRhecs(["run", "pipelines/signal_filter.yaml", "--view", "--set", "run.frames=0", "--set", "run.clock=realtime"]);
+  try {
+    const url = await run.urlSeen;
+    const port = /:(\d+)\/$/.exec(url)[1];
+    assert.equal((await request(url)).status, 200);
+    assert.equal((await request(url, { headers: { Host: `localhost:${port}` } })).status, 200);
+    // A page at a name of its own that resolves to 127.0.0.1 sends that name: refused, and so
+    // are its controls, even with their header and its own origin.
+    const evil = { Host: `rebound.example:${port}`, Origin: `http://rebound.example:${port}` };
+    assert.equal((await request(url, { headers: evil })).status, 403);
+    assert.equal((await request(`${url}state`, { headers: evil })).status, 403);
+    assert.equal((await request(`${url}control/stop`, { method: "POST", headers: { ...evil, ...control } })).status, 403);
+    assert.equal((await request(`${url}ws`, { headers: { ...evil, ...upgrade } })).status, 403);
+    assert.equal(JSON.parse((await request(`${url}state`)).body).paused, false);
+    // Two stops (a double click, two pages) are one stop, not a second Ctrl-C: the safe stop's line.
+    for (let k = 0; k < 2; ++k) await request(`${url}control/stop`, { method: "POST", headers: control });
+    const exit = await run.exited;
+    assert.equal(exit.code, 130, exit.stderr);
+    assert.doesNotMatch(exit.stderr, /a second signal/);
+    assert.match(exit.stderr.trim().split("\n").pop(), /^rhecs: stopped from the live view after \d+ frames; devices stopped safely$/);
+  } finally {
+    run.child.kill("SIGKILL");
+  }
+});

@@ -251,7 +251,16 @@ TEST(PacketCodec, ForeignBytesAnotherTypeAndPixelsThatDoNotFitAreRefusedSayingWh
   EXPECT_NE(refused(d.header, {{short_body.data(), short_body.size(), nullptr}}).find("31 bytes for 32"), std::string::npos);
   auto big = nlohmann::json::from_cbor(d.header);
   big["value"]["width"] = 1 << 20;
-  EXPECT_NE(refused(cbor(big), d.views()).find("sides 1 to 32768"), std::string::npos);
+  EXPECT_NE(refused(cbor(big), d.views()).find("sides 1 to 16384, at most 64 Mpx"), std::string::npos);
+  big["value"]["width"] = 16384, big["value"]["height"] = 16384;
+  EXPECT_NE(refused(cbor(big), d.views()).find("at most 64 Mpx"), std::string::npos) << "refused before 768 MiB are allocated";
+  big["value"]["width"] = 8000, big["value"]["height"] = 8000;
+  EXPECT_NE(refused(cbor(big), d.views()).find("32 bytes for 64000000"), std::string::npos) << "refused before allocating";
+  // Nested one-element arrays: nlohmann's reader recurses per level; refused, not a stack overflow.
+  std::vector<std::uint8_t> deep(200000, 0x81);
+  deep.push_back(0x00);
+  EXPECT_NE(refused(deep, {}).find("nests deeper than 32 levels"), std::string::npos);
+  EXPECT_NE(refused(std::vector<std::uint8_t>((1 << 20) + 1, 0xa0), {}).find("at most 1 MiB"), std::string::npos);
   auto png = nlohmann::json::from_cbor(d.header);
   png["value"]["encoding"] = "png";
   EXPECT_NE(refused(cbor(png), d.views()).find("png body does not decode"), std::string::npos);

@@ -31,7 +31,8 @@ ViewAddress parseViewAddress(const std::string& text) {
   const bool ok = std::regex_match(text, m, form);
   const int port = ok ? std::stoi(m[2].str()) : -1;
   if (!ok || port > 65535)
-    throw std::invalid_argument("--view '" + text + "': give ADDR:PORT, :PORT or PORT (an IPv4 address, port 0-65535; 0: a free one)");
+    throw std::invalid_argument("--view '" + text + "': give ADDR:PORT, :PORT or PORT (an IPv4 address, port 0-65535; 0: a free one)" +
+                                (text.find(".yaml") != std::string::npos ? "; put the pipeline FILE before --view" : ""));
   if (m[1].matched && m[1].str() != "localhost") a.host = m[1].str();
   a.port = port;
   return a;
@@ -128,7 +129,9 @@ struct LiveView::Impl {
   ViewControls controls;
   ViewedRun run;
   std::string token;
-  const Clock::time_point started = Clock::now();
+  int port = 0;
+  std::atomic<int> feeds{0};  // pages connected: each holds one of the server's threads
+  static constexpr int kMaxFeeds = 6;
 
   /// The JPEGs of one frame's image port, shared by the pages that show it.
   struct Encoded {
@@ -157,8 +160,13 @@ struct LiveView::Impl {
     e->frame = f.index, e->port = port;
     if (port < f.images.size())
       for (const Image* im : viewsOf(f.images[port])) {
-        e->jpegs.emplace_back();
-        cv::imencode(".jpg", asMat(*im), e->jpegs.back(), {cv::IMWRITE_JPEG_QUALITY, 80});
+        std::vector<unsigned char> jpeg;
+        try {
+          if (!cv::imencode(".jpg", asMat(*im), jpeg, {cv::IMWRITE_JPEG_QUALITY, 80})) continue;
+        } catch (const cv::Exception&) {  // an empty or odd image: that view is not shown
+          continue;
+        }
+        e->jpegs.push_back(std::move(jpeg));
         e->sizes.emplace_back(im->width, im->height);
       }
     encoded = e;
@@ -229,6 +237,16 @@ struct LiveView::Impl {
     }
     return sameToken(given, token);
   }
+  /// On the loopback address, which needs no token, the Host a browser names must be this
+  /// machine's: a page elsewhere whose name is made to resolve to 127.0.0.1 (DNS rebinding)
+  /// names its own.
+  bool hostOk(mg_connection* conn) const {
+    if (!token.empty()) return true;  // the token guards it
+    const std::string host = header(conn, "Host"), at = ":" + std::to_string(port);
+    if (host.size() <= at.size() || host.compare(host.size() - at.size(), at.size(), at) != 0) return false;
+    const std::string name = host.substr(0, host.size() - at.size());
+    return name == "localhost" || name.rfind("127.", 0) == 0;
+  }
   /// A browser names the page a request comes from (Origin): it must be this server's own.
   static bool sameOrigin(mg_connection* conn) {
     const std::string origin = header(conn, "Origin"), host = header(conn, "Host");
@@ -262,8 +280,11 @@ int authorize(mg_connection* conn, void* data) {
   const Impl& v = *static_cast<const Impl*>(data);
   if (!v.tokenOk(conn))
     return refuse(conn, 403, "rhecs live view: this address needs the token printed when the run started (?token=...)\n"), 0;
+  if (!v.hostOk(conn)) return refuse(conn, 403, "rhecs live view: open it as 127.0.0.1 or localhost\n"), 0;
   if (isUpgrade(conn) && !Impl::sameOrigin(conn))
     return refuse(conn, 403, "rhecs live view: the feed is for this server's own page\n"), 0;
+  if (isUpgrade(conn) && v.feeds.load() >= Impl::kMaxFeeds)  // the controls must still find a thread
+    return refuse(conn, 503, "rhecs live view: " + std::to_string(Impl::kMaxFeeds) + " pages are open already\n"), 0;
   return 1;
 }
 
@@ -273,7 +294,10 @@ int onPage(mg_connection* conn, void* data) {
   if (uri != "/") return refuse(conn, 404, "rhecs live view: no " + uri + " (the page is /)\n");
   std::string page = kPage;
   const std::string at = "<title>";
-  if (auto p = page.find(at); p != std::string::npos) page.insert(p + at.size(), v.run.title + " · ");
+  std::string title;  // the pipeline's name is any text: escaped
+  for (const char ch : v.run.title)
+    title += ch == '<' ? "&lt;" : ch == '>' ? "&gt;" : ch == '&' ? "&amp;" : std::string(1, ch);
+  if (auto p = page.find(at); p != std::string::npos) page.insert(p + at.size(), title + " · ");
   mg_response_header_start(conn, 200);
   mg_response_header_add(conn, "Content-Type", "text/html; charset=utf-8", -1);
   mg_response_header_add(conn, "Cache-Control", "no-store", -1);
@@ -313,7 +337,10 @@ int onControl(mg_connection* conn, void* data) {
   return 200;
 }
 
-void onFeedReady(mg_connection* conn, void*) { mg_set_user_connection_data(conn, new Impl::Feed); }
+void onFeedReady(mg_connection* conn, void* data) {
+  ++static_cast<Impl*>(data)->feeds;
+  mg_set_user_connection_data(conn, new Impl::Feed);
+}
 
 int onFeedData(mg_connection* conn, int flags, char* text, std::size_t size, void* data) {
   Impl& v = *static_cast<Impl*>(data);
@@ -336,8 +363,10 @@ int onFeedData(mg_connection* conn, int flags, char* text, std::size_t size, voi
   }
 }
 
-void onFeedClose(const mg_connection* conn, void*) {
-  delete static_cast<Impl::Feed*>(mg_get_user_connection_data(conn));
+void onFeedClose(const mg_connection* conn, void* data) {
+  auto* feed = static_cast<Impl::Feed*>(mg_get_user_connection_data(conn));
+  if (feed) --static_cast<Impl*>(data)->feeds;
+  delete feed;
 }
 
 }  // namespace
@@ -348,8 +377,10 @@ LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls cont
   if (!address.loopback()) impl_->token = token_ = newToken();
   mg_init_library(MG_FEATURES_WEBSOCKET);
   const std::string ports = address.host + ":" + std::to_string(address.port);
-  const char* options[] = {"listening_ports", ports.c_str(), "num_threads", "8", "enable_directory_listing", "no",
-                           "websocket_timeout_ms", "3600000", "tcp_nodelay", "1", nullptr};
+  // A page holds a thread while it is open (civetweb): at most kMaxFeeds, the rest for requests.
+  // A page asks for an update at least every 250 ms; one silent for 30 s is gone.
+  const char* options[] = {"listening_ports", ports.c_str(), "num_threads", "12", "enable_directory_listing", "no",
+                           "websocket_timeout_ms", "30000", "tcp_nodelay", "1", nullptr};
   // tcp_nodelay: civetweb writes a WebSocket frame's header and payload apart, and with Nagle's
   // algorithm the second waited for the page's delayed ACK: 44 ms an update (22/s) at 30 frames/s.
   mg_callbacks callbacks{};
@@ -365,6 +396,7 @@ LiveView::LiveView(std::shared_ptr<const ViewWatcher> watcher, ViewControls cont
   }
   mg_server_port bound[1];
   port_ = mg_get_server_ports(server_, 1, bound) == 1 ? bound[0].port : address.port;
+  impl_->port = port_;
   void* d = impl_.get();
   mg_set_auth_handler(server_, "/", authorize, d);
   mg_set_request_handler(server_, "/state", onState, d);
