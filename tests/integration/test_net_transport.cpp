@@ -57,14 +57,16 @@ double metric(const RunResult& r, const std::string& stage, const std::string& n
   return -1;
 }
 
+/// Queues of 1000 at both ends: on a loaded machine the subscriber's pipeline may fall behind
+/// for a while, and these tests are about what arrives, not what a short queue loses.
 std::string subscriber(int port, const std::string& packet = "int", double timeout_s = 1.5) {
   return "stages:\n  recv: { type: net.subscribe, params: { packet: " + packet + ", address: \"tcp://127.0.0.1:" +
-         std::to_string(port) + "\", timeout_s: " + std::to_string(timeout_s) + ", on_timeout: end } }\n" +
+         std::to_string(port) + "\", timeout_s: " + std::to_string(timeout_s) + ", on_timeout: end, queue: 1000 } }\n" +
          "  sink: { type: test.sink, in: { in: recv.frame } }\nrun: { frames: 0, clock: source }\n";
 }
 
 std::string publisher(int port, int frames, const std::string& clock = "realtime") {
-  return "stages:\n  src:  { type: test.source }\n  send: { type: net.publish, in: { in: src.value }, params: { packet: int, "
+  return "stages:\n  src:  { type: test.source }\n  send: { type: net.publish, in: { in: src.value }, params: { packet: int, queue: 1000, "
          "address: \"tcp://127.0.0.1:" + std::to_string(port) + "\" } }\nrun: { frames: " + std::to_string(frames) +
          ", clock: " + clock + ", rate_hz: 200 }\n";
 }
@@ -100,24 +102,33 @@ TEST(NetTransport, EveryPacketArrivesWithItsFrameNumberAndTimeInOrder) {
   ASSERT_EQ(pub.status, RunStatus::Completed) << pub.error;
   const RunResult r = sub.get();
   ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
-  // PUB/SUB: the first packets may be sent before the subscription reaches the publisher.
+  // PUB/SUB: the first packets may be sent before the subscription reaches the publisher. The
+  // publisher's realtime clock may drop a tick on a loaded machine: its frame numbers then skip
+  // one, which the subscriber counts as a gap. Nothing else may be missing.
+  const auto dropped = static_cast<double>(pub.stats.dropped_frames);
   const double got = metric(r, "recv", "received");
   EXPECT_GE(got, 250) << "of 300";
-  EXPECT_EQ(metric(r, "recv", "gaps"), 0);
+  EXPECT_LE(metric(r, "recv", "gaps"), dropped);
+  EXPECT_LE(metric(r, "recv", "frames_missed"), dropped);
   EXPECT_EQ(metric(r, "recv", "refused"), 0);
   std::lock_guard lock(received->mutex);
   ASSERT_EQ(received->frames.size(), static_cast<std::size_t>(got));
   std::optional<std::int64_t> previous;
+  std::optional<double> previous_s;
+  std::int64_t skipped = 0;
   for (const auto& [frame, ports] : received->frames) {
     const std::int64_t value = ports.at("out").get<std::int64_t>(), from = ports.at("frame").get<std::int64_t>();
+    const double time_s = ports.at("time_s").get<double>();
     EXPECT_EQ(value, from) << "test.source's value is its frame number";
-    EXPECT_NEAR(ports.at("time_s").get<double>(), 0, 1e9);
     if (previous) {
-      EXPECT_EQ(from, *previous + 1);
+      EXPECT_GT(from, *previous) << "in order";
+      EXPECT_GT(time_s, *previous_s) << "each with its own time";
+      skipped += from - *previous - 1;
     }
-    previous = from;
+    previous = from, previous_s = time_s;
   }
-  EXPECT_EQ(*previous, 299);
+  EXPECT_EQ(static_cast<double>(skipped), metric(r, "recv", "frames_missed"));
+  EXPECT_EQ(*previous, 299 + static_cast<std::int64_t>(dropped)) << "the last frame's number counts the ticks dropped";
 }
 
 TEST(NetTransport, GapsAndARestartedPublisherAreCountedAndForeignMessagesDropped) {
