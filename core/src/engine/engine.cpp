@@ -575,10 +575,17 @@ struct Engine::Impl {
       for (;;) {
         if (e.stopRequested() || e.source_ended.load() || (opt.frames && next_seq >= opt.frames)) return std::nullopt;
         if (!awaitGate()) continue;  // stopped while paused: the check above ends the run
+        const bool stepped = e.gate && e.gate->paused();  // still paused: this frame is a step's
         const std::uint64_t index = next_index++;
         double time_s = static_cast<double>(index) / opt.rate_hz;
         if (opt.clock == ClockKind::Realtime) {
-          if (index == 1 && !awaitWarmUp()) continue;
+          // A step is a frame, never a dropped one: it waits for room, and its tick is now.
+          if (stepped) {
+            if (!awaitRoom()) continue;
+            start = Clock::now() - period * static_cast<long>(index);
+          } else if (index == 1 && !awaitWarmUp()) {
+            continue;
+          }
           const auto tick = start + period * static_cast<long>(index);
           if (Clock::now() >= tick + period) {  // we are late: a newer frame exists, this one is gone
             ++e.dropped;
@@ -610,6 +617,14 @@ struct Engine::Impl {
         if (e.stopRequested()) return false;
         else std::this_thread::sleep_for(std::chrono::milliseconds(2));
       if (opt.clock == ClockKind::Realtime) start += Clock::now() - paused_at;
+      return true;
+    }
+
+    /// Waits until the graph has room for a frame; false when the run stopped meanwhile.
+    bool awaitRoom() {
+      while (e.in_flight.load() >= opt.max_in_flight)
+        if (e.stopRequested()) return false;
+        else std::this_thread::sleep_for(std::chrono::microseconds(200));
       return true;
     }
 
