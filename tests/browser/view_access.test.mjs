@@ -9,9 +9,11 @@ import { test } from "node:test";
 import { runRhecs, until } from "./harness.mjs";
 
 /// A request's status and body (fetch refuses to send an Upgrade or Origin header of its own).
+/// Each on a connection of its own: Node's default agent keeps sockets alive, and a refusal
+/// closes its socket, so the next request on it could meet the close ("socket hang up").
 function request(url, { method = "GET", headers = {} } = {}) {
   return new Promise((resolve, reject) => {
-    const req = http.request(url, { method, headers }, (res) => {
+    const req = http.request(url, { method, headers, agent: false }, (res) => {
       let body = "";
       res.on("data", (c) => (body += c));
       res.on("end", () => resolve({ status: res.statusCode, body }));
@@ -124,7 +126,11 @@ test("on the loopback address the view answers only to this machine's names (no 
     assert.equal((await request(`${url}ws`, { headers: { ...evil, ...upgrade } })).status, 403);
     assert.equal(JSON.parse((await request(`${url}state`)).body).paused, false);
     // Two stops (a double click, two pages) are one stop, not a second Ctrl-C: the safe stop's line.
-    for (let k = 0; k < 2; ++k) await request(`${url}control/stop`, { method: "POST", headers: control });
+    // Both sent at once: the first may end the run before the second is answered (the server is
+    // gone then, and the second meets a closed socket), but at least one must be answered.
+    const stops = await Promise.allSettled([0, 1].map(() => request(`${url}control/stop`, { method: "POST", headers: control })));
+    assert.ok(stops.some((s) => s.status === "fulfilled" && s.value.status === 200), JSON.stringify(stops));
+    for (const s of stops) if (s.status === "fulfilled") assert.equal(s.value.status, 200, s.value.body);
     const exit = await run.exited;
     assert.equal(exit.code, 130, exit.stderr);
     assert.doesNotMatch(exit.stderr, /a second signal/);
