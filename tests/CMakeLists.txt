@@ -45,6 +45,10 @@ target_link_libraries(test_engine_unit PRIVATE nlohmann_json::nlohmann_json TBB:
 add_dependencies(test_engine_unit rhecs_control rhecs_eval rhecs_geometry rhecs_io rhecs_sim rhecs_vision)
 rhecs_test(test_batch unit/test_batch.cpp unit/test_batch_plots.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
+# Issue 18: mpirun -n 3 rhecs batch FILE --mpi (OpenMPI), its hand-out, a dead rank and --resume.
+set(test_mpi_batch_timeout_s 240)
+rhecs_test(test_mpi_batch integration/test_mpi_batch.cpp)
+target_link_libraries(test_mpi_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 # Issue 18: the packet codec of a pipeline split across processes (plugins/net/packet_codec.hpp).

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "batch/batch.hpp"
+#include "batch/mpi_batch.hpp"
 #include "batch/plots.hpp"
 #include "batch/report.hpp"
 #include "rhecs/engine/interrupt.hpp"
@@ -60,6 +61,7 @@ BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& l
   BatchCommands out;
   out.run = addCommand(app, "batch", "run every combination of a batch file, tabulate the results");
   help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--max-runs N] [--log-level LEVEL] [--quiet]\n"
+                      "       mpirun -n N rhecs batch FILE --mpi [--resume] [--output DIR] ...\n"
                       "       rhecs batch merge FILE RESULTS.csv...\n"
                       "       rhecs batch report DIR");
   out.run->footer(R"(Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
@@ -72,10 +74,15 @@ reason and the batch goes on. Ctrl-C (SIGINT) or SIGTERM stops the runs in progr
 not recorded, so --resume runs them again; their devices are stopped safely) and exits 130 or
 143; a second signal also cuts their frames in flight short. --jobs is capped at the runs to do
 and at 4 × the hardware threads. A batch of more than 100000 runs is refused (--max-runs N).
+
+With --mpi under mpirun (OpenMPI), rank 0 hands the runs out one at a time as ranks finish
+theirs and writes the same results.csv; start one rank more than the runs you want at once. A
+rank that dies ends the job (mpirun's own report names it, rank 0 names the runs in flight):
+every finished run is kept, and the same command with --resume runs the rest.
 )");
   args.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   out.run->add_option("FILE", args.file, "the batch file")->option_text("FILE");
-  out.run->add_option("--jobs", args.jobs, "runs at a time (default: the machine's cores)")
+  CLI::Option* jobs = out.run->add_option("--jobs", args.jobs, "runs at a time (default: the machine's cores)")
       ->option_text("N")
       ->check(check([](const std::string& s) { return s.find_first_not_of("0123456789") == std::string::npos && std::atoi(s.c_str()) >= 1; },
                     "needs a whole number >= 1"));
@@ -86,9 +93,12 @@ and at 4 × the hardware threads. A batch of more than 100000 runs is refused (-
       ->check(check([](const std::string& s) { return !s.empty() && s.size() < 19 && s.find_first_not_of("0123456789") == std::string::npos &&
                                                       std::atoll(s.c_str()) >= 1; },
                     "needs a whole number >= 1"));
-  out.run->add_option("--shard", args.shard, "run only every N-th combination, from the I-th (0-based),\ne.g. one per machine")
+  CLI::Option* shard = out.run->add_option("--shard", args.shard, "run only every N-th combination, from the I-th (0-based),\ne.g. one per machine")
       ->option_text("I/N")
       ->check(check([](const std::string& s) { return parseShard(s).has_value(); }, "needs I/N with 0 <= I < N"));
+  out.run->add_flag("--mpi", args.mpi, "under mpirun: rank 0 keeps results.csv and hands out\nthe runs one at a time, ranks 1..N-1 run them (a run each)")
+      ->excludes(jobs)
+      ->excludes(shard);
   out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
   log.addTo(out.run);
   addMerge(out.run, help, args, out);
@@ -111,9 +121,11 @@ std::function<void(const BatchResult&, std::size_t, std::size_t)> progressPrinte
   return [terminal, started](const BatchResult& r, std::size_t done, std::size_t total) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     const double eta = elapsed / static_cast<double>(done) * static_cast<double>(total - done);
+    std::vector<std::string> parts = r.run.labels;
+    if (r.run.seed) parts.push_back("seed " + std::to_string(*r.run.seed));
+    if (!r.worker.empty()) parts.push_back("(" + r.worker + ")");
     std::string what;
-    for (const auto& l : r.run.labels) what += l + " ";
-    if (r.run.seed) what += "seed " + std::to_string(*r.run.seed);
+    for (const std::string& p : parts) what += (what.empty() ? "" : " ") + p;
     char line[256];
     std::snprintf(line, sizeof line, "[%zu/%zu] %s: %s%s  (ETA %.0f s)", done, total, what.c_str(), r.status.c_str(),
                   r.status == "ok" ? "" : (" - " + r.error.substr(0, 80)).c_str(), eta);
@@ -137,38 +149,67 @@ void printTableAndPlots(const BatchSpec& spec, const std::vector<BatchResult>& r
 
 }  // namespace
 
+namespace {
+
+/// The runs, here or (with --mpi) handed out by rank 0: the results recorded, or bad input.
+std::optional<std::vector<BatchResult>> runAll(const BatchSpec& spec, const Registry& registry, const BatchOptions& options,
+                                               const MpiSession* mpi) {
+  BatchExecutor executor;
+  if (mpi && mpi->size() > 1) executor = mpiCoordinator(*mpi, spec, options);
+  if (mpi && mpi->size() == 1) options.notice("--mpi with one rank (not under mpirun -n N?): the runs run here, --jobs at a time");
+  try {
+    return runBatch(spec, registry, options, executor);
+  } catch (const BatchInputError& e) {  // --resume with a results.csv that is not one of this batch's
+    std::cerr << "rhecs: " << e.what() << "\n";
+    return std::nullopt;
+  }
+}
+
+void printOutcome(const BatchSpec& spec, const std::vector<BatchResult>& results, const MpiSession* mpi) {
+  printTableAndPlots(spec, results);
+  const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
+  const auto tasks = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status == "task failed"; });
+  std::cout << results.size() << " runs, " << failed << " failed (" << tasks << " of them their task); " << spec.output
+            << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
+  // The runs are threads of this process: its peak is the batch's, the runs at once together.
+  char rss[112];
+  std::snprintf(rss, sizeof rss, "peak RSS %.1f MB (%s)", residentMemory().peak_mb,
+                mpi && mpi->size() > 1 ? "rank 0's process: it runs none" : "the batch's process: its runs together");
+  std::cout << rss << std::endl;
+}
+
+}  // namespace
+
 int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args, const LogOptions& log) {
-  std::optional<BatchSpec> spec = loadBatch(args.file, args.max_runs);
-  if (!spec) return kBadInput;
-  if (!args.output.empty()) spec->output = args.output;
+  std::optional<MpiSession> mpi;
+  if (args.mpi) mpi.emplace();
+  // Under mpirun every rank reads the batch; rank 0 alone says what is wrong with it.
+  const bool speaks = !mpi || mpi->rank() == 0;
+  BatchLoad batch = loadBatchFile(args.file, args.max_runs);
+  if (speaks) printDiagnostics(batch.errors);
+  if (!batch.ok()) return kBadInput;
+  BatchSpec& spec = *batch.spec;
+  if (!args.output.empty()) spec.output = args.output;
   InterruptGuard guard;  // Ctrl-C or SIGTERM: the runs in progress stop, no new one starts; a second: at once
   Registry registry;
   loadPlugins(registry, plugin_dirs);
-  const std::vector<Diagnostic> problems = checkBatch(*spec, registry);
-  if (!problems.empty()) return printDiagnostics(problems), kBadInput;
+  const std::vector<Diagnostic> problems = checkBatch(spec, registry);
+  if (!problems.empty()) return speaks ? printDiagnostics(problems) : void(), kBadInput;
   BatchOptions options;
   options.jobs = args.jobs, options.resume = args.resume, options.log_level = log.level();
   if (const auto shard = parseShard(args.shard)) options.shard_index = shard->first, options.shard_count = shard->second;
   options.stop_request = &guard.flag(), options.abort_request = &guard.urgentFlag();
   options.progress = progressPrinter();
   options.notice = [](const std::string& what) { std::cerr << "rhecs: " << what << "\n"; };
-  std::vector<BatchResult> results;
-  try {
-    results = runBatch(*spec, registry, options);
-  } catch (const BatchInputError& e) {  // --resume with a results.csv that is not one of this batch's
-    return std::cerr << "rhecs: " << e.what() << "\n", kBadInput;
+  if (!speaks) {
+    mpiWorker(*mpi, spec, registry, options);
+    return guard.interrupted() ? guard.exitCode() : kOk;
   }
-  printTableAndPlots(*spec, results);
-  const auto failed = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status != "ok"; });
-  const auto tasks = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.status == "task failed"; });
-  std::cout << results.size() << " runs, " << failed << " failed (" << tasks << " of them their task); " << spec->output
-            << "/results.csv, summary.csv, each run's messages in logs/run-NNNN.log" << std::endl;
-  // The runs are threads of this process: its peak is the batch's, the runs at once together.
-  char rss[96];
-  std::snprintf(rss, sizeof rss, "peak RSS %.1f MB (the batch's process: its runs together)", residentMemory().peak_mb);
-  std::cout << rss << std::endl;
+  const std::optional<std::vector<BatchResult>> results = runAll(spec, registry, options, mpi ? &*mpi : nullptr);
+  if (!results) return kBadInput;
+  printOutcome(spec, *results, mpi ? &*mpi : nullptr);
   if (!guard.interrupted()) return kOk;
-  std::cerr << "rhecs: interrupted by " << InterruptGuard::signalName(guard.signal()) << ": " << results.size()
+  std::cerr << "rhecs: interrupted by " << InterruptGuard::signalName(guard.signal()) << ": " << results->size()
             << " runs in results.csv, the others run with --resume\n";
   return guard.exitCode();
 }

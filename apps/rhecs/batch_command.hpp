@@ -12,6 +12,7 @@ struct BatchArgs {
   int jobs = 1;  ///< addBatch sets the machine's cores
   std::size_t max_runs = 0;  ///< addBatch sets kDefaultMaxRuns
   bool resume = false;
+  bool mpi = false;  ///< under mpirun: rank 0 hands out the runs, the others run them
   std::string merge_file;
   std::vector<std::string> merge_results;
   std::string report_dir;

@@ -56,19 +56,22 @@ inline ToolResult runTool(const std::filesystem::path& scratch, const std::vecto
 /// output and errors in files under `scratch`. Killed if still running when destroyed.
 class ToolProcess {
  public:
-  ToolProcess(const std::filesystem::path& scratch, const std::vector<std::string>& args, const std::string& name) {
+  /// `launcher` runs the tool (e.g. {"mpirun", "-n", "3"}: found on the PATH), or none.
+  ToolProcess(const std::filesystem::path& scratch, const std::vector<std::string>& args, const std::string& name,
+              const std::vector<std::string>& launcher = {}) {
     out_ = scratch / (name + ".out");
     err_ = scratch / (name + ".err");
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_addopen(&actions, 1, out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_addopen(&actions, 2, err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<std::string> all = {RHECS_BINARY};
+    std::vector<std::string> all = launcher;
+    all.push_back(RHECS_BINARY);
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
     for (auto& a : all) argv.push_back(a.data());
     argv.push_back(nullptr);
-    if (posix_spawn(&pid_, RHECS_BINARY, &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
+    if (posix_spawnp(&pid_, all[0].c_str(), &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
     posix_spawn_file_actions_destroy(&actions);
   }
   ~ToolProcess() {
@@ -98,6 +101,7 @@ class ToolProcess {
     return exit_code_;
   }
   void signal(int sig) const { ::kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
   std::string out() const { return slurp(out_); }
   std::string err() const { return slurp(err_); }
 

@@ -516,7 +516,9 @@ std::string batchLogPath(const BatchSpec& spec, const BatchRun& run) {
   return (fs::path(spec.output) / "logs" / name).string();
 }
 
-BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options) {
+namespace {
+
+BatchResult runOneUnguarded(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options) {
   BatchResult out;
   out.run = run;
   out.metrics.assign(spec.metrics.size(), NAN);
@@ -543,6 +545,18 @@ BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Regist
   }
   for (std::size_t i = 0; i < spec.metrics.size(); ++i) out.metrics[i] = metricOf(r, spec.metrics[i]);
   return out;
+}
+
+}  // namespace
+
+BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options) {
+  try {
+    return runOneUnguarded(spec, run, registry, options);
+  } catch (const std::exception& e) {  // its log file, say: the run is recorded as failed, the batch goes on
+    BatchResult r;
+    r.run = run, r.status = "failed", r.error = e.what(), r.metrics.assign(spec.metrics.size(), NAN);
+    return r;
+  }
 }
 
 namespace {
@@ -617,14 +631,14 @@ std::int64_t wholeField(const std::string& text, const std::string& path, std::s
 
 /// One row of results.csv (its fields already split, as many as the header's).
 BatchResult parseRow(const std::vector<std::string>& f, const std::vector<std::string>& columns, const std::string& path, std::size_t line,
-                     std::size_t axes, std::size_t metrics) {
+                     std::size_t axes, std::size_t metrics, bool interrupted_too = false) {
   BatchResult r;
   r.run.index = static_cast<std::size_t>(wholeField(f[0], path, line, columns[0]));
   r.run.labels.assign(f.begin() + 1, f.begin() + 1 + static_cast<long>(axes));
   if (!f[1 + axes].empty()) r.run.seed = wholeField(f[1 + axes], path, line, columns[1 + axes]);
   for (std::size_t m = 0; m < metrics; ++m) r.metrics.push_back(numberField(f[2 + axes + m], path, line, columns[2 + axes + m]));
   r.status = f[2 + axes + metrics], r.error = f[3 + axes + metrics];
-  if (!std::set<std::string>{"ok", "task failed", "failed", "invalid"}.count(r.status))
+  if (!std::set<std::string>{"ok", "task failed", "failed", "invalid"}.count(r.status) && !(interrupted_too && r.status == "interrupted"))
     throw inputError(path, line, "column 'status': '" + r.status + "' is not a status (valid: ok, task failed, failed, invalid)");
   const double wall = numberField(f[4 + axes + metrics], path, line, columns[4 + axes + metrics]);
   r.wall_s = std::isnan(wall) ? 0 : wall;
@@ -812,36 +826,45 @@ int batchJobs(int jobs, std::size_t runs) {
   return static_cast<int>(std::max<std::size_t>(1, std::min({static_cast<std::size_t>(std::max(jobs, 1)), runs, threads})));
 }
 
-std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options) {
+std::string batchResultRow(const BatchResult& r) { return resultsRow(r); }
+
+BatchResult parseBatchResultRow(const BatchSpec& spec, const std::string& row) {
+  const std::vector<std::string> columns = csvSplit(resultsHeader(spec)), f = csvSplit(row);
+  const std::string what = "a result row of " + spec.file;
+  if (f.size() != columns.size())
+    throw inputError(what, 0, "a row of " + std::to_string(f.size()) + " fields, the header has " + std::to_string(columns.size()));
+  return parseRow(f, columns, what, 0, spec.axes.size(), spec.metrics.size(), true);
+}
+
+std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options, const BatchExecutor& executor) {
   const std::string results_path = (fs::path(spec.output) / "results.csv").string();
   prepareOutput(spec, results_path);
   const std::map<std::string, BatchResult> done = startResults(spec, options, results_path);
   const std::vector<BatchRun> todo = runsToDo(spec, options, done);
-  const int jobs = batchJobs(options.jobs, todo.size());
-  if (jobs < options.jobs)
-    notify(options, "--jobs " + std::to_string(options.jobs) + " capped to " + std::to_string(jobs) + " (at most the " +
-                        std::to_string(todo.size()) + " runs to do and 4 × the hardware threads, at least 2)");
   RowAppender csv(results_path);
 
   std::vector<BatchResult> results;
   for (const auto& [k, r] : done) results.push_back(r);
   std::mutex mutex;
   std::size_t finished = 0;
-  auto runOne = [&](const BatchRun& run) {
-    if (stopRequested(options)) return;
-    BatchResult r;
-    try {
-      r = runBatchOne(spec, run, registry, options);
-    } catch (const std::exception& e) {
-      r.run = run, r.status = "failed", r.error = e.what(), r.metrics.assign(spec.metrics.size(), NAN);
-    }
+  const BatchRecord record = [&](BatchResult r) {
     if (r.status == "interrupted") return;  // not recorded: --resume runs it again
     std::lock_guard lock(mutex);
     csv.append(resultsRow(r));  // whole and on disk: a stop or a crash loses at most the runs in progress
     results.push_back(std::move(r));
     if (options.progress) options.progress(results.back(), ++finished, todo.size());
   };
-  inParallel(todo.size(), jobs, options, [&](std::size_t i) { runOne(todo[i]); });
+  if (executor) {
+    executor(todo, record);
+  } else {
+    const int jobs = batchJobs(options.jobs, todo.size());
+    if (jobs < options.jobs)
+      notify(options, "--jobs " + std::to_string(options.jobs) + " capped to " + std::to_string(jobs) + " (at most the " +
+                          std::to_string(todo.size()) + " runs to do and 4 × the hardware threads, at least 2)");
+    inParallel(todo.size(), jobs, options, [&](std::size_t i) {
+      if (!stopRequested(options)) record(runBatchOne(spec, todo[i], registry, options));
+    });
+  }
   std::sort(results.begin(), results.end(), [](const BatchResult& a, const BatchResult& b) { return a.run.index < b.run.index; });
   writeBatchSummary(spec, results);
   return results;

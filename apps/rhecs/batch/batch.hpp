@@ -124,6 +124,7 @@ struct BatchResult {
   std::string error;
   std::vector<double> metrics;  ///< per spec.metrics; NaN where the run did not report it
   double wall_s = 0;
+  std::string worker;  ///< where it ran when not in this process (an MPI rank: "rank 2"); not in results.csv
   /// Its metrics are a measurement (it ran to its end, its task done or not): summaries and
   /// plots count them, so that a success rate over the seeds counts the failures.
   bool measured() const { return status == "ok" || status == "task failed"; }
@@ -155,7 +156,8 @@ int batchJobs(int jobs, std::size_t runs);
 std::string batchLogPath(const BatchSpec& spec, const BatchRun& run);
 
 /// Loads and runs one combination in an engine of its own, its lines into batchLogPath(). Uses
-/// options.log_level, options.stop_request and options.abort_request only.
+/// options.log_level, options.stop_request and options.abort_request only. Never throws: a run
+/// that cannot be run is a result "failed" with the reason.
 BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Registry& registry, const BatchOptions& options = {});
 
 /// Runs the batch into spec.output, options.jobs runs at a time on a oneTBB arena of its own:
@@ -163,7 +165,20 @@ BatchResult runBatchOne(const BatchSpec& spec, const BatchRun& run, const Regist
 /// last row cut short is dropped, and its run runs again), summary.csv (per variant: n, ok, and
 /// median, p90, mean, std of each metric over its seeds) and a log per run. Returns every result
 /// recorded, those read back from results.csv with --resume included (not the interrupted ones).
-std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options);
+///
+/// How the runs to do are run is the executor's: it calls record() once for each run as it
+/// finishes (an interrupted one too: record drops it), one call at a time. The default runs them
+/// in this process, options.jobs at a time; `--mpi` hands them out to MPI ranks (mpi_batch.hpp).
+using BatchRecord = std::function<void(BatchResult)>;
+using BatchExecutor = std::function<void(const std::vector<BatchRun>& todo, const BatchRecord& record)>;
+std::vector<BatchResult> runBatch(const BatchSpec& spec, const Registry& registry, const BatchOptions& options,
+                                  const BatchExecutor& executor = {});
+
+/// A result as its results.csv row (one line) and back: how a run's result travels between
+/// processes. The parse throws BatchInputError when the row is not one of this batch's; it also
+/// takes the status "interrupted", which results.csv never holds.
+std::string batchResultRow(const BatchResult& r);
+BatchResult parseBatchResultRow(const BatchSpec& spec, const std::string& row);
 
 /// The batch file as it was run, kept in its output folder (runBatch, mergeBatchResults).
 inline constexpr const char* kBatchFileCopy = "batch.yaml";
