@@ -49,6 +49,10 @@ target_link_libraries(test_batch PRIVATE rhecs_batch)
 set(test_mpi_batch_timeout_s 240)
 rhecs_test(test_mpi_batch integration/test_mpi_batch.cpp)
 target_link_libraries(test_mpi_batch PRIVATE rhecs_batch)
+# Issue 18: rhecs batch FILE --slurm against a one-node Slurm the test starts (munged, slurmctld, slurmd).
+set(test_slurm_batch_timeout_s 300)
+rhecs_test(test_slurm_batch integration/test_slurm_batch.cpp)
+target_link_libraries(test_slurm_batch PRIVATE rhecs_batch)
 rhecs_test(test_cli integration/test_cli.cpp)
 target_link_libraries(test_cli PRIVATE nlohmann_json::nlohmann_json)
 # Issue 18: the packet codec of a pipeline split across processes (plugins/net/packet_codec.hpp).

@@ -11,6 +11,7 @@
 
 #include "batch/batch.hpp"
 #include "batch/mpi_batch.hpp"
+#include "batch/slurm_batch.hpp"
 #include "batch/plots.hpp"
 #include "batch/report.hpp"
 #include "rhecs/engine/interrupt.hpp"
@@ -42,6 +43,45 @@ and never replaces the output's results.csv with one of fewer runs.
 )");
   out.merge->add_option("FILE", args.merge_file, "the batch file")->option_text("FILE");
   out.merge->add_option("RESULTS.csv", args.merge_results, "a shard's results")->option_text("RESULTS.csv...");
+  out.merge->add_option("--output", args.output, "write into DIR instead of the file's output")->option_text("DIR");
+}
+
+void addStatus(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) {
+  out.status = addCommand(*batch, "status", "say how far a batch is (on Slurm: its jobs too)");
+  help.usage(out.status, "rhecs batch status DIR");
+  out.status->footer(R"(Says how many of the batch's runs DIR/results.csv holds, and those its shards hold
+(DIR/shards/I, as rhecs batch --slurm writes them); for a batch submitted to Slurm, its array's
+tasks and its merge job as squeue sees them. "complete" once results.csv holds every run.
+Exit 2 when DIR is not a batch's output folder.
+)");
+  out.status->add_option("DIR", args.status_dir, "the batch's output folder")->option_text("DIR");
+}
+
+/// --slurm and the options that go with it.
+void addSlurm(CLI::App* run, BatchArgs& args, CLI::Option* jobs, CLI::Option* shard) {
+  CLI::Option* slurm = run->add_flag("--slurm", args.slurm,
+                                     "submit to Slurm: a job array (a shard per task) and a\nmerge job after it (afterok); see rhecs batch status")
+                           ->excludes(jobs)
+                           ->excludes(shard);
+  run->add_option("--partition", args.partition, "with --slurm: the partition (default: the cluster's)")->option_text("P")->needs(slurm);
+  run->add_option("--time", args.time, "with --slurm: each task's time limit, as sbatch takes it\n(30, 2:00:00, 1-00:00:00)")
+      ->option_text("T")
+      ->needs(slurm)
+      ->check(check([](const std::string& t) { return !t.empty() && t.find_first_not_of("0123456789:-") == std::string::npos; },
+                    "needs minutes, [D-]HH:MM:SS or the like"));
+  auto positive = check([](const std::string& v) { return !v.empty() && v.size() < 7 && v.find_first_not_of("0123456789") == std::string::npos &&
+                                                          std::atoi(v.c_str()) >= 1; },
+                        "needs a whole number >= 1");
+  run->add_option("--array-max", args.array_max, "with --slurm: at most K tasks at once")->option_text("K")->needs(slurm)->check(positive);
+  run->add_option("--tasks", args.tasks, "with --slurm: shards (a task each; default: a run each,\nat most " +
+                                             std::to_string(kSlurmMaxTasks) + ")")
+      ->option_text("N")
+      ->needs(slurm)
+      ->check(positive);
+  run->add_option("--cpus-per-task", args.cpus_per_task, "with --slurm: each task's cores and runs at a time (default 1)")
+      ->option_text("C")
+      ->needs(slurm)
+      ->check(positive);
 }
 
 void addReport(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) {
@@ -62,6 +102,8 @@ BatchCommands addBatch(CLI::App& app, Help& help, BatchArgs& args, LogOptions& l
   out.run = addCommand(app, "batch", "run every combination of a batch file, tabulate the results");
   help.usage(out.run, "rhecs batch FILE [--jobs N] [--resume] [--shard I/N] [--output DIR] [--max-runs N] [--log-level LEVEL] [--quiet]\n"
                       "       mpirun -n N rhecs batch FILE --mpi [--resume] [--output DIR] ...\n"
+                      "       rhecs batch FILE --slurm [--partition P] [--time T] [--array-max K] [--tasks N] [--cpus-per-task C]\n"
+                      "       rhecs batch status DIR\n"
                       "       rhecs batch merge FILE RESULTS.csv...\n"
                       "       rhecs batch report DIR");
   out.run->footer(R"(Runs every combination of the batch FILE (a base pipeline, the axes that vary, the seeds to
@@ -79,6 +121,11 @@ With --mpi under mpirun (OpenMPI), rank 0 hands the runs out one at a time as ra
 theirs and writes the same results.csv; start one rank more than the runs you want at once. A
 rank that dies ends the job (mpirun's own report names it, rank 0 names the runs in flight):
 every finished run is kept, and the same command with --resume runs the rest.
+
+With --slurm it runs nothing here: it writes OUTPUT/slurm/array.sbatch (task I runs shard I of
+N into OUTPUT/shards/I) and merge.sbatch, submits both (the merge with --dependency=afterok on
+the array) and prints their job ids; rhecs batch status OUTPUT says how far they are. Submitted
+again, each shard resumes. OUTPUT must be on a file system the cluster's nodes share.
 )");
   args.jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   out.run->add_option("FILE", args.file, "the batch file")->option_text("FILE");
@@ -99,10 +146,13 @@ every finished run is kept, and the same command with --resume runs the rest.
   out.run->add_flag("--mpi", args.mpi, "under mpirun: rank 0 keeps results.csv and hands out\nthe runs one at a time, ranks 1..N-1 run them (a run each)")
       ->excludes(jobs)
       ->excludes(shard);
+  addSlurm(out.run, args, jobs, shard);
+  out.run->get_option("--slurm")->excludes("--mpi");
   out.run->add_option("--output", args.output, "write into DIR instead of the file's output (a shard's own folder)")->option_text("DIR");
   log.addTo(out.run);
   addMerge(out.run, help, args, out);
   addReport(out.run, help, args, out);
+  addStatus(out.run, help, args, out);
   return out;
 }
 
@@ -178,6 +228,25 @@ void printOutcome(const BatchSpec& spec, const std::vector<BatchResult>& results
   std::cout << rss << std::endl;
 }
 
+/// --slurm: the scripts written and submitted, their job ids printed.
+int submitToSlurm(const BatchSpec& spec, const BatchArgs& args, const std::vector<std::string>& plugin_dirs) {
+  SlurmOptions o;
+  o.partition = args.partition, o.time = args.time, o.array_max = args.array_max, o.tasks = args.tasks, o.cpus_per_task = args.cpus_per_task;
+  std::error_code ec;
+  o.rhecs = std::filesystem::read_symlink("/proc/self/exe", ec).string();
+  for (const std::string& dir : plugin_dirs) o.plugin_args.push_back("--plugin-path=" + std::filesystem::absolute(dir).string());
+  try {
+    const SlurmSubmission s = submitSlurmBatch(spec, o);
+    std::cout << "submitted to Slurm: array job " << s.array_job << " (" << s.tasks << " tasks"
+              << (o.array_max ? ", " + std::to_string(o.array_max) + " at once" : "") << "), merge job " << s.merge_job
+              << " after it; scripts and task output in " << s.folder << "\nrhecs batch status " << spec.output << "\n";
+    return kOk;
+  } catch (const std::exception& e) {
+    std::cerr << "rhecs: the batch was not submitted: " << e.what() << "\n";
+    return kRunFailed;
+  }
+}
+
 }  // namespace
 
 int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args, const LogOptions& log) {
@@ -201,6 +270,7 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   options.stop_request = &guard.flag(), options.abort_request = &guard.urgentFlag();
   options.progress = progressPrinter();
   options.notice = [](const std::string& what) { std::cerr << "rhecs: " << what << "\n"; };
+  if (args.slurm) return submitToSlurm(spec, args, plugin_dirs);
   if (!speaks) {
     mpiWorker(*mpi, spec, registry, options);
     return guard.interrupted() ? guard.exitCode() : kOk;
@@ -219,8 +289,9 @@ int cmdBatchMerge(const BatchArgs& args) {
     std::cerr << "rhecs: batch merge needs the batch FILE and at least one results.csv ('rhecs batch merge --help')\n";
     return kBadInput;
   }
-  const std::optional<BatchSpec> spec = loadBatch(args.merge_file, args.max_runs);
+  std::optional<BatchSpec> spec = loadBatch(args.merge_file, args.max_runs);
   if (!spec) return kBadInput;
+  if (!args.output.empty()) spec->output = args.output;
   try {
     const auto results = mergeBatchResults(*spec, args.merge_results);
     printTableAndPlots(*spec, results);
@@ -244,6 +315,24 @@ int cmdBatchReport(const BatchArgs& args) {
   try {
     const std::string page = writeBatchReport(args.report_dir);
     std::cout << "report: " << page << "\n";
+    return kOk;
+  } catch (const std::exception& e) {
+    std::cerr << "rhecs: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
+}  // namespace rhecs::app
+
+namespace rhecs::app {
+
+int cmdBatchStatus(const BatchArgs& args) {
+  if (args.status_dir.empty()) {
+    std::cerr << "rhecs: batch status needs the batch's output folder DIR ('rhecs batch status --help')\n";
+    return kBadInput;
+  }
+  try {
+    std::cout << batchProgress(args.status_dir).text;
     return kOk;
   } catch (const std::exception& e) {
     std::cerr << "rhecs: " << e.what() << "\n";

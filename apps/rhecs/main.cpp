@@ -271,6 +271,7 @@ int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch,
   if (given("describe")) return need(c.type, "describe takes one TYPE") ? kBadInput : cmdDescribe(c.plugin_dirs, c.type);
   if (batch.merge->parsed()) return cmdBatchMerge(c.batch);
   if (batch.report->parsed()) return cmdBatchReport(c.batch);
+  if (batch.status->parsed()) return cmdBatchStatus(c.batch);
   if (given("batch")) return need(c.batch.file, "a batch FILE is needed") ? kBadInput : cmdBatch(c.plugin_dirs, c.batch, c.log);
   if (calibrate.camera->parsed())
     return c.calibrate.images.empty() ? usageError(app, "calibrate camera needs IMAGES") : cmdCalibrateCamera(c.calibrate);

@@ -1,9 +1,5 @@
 #include "batch/plots.hpp"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -17,8 +13,7 @@
 #include "rhecs/engine/output_file.hpp"
 #include "rhecs/engine/stats.hpp"
 #include "rhecs/text_file.hpp"
-
-extern char** environ;
+#include "batch/program.hpp"
 
 namespace rhecs::app {
 
@@ -287,27 +282,11 @@ struct GnuplotRun {
 /// Runs `gnuplot -d -e "suffix='.part'" NAME.gp` in `folder` (-d: none of the user's
 /// ~/.gnuplot, which would restyle the plots), its messages into the file `messages`.
 GnuplotRun runGnuplot(const fs::path& folder, const std::string& script_name, const fs::path& messages) {
-  posix_spawn_file_actions_t files;
-  posix_spawn_file_actions_init(&files);
-  posix_spawn_file_actions_addopen(&files, 1, messages.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&files, 1, 2);
-  posix_spawn_file_actions_addchdir_np(&files, folder.c_str());
-  std::string program = "gnuplot", defaults = "-d", e = "-e", suffix = "suffix='.part'", script = script_name;
-  char* argv[] = {program.data(), defaults.data(), e.data(), suffix.data(), script.data(), nullptr};
-  pid_t pid = 0;
-  const int spawned = posix_spawnp(&pid, "gnuplot", &files, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&files);
-  if (spawned != 0)
-    return {false, "gnuplot could not be started (" + std::string(std::strerror(spawned)) +
-                       "): Debian's gnuplot-nox draws the plots (apt-get install gnuplot-nox)"};
-  int status = 0;
-  pid_t waited = 0;
-  while ((waited = waitpid(pid, &status, 0)) < 0 && errno == EINTR) {
-  }
-  if (waited < 0) return {true, "gnuplot on " + (folder / script_name).string() + ": " + std::strerror(errno)};
-  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return {true, ""};
-  const TextFile said_file = readTextFile(messages.string());
-  std::string said = said_file.ok() ? said_file.text : std::string();
+  const ProgramRun run = runProgram({"gnuplot", "-d", "-e", "suffix='.part'", script_name}, folder, messages);
+  if (!run.started)
+    return {false, run.output + " (Debian's gnuplot-nox draws the plots: apt-get install gnuplot-nox)"};
+  if (run.ok()) return {true, ""};
+  std::string said = run.output;
   while (!said.empty() && std::isspace(static_cast<unsigned char>(said.back()))) said.pop_back();
   if (said.size() > 600) said = "..." + said.substr(said.size() - 600);
   return {true, "gnuplot failed on " + (folder / script_name).string() + ": " + said};
