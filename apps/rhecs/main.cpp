@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "batch_command.hpp"
+#include "keys_command.hpp"
 #include "calibrate_command.hpp"
 #include "cli.hpp"
 #include "describe.hpp"
@@ -175,6 +176,7 @@ struct Commands {
   LogOptions log;
   BatchArgs batch;
   CalibrateArgs calibrate;
+  KeysCommand keys;
   bool verbose = false;
   std::string type;
 };
@@ -272,6 +274,8 @@ int dispatch(const CLI::App& app, const Commands& c, const BatchCommands& batch,
   if (batch.merge->parsed()) return cmdBatchMerge(c.batch);
   if (batch.report->parsed()) return cmdBatchReport(c.batch);
   if (batch.status->parsed()) return cmdBatchStatus(c.batch);
+  if (c.keys.create->parsed()) return cmdKeysCreate(c.keys);
+  if (given("keys")) return usageError(app, "keys needs a command: create");
   if (given("batch")) return need(c.batch.file, "a batch FILE is needed") ? kBadInput : cmdBatch(c.plugin_dirs, c.batch, c.log);
   if (calibrate.camera->parsed())
     return c.calibrate.images.empty() ? usageError(app, "calibrate camera needs IMAGES") : cmdCalibrateCamera(c.calibrate);
@@ -314,6 +318,7 @@ exit status: 0 ok, 1 the run (or its task) failed, 2 bad usage or an invalid pip
   addGraph(app, *help, c);
   const BatchCommands batch = addBatch(app, *help, c.batch, c.log);
   const CalibrateCommands calibrate = addCalibrate(app, *help, c.calibrate);
+  addKeys(app, *help, c.keys);
   app.add_subcommand("help", "")->group("");  // `rhecs help`: the same as --help, not listed
   try {
     app.parse(argc, argv);

@@ -7,9 +7,11 @@
 // port's type is counted and dropped with a warning, never a crash. ZeroMQ reconnects by itself
 // when the publisher comes back.
 #include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <zmq.hpp>
 
+#include "curve.hpp"
 #include "endpoint.hpp"
 #include "packet_codec.hpp"
 #include "rhecs/rhecs.hpp"
@@ -31,13 +33,23 @@ class Subscribe : public Stage {
         .param("timeout_s", 5.0, "no packet for this long: the run fails, or ends (on_timeout)").range(0.01, 3600).unit("s")
         .param("on_timeout", std::string("fail"), "fail: the publisher is lost; end: its run is over").choices({"fail", "end"})
         .param("queue", std::int64_t{8}, "packets kept here while this pipeline is busy; newer ones are lost for it").range(1, 100000)
+        .param("curve_secret_key", std::string(""), "CURVE: this subscriber's NAME.key_secret file; empty: no CURVE")
+        .param("curve_server_key", std::string(""), "CURVE: the publisher's NAME.key file")
         .evaluation();  // it may carry the simulator's truth to an evaluation stage
   }
 
   explicit Subscribe(const Config& c)
       : type_(c.param<std::string>("packet")), endpoint_(parseEndpoint(c.param<std::string>("address"))),
         timeout_s_(c.param<double>("timeout_s")), end_on_timeout_(c.param<std::string>("on_timeout") == "end"),
-        socket_(context_, zmq::socket_type::sub) {
+        socket_(context_, zmq::socket_type::sub), monitor_(context_, zmq::socket_type::pair) {
+    const std::string secret = c.param<std::string>("curve_secret_key"), server = c.param<std::string>("curve_server_key");
+    if (secret.empty() != server.empty())
+      throw std::runtime_error("CURVE needs both curve_secret_key (this subscriber's) and curve_server_key (the publisher's NAME.key)");
+    if (secret.empty() && !endpoint_.loopback())
+      throw std::runtime_error("address " + endpoint_.str() + " is not this machine (127.0.0.1): across machines the link needs "
+                               "CURVE keys (curve_secret_key and curve_server_key; rhecs keys create NAME makes a pair)");
+    if (!secret.empty()) makeCurveClient(socket_, readSecretKeyFile(secret), readPublicKeyFile(server));
+    watchHandshakes();
     socket_.set(zmq::sockopt::subscribe, "");
     socket_.set(zmq::sockopt::linger, 0);
     // ZeroMQ's default keeps 1000 messages: a busy pipeline would be served frames seconds old.
@@ -49,14 +61,16 @@ class Subscribe : public Stage {
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s_);
     for (;;) {
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - std::chrono::steady_clock::now());
-      zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
+      zmq::pollitem_t items[] = {{socket_.handle(), 0, ZMQ_POLLIN, 0}, {monitor_.handle(), 0, ZMQ_POLLIN, 0}};
       if (left.count() <= 0) return timedOut(f);
       try {
-        if (zmq::poll(&item, 1, left) == 0) return timedOut(f);
+        if (zmq::poll(items, 2, left) == 0) return timedOut(f);
       } catch (const zmq::error_t& e) {
         if (e.num() == EINTR) continue;  // a signal (Ctrl-C) came to this thread: the engine sees the stop
         throw;
       }
+      if (items[1].revents & ZMQ_POLLIN) handshakeFailed();
+      if (!(items[0].revents & ZMQ_POLLIN)) continue;
       if (std::optional<Stamped> s = receive(f)) return emit(f, *s);
     }
   }
@@ -98,6 +112,30 @@ class Subscribe : public Stage {
     f.out("time_s", s.time_s);
   }
 
+  /// ZeroMQ tells `monitor_` of every handshake that fails: a CURVE key refused, or a peer that
+  /// speaks another mechanism. Either is the pipelines' keys, not the network: the run fails.
+  void watchHandshakes() {
+    const std::string at = "inproc://rhecs-net-subscribe-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
+    zmq_socket_monitor(socket_.handle(), at.c_str(),
+                       ZMQ_EVENT_HANDSHAKE_FAILED_AUTH | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL | ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL);
+    monitor_.set(zmq::sockopt::linger, 0);
+    monitor_.connect(at);
+  }
+
+  [[noreturn]] void handshakeFailed() {
+    zmq::message_t event, where;
+    (void)monitor_.recv(event, zmq::recv_flags::none);  // 2 bytes of the event, 4 of its value
+    if (event.more()) (void)monitor_.recv(where, zmq::recv_flags::none);
+    std::uint16_t id = 0;
+    std::uint32_t value = 0;
+    if (event.size() >= 6) std::memcpy(&id, event.data(), 2), std::memcpy(&value, static_cast<const char*>(event.data()) + 2, 4);
+    if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)
+      throw std::runtime_error("the publisher at " + endpoint_.str() + " refused this subscriber's CURVE key (ZAP status " +
+                               std::to_string(value) + "): its NAME.key must be in the publisher's curve_clients folder");
+    throw std::runtime_error("the handshake with the publisher at " + endpoint_.str() +
+                             " failed: one side uses CURVE and the other not, or curve_server_key is not the publisher's key");
+  }
+
   void timedOut(Frame& f) {
     if (end_on_timeout_) return f.endOfStream();
     throw std::runtime_error("no packet from " + endpoint_.str() + " for " + formatted("%g", timeout_s_) + " s (timeout_s)");
@@ -108,7 +146,7 @@ class Subscribe : public Stage {
   double timeout_s_;
   bool end_on_timeout_;
   zmq::context_t context_{1};
-  zmq::socket_t socket_;
+  zmq::socket_t socket_, monitor_;
   std::optional<std::uint64_t> last_;
   std::uint64_t received_ = 0, gaps_ = 0, missed_ = 0, restarts_ = 0, refused_ = 0;
 };

@@ -2,6 +2,9 @@
 // one process, and a bare ZeroMQ socket that sends what a real peer would not.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <functional>
 #include <future>
 #include <map>
 #include <mutex>
@@ -9,6 +12,7 @@
 #include <zmq.hpp>
 
 #include "../unit/helpers.hpp"
+#include "curve.hpp"
 #include "packet_codec.hpp"
 #include "rhecs/engine/engine.hpp"
 #include "rhecs/domain/types.hpp"
@@ -36,8 +40,9 @@ struct Received : rhecs::RunWatcher {
   void frameDone(std::uint64_t) override {}
 };
 
-std::future<RunResult> runAsync(const std::string& yaml, std::shared_ptr<rhecs::RunWatcher> watcher = nullptr) {
-  auto l = rhecs::test::loadText(yaml);
+std::future<RunResult> runAsync(const std::string& yaml, std::shared_ptr<rhecs::RunWatcher> watcher = nullptr,
+                                const std::vector<std::string>& overrides = {}) {
+  auto l = rhecs::test::loadText(yaml, overrides);
   EXPECT_TRUE(l.ok()) << rhecs::test::allErrors(l);
   auto pipeline = std::make_shared<rhecs::Pipeline>(std::move(*l.pipeline));
   return std::async(std::launch::async, [pipeline, watcher] {
@@ -189,4 +194,107 @@ TEST(NetTransport, ASubscriberWithNoPublisherFailsAfterItsTimeoutAndAPublisherOf
   auto bad = rhecs::test::loadText(publisher(5616, 1), {"stages.send.params.address=udp://x"});
   const RunResult b = rhecs::Engine(*bad.pipeline).run();
   EXPECT_NE(b.error.find("is not tcp://HOST:PORT"), std::string::npos) << b.error;
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// Three key pairs (the camera PC's publisher, the control PC's subscriber, a stranger's) and
+/// the folder of the keys the publisher lets in: the control PC's only.
+struct Keys {
+  fs::path dir = fs::path(::testing::TempDir()) / ("rhecs_net_keys_" + std::to_string(::getpid()));
+  Keys() {
+    fs::remove_all(dir);
+    fs::create_directories(dir / "allowed");
+    for (const char* who : {"camera_pc", "control_pc", "stranger"}) rhecs::net::writeNewKeyPair((dir / who).string());
+    fs::copy_file(dir / "control_pc.key", dir / "allowed/control_pc.key");
+  }
+  std::vector<std::string> publisher(const std::string& address) const {
+    return {"stages.send.params.address=" + address, "stages.send.params.curve_secret_key=" + (dir / "camera_pc.key_secret").string(),
+            "stages.send.params.curve_clients=" + (dir / "allowed").string()};
+  }
+  std::vector<std::string> subscriber(const std::string& who) const {
+    return {"stages.recv.params.curve_secret_key=" + (dir / (who + ".key_secret")).string(),
+            "stages.recv.params.curve_server_key=" + (dir / "camera_pc.key").string()};
+  }
+};
+
+}  // namespace
+
+TEST(NetCurve, AnAllowedSubscriberGetsThePacketsOverCurveFromAPublisherOnEveryAddress) {
+  const Keys keys;
+  auto received = std::make_shared<Received>();
+  auto sub = runAsync(subscriber(5621), received, keys.subscriber("control_pc"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // Off 127.0.0.1 (every address) with its keys: allowed.
+  auto pub = runAsync(publisher(5621, 300), nullptr, keys.publisher("tcp://0.0.0.0:5621"));
+  const RunResult p = pub.get(), r = sub.get();
+  ASSERT_EQ(p.status, RunStatus::Completed) << p.error;
+  ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
+  EXPECT_EQ(metric(p, "send", "peers_allowed"), 1);
+  EXPECT_EQ(metric(p, "send", "peers_refused"), 0);
+  EXPECT_GT(metric(r, "recv", "received"), 200);  // the first few go before the handshake is done
+  std::lock_guard lock(received->mutex);
+  for (const auto& [frame, ports] : received->frames)  // the value is the publisher's frame number
+    EXPECT_EQ(ports.at("out").get<std::int64_t>(), ports.at("frame").get<std::int64_t>());
+}
+
+TEST(NetCurve, AStrangersKeyIsRefusedAndCountedAndItsRunFailsSayingWhy) {
+  const Keys keys;
+  auto pub = runAsync(publisher(5622, 400), nullptr, keys.publisher("tcp://127.0.0.1:5622"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  auto stranger = rhecs::test::loadText(subscriber(5622, "int", 1.5), keys.subscriber("stranger"));
+  ASSERT_TRUE(stranger.ok()) << rhecs::test::allErrors(stranger);
+  const RunResult s = rhecs::Engine(*stranger.pipeline).run();
+  EXPECT_EQ(s.status, RunStatus::Failed);
+  EXPECT_NE(s.error.find("the publisher at tcp://127.0.0.1:5622 refused this subscriber's CURVE key (ZAP status 400)"), std::string::npos)
+      << s.error;
+  // A subscriber without CURVE gets nothing either: its handshake fails.
+  auto plain = rhecs::test::loadText(subscriber(5622, "int", 1.0), {"stages.recv.params.on_timeout=fail"});
+  const RunResult n = rhecs::Engine(*plain.pipeline).run();
+  EXPECT_EQ(n.status, RunStatus::Failed);
+  EXPECT_TRUE(n.error.find("the handshake with the publisher at tcp://127.0.0.1:5622 failed") != std::string::npos ||
+              n.error.find("no packet from") != std::string::npos)
+      << n.error;
+  const RunResult p = pub.get();
+  ASSERT_EQ(p.status, RunStatus::Completed) << p.error;
+  EXPECT_GE(metric(p, "send", "peers_refused"), 1);
+  EXPECT_EQ(metric(p, "send", "peers_allowed"), 0);
+}
+
+TEST(NetCurve, KeyFilesAreReadAsZeroMQWritesThemAndCheckedNamingTheFile) {
+  const Keys keys;
+  // The client pair of ZeroMQ's zmq_curve(7): its secret key gives its public key.
+  const fs::path man = keys.dir / "man_page.key_secret";
+  std::ofstream(man) << "curve\n    secret-key = \"D:)Q[IlAW!ahhC2ac:9*A}h:p?([4%wOTJ%JR%cs\"\n";
+  fs::permissions(man, fs::perms::owner_read | fs::perms::owner_write);
+  EXPECT_EQ(rhecs::net::readSecretKeyFile(man.string()).public_z85, "Yne@$w-vo<fVvi]a<NY6T1ed:M$fCG*[IaLV{hID");
+  // A pair written by rhecs reads back, public and secret agreeing.
+  const auto pair = rhecs::net::readSecretKeyFile((keys.dir / "camera_pc.key_secret").string());
+  EXPECT_EQ(rhecs::net::readPublicKeyFile((keys.dir / "camera_pc.key").string()), pair.public_z85);
+  auto refused = [](const std::function<void()>& read, const std::string& why) {
+    try {
+      read();
+      ADD_FAILURE() << "not refused: " << why;
+    } catch (const rhecs::net::KeyError& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+    }
+  };
+  fs::permissions(man, fs::perms::group_read | fs::perms::others_read, fs::perm_options::add);
+  refused([&] { rhecs::net::readSecretKeyFile(man.string()); }, "others may read this secret key (mode 644): chmod 600 it");
+  refused([&] { rhecs::net::readSecretKeyFile((keys.dir / "camera_pc.key").string()); }, "no secret-key");
+  refused([&] { rhecs::net::readPublicKeyFile((keys.dir / "missing.key").string()); }, "missing.key");
+  std::ofstream(keys.dir / "short.key") << "curve\n    public-key = \"tooshort\"\n";
+  refused([&] { rhecs::net::readPublicKeyFile((keys.dir / "short.key").string()); }, "no public-key");
+  fs::create_directories(keys.dir / "empty");
+  refused([&] { rhecs::net::readAllowedKeys((keys.dir / "empty").string()); }, "holds no NAME.key file");
+  // In a pipeline: the run fails at its start naming the stage's file.
+  auto bad = rhecs::test::loadText(publisher(5623, 1), {"stages.send.params.curve_secret_key=" + man.string(),
+                                                        "stages.send.params.curve_clients=" + (keys.dir / "allowed").string()});
+  const RunResult b = rhecs::Engine(*bad.pipeline).run();
+  EXPECT_EQ(b.status, RunStatus::Failed);
+  EXPECT_NE(b.error.find(man.string() + ": others may read"), std::string::npos) << b.error;
+  auto half = rhecs::test::loadText(subscriber(5623), {"stages.recv.params.curve_server_key=" + (keys.dir / "camera_pc.key").string()});
+  EXPECT_NE(rhecs::Engine(*half.pipeline).run().error.find("CURVE needs both"), std::string::npos);
 }
