@@ -12,5 +12,5 @@ stages:
   ticks:    { type: sim.stereo_camera, params: { world: clock, antialias: 1, render_finger: false, noise_sigma: 0 } }
   script:   { type: sim.joint_script, in: { images: ticks.images }, params: { loop: false, segment_s: 0.5 } }
   hand:     { type: dynamixel.hand, in: { command: script.command }, params: { servos: servos } }
-  encoders: { type: dynamixel.encoders, in: { images: ticks.images }, params: { servos: servos } }
+  encoders: { type: dynamixel.encoders, in: { clock: ticks.images }, params: { servos: servos } }
 run: { frames: 150, max_in_flight: 1, clock: realtime, rate_hz: 60 }

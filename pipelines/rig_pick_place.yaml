@@ -13,7 +13,7 @@ resources:
   servos: { type: dynamixel.finger, params: { bus: bus, finger: finger, grip_id: 4 } }
 stages:
   cameras:  { type: camera.stereo, params: { left: "tcp://127.0.0.1:5600", split: side_by_side, width_px: 1280, height_px: 480 } }
-  encoders: { type: dynamixel.encoders, in: { images: cameras.images }, params: { servos: servos } }
+  encoders: { type: dynamixel.encoders, in: { clock: cameras.images }, params: { servos: servos } }
   tip:      { type: vision.threshold, in: { images: cameras.images },
               params: { feature: fingertip, intensity_min: 241, intensity_max: 255, level: window, min_area_px: 20, centre: rim_fit } }
   object:   { type: vision.threshold, in: { images: cameras.images },

@@ -1,5 +1,6 @@
 // dynamixel.encoders: the finger's joint readings from its Dynamixel servos, read when the frame
-// is grabbed (as sim.encoders: the controller needs the joints at the frame's time).
+// is grabbed (as sim.encoders: the controller needs the joints at the frame's time), or when a
+// camera PC's features arrive (a pipeline split across machines).
 #include "devices.hpp"
 
 namespace rhecs::dynamixel {
@@ -11,7 +12,10 @@ class Encoders : public Stage {
                          "Reads the finger's servos (one sync read of Present Position and Velocity) when its frame runs: "
                          "joint readings q in rad, and whether the grip holds an object. A servo that does not answer, or "
                          "reports a hardware error (overload, overheating, voltage...), fails the run, named.")
-        .input<StereoImages>("images", "the frame clock: read when the frame is grabbed (the images are not used)")
+        .inputTypedBy("clock", "clock_type", "the frame clock: the servos are read when it comes (its packet is not used)")
+        .param("clock_type", std::string("stereo_images"),
+               "what clocks the reading: the images (when the frame is grabbed), or the features of a camera PC")
+        .choices({"stereo_images", "features.pixels"})
         .output<JointState>("joints", "joint readings (rad), velocities (rad/s), and whether an object is held")
         .resource("servos", "dynamixel.finger", "the finger's servos")
         .sensesWorld();

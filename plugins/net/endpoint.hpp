@@ -1,5 +1,7 @@
 #pragma once
 // Where a transport stage binds or connects: a ZeroMQ TCP endpoint, checked before any socket.
+#include <chrono>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -16,5 +18,10 @@ struct Endpoint {
 
 /// Throws std::invalid_argument saying what is valid.
 Endpoint parseEndpoint(const std::string& text);
+
+/// This machine's wall clock, ns since 1970: a packet's send time, and its transit on arrival.
+inline std::int64_t unixNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
 
 }  // namespace rhecs::net

@@ -426,8 +426,8 @@ Encoded encode(const Stamped& s, const EncodeOptions& options) {
   if (!codec) throw CodecError("no codec for packet type '" + std::string(s.packet.typeName()) + "'");
   Encoded e;
   Out out{options, nullptr, e.bodies};
-  const json header = {{"rhecs", kVersion}, {"type", codec->name}, {"frame", s.frame}, {"time_s", s.time_s},
-                       {"value", codec->to(s.packet, out)}};
+  json header = {{"rhecs", kVersion}, {"type", codec->name}, {"frame", s.frame}, {"time_s", s.time_s}, {"value", codec->to(s.packet, out)}};
+  if (s.sent_unix_ns != 0) header["sent_ns"] = s.sent_unix_ns;
   e.header = json::to_cbor(header);
   return e;
 }
@@ -453,6 +453,10 @@ Stamped decode(const std::uint8_t* header, std::size_t header_size, const std::v
   if (!codec) throw CodecError("a packet of unknown type '" + type + "'");
   Stamped s;
   s.frame = count(h, "frame"), s.time_s = number(h, "time_s");
+  if (h.contains("sent_ns")) {
+    if (!h["sent_ns"].is_number_integer()) throw CodecError("its 'sent_ns' is not a whole number");
+    s.sent_unix_ns = h["sent_ns"].get<std::int64_t>();
+  }
   try {
     s.packet = codec->from(field(h, "value"), In{bodies});
   } catch (const CodecError& e) {

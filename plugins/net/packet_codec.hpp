@@ -4,7 +4,8 @@
 // pixels without copying them into the header.
 //
 //   header   CBOR (RFC 8949, by nlohmann-json): { "rhecs": 1, "type": "stereo_images",
-//            "frame": 41, "time_s": 0.683, "value": {…} }, the value in the type's own fields;
+//            "frame": 41, "time_s": 0.683, "sent_ns": …, "value": {…} }, the value in the type's own
+//            fields ("sent_ns", the sender's clock when it sent it, may be left out);
 //            an image's pixels are not in it: its "body" is the index of a body that follows
 //   bodies   per image, its pixels: raw rows, or a PNG or a JPEG (ImageEncoding)
 //
@@ -42,6 +43,9 @@ struct Stamped {
   std::uint64_t frame = 0;
   double time_s = 0;
   Packet packet;
+  /// When it was sent, ns since 1970 by the sender's clock (0: not said): the receiver's
+  /// transit time, where both clocks agree (one machine, or NTP/PTP).
+  std::int64_t sent_unix_ns = 0;
 };
 
 class CodecError : public std::runtime_error {

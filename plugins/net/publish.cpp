@@ -57,7 +57,7 @@ class Publish : public Stage {
   }
 
   void process(Frame& f) override {
-    const Encoded e = encode({f.index(), f.time_s(), *f.packet("in")}, options_);
+    const Encoded e = encode({f.index(), f.time_s(), *f.packet("in"), unixNowNs()}, options_);
     const bool more = !e.bodies.empty();
     socket_.send(zmq::buffer(e.header), more ? zmq::send_flags::sndmore : zmq::send_flags::none);
     for (std::size_t k = 0; k < e.bodies.size(); ++k) {

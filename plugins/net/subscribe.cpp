@@ -14,6 +14,7 @@
 #include "curve.hpp"
 #include "endpoint.hpp"
 #include "packet_codec.hpp"
+#include "rhecs/engine/stats.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::net {
@@ -78,7 +79,8 @@ class Subscribe : public Stage {
   Metrics summary() const override {
     return {{"received", static_cast<double>(received_)}, {"gaps", static_cast<double>(gaps_)},
             {"frames_missed", static_cast<double>(missed_)}, {"restarts", static_cast<double>(restarts_)},
-            {"refused", static_cast<double>(refused_)}};
+            {"refused", static_cast<double>(refused_)}, {"transit_ms_p50", percentile(transit_ms_, 0.5)},
+            {"transit_ms_p99", percentile(transit_ms_, 0.99)}, {"transit_ms_max", percentile(transit_ms_, 1.0)}};
   }
 
  private:
@@ -107,6 +109,7 @@ class Subscribe : public Stage {
                    std::to_string(*last_) + ")");
     }
     last_ = s.frame, ++received_;
+    if (s.sent_unix_ns > 0) transit_ms_.push_back(static_cast<double>(unixNowNs() - s.sent_unix_ns) * 1e-6);
     f.outPacket("out", s.packet);
     f.out("frame", static_cast<std::int64_t>(s.frame));
     f.out("time_s", s.time_s);
@@ -149,6 +152,7 @@ class Subscribe : public Stage {
   zmq::socket_t socket_, monitor_;
   std::optional<std::uint64_t> last_;
   std::uint64_t received_ = 0, gaps_ = 0, missed_ = 0, restarts_ = 0, refused_ = 0;
+  std::vector<double> transit_ms_;  // send to emit, by the two machines' clocks
 };
 
 RHECS_REGISTER_STAGE(Subscribe);

@@ -49,19 +49,7 @@ fs::path freshDir(const std::string& name) {
   return d;
 }
 
-/// A port nobody listens on now (the kernel's choice), for the publisher to take.
-int freePort() {
-  const int s = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  EXPECT_EQ(::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-  socklen_t n = sizeof a;
-  ::getsockname(s, reinterpret_cast<sockaddr*>(&a), &n);
-  ::close(s);
-  return ntohs(a.sin_port);
-}
+using rhecs::test::freePort;
 
 /// A TCP connection to 127.0.0.1:port, -1 if refused.
 int connectTo(int port) {

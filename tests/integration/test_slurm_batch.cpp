@@ -3,9 +3,7 @@
 // proctrack/linuxproc, task/none; its own ports, state and munge socket in a scratch folder),
 // submits the batch and waits for its merge job.
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <pwd.h>
-#include <sys/socket.h>
 
 #include <cmath>
 #include <fstream>
@@ -17,21 +15,10 @@
 
 namespace fs = std::filesystem;
 using rhecs::test::runTool;
+using rhecs::test::freePort;
 using rhecs::test::slurp;
 
 namespace {
-
-/// A TCP port no one listens on now.
-int freePort() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET, a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
 
 int sh(const std::string& command) {
   const int status = std::system(command.c_str());

@@ -58,12 +58,14 @@ class TwinRig : public ::testing::Test {
     port_ = m[1];
     return true;
   }
+  /// The rig's pipeline against the twin: its calibration files, its servos and (when it has
+  /// them: not the split control PC) its cameras.
   rhecs::test::ToolResult runRig(const std::string& pipeline = "rig_pick_place.yaml", const std::vector<std::string>& sets = {}) {
     std::vector<std::string> args = {"run", kPipelines + pipeline, "--stats", (dir_ / "rig.json").string(),
                                      "--set", "resources.rig.params.file=" + (dir_ / "rig.yaml").string(),
                                      "--set", "resources.finger.params.file=" + (dir_ / "finger.yaml").string(),
-                                     "--set", "resources.bus.params.port=" + (dir_ / "servos").string(),
-                                     "--set", "stages.cameras.params.left=tcp://127.0.0.1:" + port_};
+                                     "--set", "resources.bus.params.port=" + (dir_ / "servos").string()};
+    if (pipeline != "split_control_pc.yaml") args.insert(args.end(), {"--set", "stages.cameras.params.left=tcp://127.0.0.1:" + port_});
     for (const std::string& s : sets) args.insert(args.end(), {"--set", s});
     return rhecs::test::runTool(dir_, args);
   }
@@ -108,6 +110,65 @@ TEST_F(TwinRig, ThePickAndPlaceInTwoProcessesOverTheRealProtocols) {
   EXPECT_EQ(figure(r, "hand", "bus_crc_errors"), 0);
   EXPECT_EQ(figure(r, "hand", "bus_retries"), figure(r, "hand", "bus_timeouts"));
   EXPECT_LE(figure(r, "hand", "bus_timeouts"), 3);
+}
+
+// Issue 18: the same pick-and-place split across two more processes as across two PCs: the
+// camera PC (cameras and detectors) publishes the features over ZeroMQ with CURVE, as across
+// machines (its keys, the control PC's key let in, every address bound); the control PC (the
+// task, the controller, the servos) subscribes. The same success and the same bounds on the
+// twin's truth as the one-process rig above.
+TEST_F(TwinRig, ThePickAndPlaceSplitAcrossACameraPCAndAControlPCOverZeroMQWithCurve) {
+  for (const char* who : {"camera_pc", "control_pc"})
+    ASSERT_EQ(rhecs::test::runTool(dir_, {"keys", "create", (dir_ / who).string()}).exit_code, 0);
+  fs::create_directories(dir_ / "allowed");
+  fs::copy_file(dir_ / "control_pc.key", dir_ / "allowed/control_pc.key");
+  ASSERT_TRUE(startTwin()) << twin_->err();
+  const std::string link = std::to_string(rhecs::test::freePort());
+  rhecs::test::ToolProcess camera_pc(dir_, {"run", kPipelines + "split_camera_pc.yaml", "--stats", (dir_ / "camera_pc.json").string(),
+                                            "--set", "stages.cameras.params.left=tcp://127.0.0.1:" + port_,
+                                            "--set", "stages.send.params.address=tcp://0.0.0.0:" + link,
+                                            "--set", "stages.send.params.curve_secret_key=" + (dir_ / "camera_pc.key_secret").string(),
+                                            "--set", "stages.send.params.curve_clients=" + (dir_ / "allowed").string()},
+                                     "camera_pc");
+  ASSERT_TRUE(camera_pc.waitForLog("rhecs: running", 20s)) << camera_pc.err();
+  const rhecs::test::ToolResult control = runRig(
+      "split_control_pc.yaml", {"stages.recv.params.address=tcp://127.0.0.1:" + link,
+                                "stages.recv.params.curve_secret_key=" + (dir_ / "control_pc.key_secret").string(),
+                                "stages.recv.params.curve_server_key=" + (dir_ / "camera_pc.key").string()});
+  EXPECT_EQ(control.exit_code, 0) << control.err;
+  // The camera PC is a server: stopped by Ctrl-C, safely, once the control PC is done.
+  camera_pc.signal(SIGINT);
+  EXPECT_EQ(camera_pc.wait(20s), 130) << camera_pc.err();
+  EXPECT_NE(lastLine(camera_pc.err()).find("devices stopped safely"), std::string::npos) << camera_pc.err();
+  const nlohmann::json twin = twinStats();
+  EXPECT_EQ(figure(twin, "errors", "grasped"), 1);
+  EXPECT_EQ(figure(twin, "errors", "released"), 1);
+  EXPECT_LT(figure(twin, "errors", "object_on_pad_error_mm"), 3.0);
+  EXPECT_LT(figure(twin, "errors", "tip_to_marker_at_grasp_mm"), 3.0);
+  expectSafe(twin, 4 * 0.00154);
+  const nlohmann::json r = rigStats();
+  EXPECT_EQ(figure(r, "task", "success"), 1);
+  // The link: the control PC let in, nobody refused, every packet a frame, none foreign.
+  const nlohmann::json cam = nlohmann::json::parse(slurp(dir_ / "camera_pc.json"), nullptr, false);
+  EXPECT_EQ(figure(cam, "send", "peers_allowed"), 1);
+  EXPECT_EQ(figure(cam, "send", "peers_refused"), 0);
+  EXPECT_EQ(figure(r, "recv", "refused"), 0);
+  EXPECT_EQ(figure(r, "recv", "received"), figure(r, "task", "frames"));
+  EXPECT_LT(figure(r, "recv", "transit_ms_p50"), 20.0);  // one machine: a fraction of a ms when idle
+
+  // The same task in one process, against a twin of its own, for the figures beside it: the
+  // link's added latency is its transit (the camera PC's send to the control PC's frame).
+  ASSERT_TRUE(startTwin()) << twin_->err();
+  const rhecs::test::ToolResult one = runRig();
+  EXPECT_EQ(one.exit_code, 0) << one.err;
+  const nlohmann::json one_twin = twinStats(), one_rig = rigStats();
+  EXPECT_EQ(figure(one_rig, "task", "success"), 1);
+  EXPECT_NEAR(figure(twin, "errors", "object_on_pad_error_mm"), figure(one_twin, "errors", "object_on_pad_error_mm"), 1.0);
+  std::printf("split: task %g frames, transit p50 %.3f ms, p99 %.3f ms, max %.3f ms; on the pad within %.3f mm | one process: task %g "
+              "frames, on the pad within %.3f mm\n",
+              figure(r, "task", "frames"), figure(r, "recv", "transit_ms_p50"), figure(r, "recv", "transit_ms_p99"),
+              figure(r, "recv", "transit_ms_max"), figure(twin, "errors", "object_on_pad_error_mm"), figure(one_rig, "task", "frames"),
+              figure(one_twin, "errors", "object_on_pad_error_mm"));
 }
 
 struct Fault {
