@@ -60,10 +60,10 @@ rhecs_test(test_net unit/test_net_codec.cpp)
 target_link_libraries(test_net PRIVATE rhecs_net_codec nlohmann_json::nlohmann_json)
 # Issue 18: net.publish → net.subscribe over ZeroMQ on 127.0.0.1, and a bare socket's messages.
 rhecs_test(test_net_transport integration/test_net_transport.cpp)
-target_link_libraries(test_net_transport PRIVATE rhecs_net_codec rhecs_net_curve cppzmq)
+target_link_libraries(test_net_transport PRIVATE rhecs_net_link)
 add_dependencies(test_net_transport rhecs_net)
 add_executable(bench_net bench/bench_net.cpp)
-target_link_libraries(bench_net PRIVATE rhecs_net_codec cppzmq benchmark::benchmark)
+target_link_libraries(bench_net PRIVATE rhecs_net_link benchmark::benchmark)
 # Issue 17: what the live view gathers of a run (apps/rhecs/view/view_watcher.hpp).
 rhecs_test(test_view unit/test_view.cpp)
 target_link_libraries(test_view PRIVATE rhecs_view)

@@ -1,5 +1,7 @@
 #include "curve.hpp"
 
+#include "transport.hpp"
+
 #include <sys/stat.h>
 
 #include <chrono>
@@ -123,11 +125,7 @@ void ZapAuthenticator::serve() {
     try {
       if (zmq::poll(&item, 1, std::chrono::milliseconds(100)) == 0) continue;  // to see stop_
       // The request: version, request id, domain, address, routing id, mechanism, credentials.
-      std::vector<zmq::message_t> parts;
-      do {
-        parts.emplace_back();
-        (void)socket_.recv(parts.back(), zmq::recv_flags::none);
-      } while (parts.back().more());
+      const std::vector<zmq::message_t> parts = receiveMessage(socket_);
       bool ok = false;
       if (parts.size() >= 7 && parts[5].to_string() == "CURVE" && parts[6].size() == 32) {
         char z85[41];

@@ -9,6 +9,7 @@
 #include "curve.hpp"
 #include "endpoint.hpp"
 #include "packet_codec.hpp"
+#include "transport.hpp"
 #include "rhecs/rhecs.hpp"
 
 namespace rhecs::net {
@@ -57,16 +58,7 @@ class Publish : public Stage {
   }
 
   void process(Frame& f) override {
-    const Encoded e = encode({f.index(), f.time_s(), *f.packet("in"), unixNowNs()}, options_);
-    const bool more = !e.bodies.empty();
-    socket_.send(zmq::buffer(e.header), more ? zmq::send_flags::sndmore : zmq::send_flags::none);
-    for (std::size_t k = 0; k < e.bodies.size(); ++k) {
-      // The body's bytes are sent from where they are; ZeroMQ lets go of `keep` when it is done.
-      auto* keep = new std::shared_ptr<const void>(e.bodies[k].keep);
-      zmq::message_t body(const_cast<std::uint8_t*>(e.bodies[k].data), e.bodies[k].size,
-                          [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }, keep);
-      socket_.send(body, k + 1 < e.bodies.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
-    }
+    sendEncoded(socket_, encode({f.index(), f.time_s(), *f.packet("in"), unixNowNs()}, options_));
     ++sent_;
   }
 

@@ -14,6 +14,7 @@
 #include "curve.hpp"
 #include "endpoint.hpp"
 #include "packet_codec.hpp"
+#include "transport.hpp"
 #include "rhecs/engine/stats.hpp"
 #include "rhecs/rhecs.hpp"
 
@@ -86,15 +87,9 @@ class Subscribe : public Stage {
  private:
   /// One whole message (a header and its bodies); none when it is not a packet of the type.
   std::optional<Stamped> receive(Frame& f) {
-    std::vector<zmq::message_t> parts;
-    do {
-      parts.emplace_back();
-      (void)socket_.recv(parts.back(), zmq::recv_flags::none);
-    } while (parts.back().more());
-    std::vector<Body> bodies;
-    for (std::size_t k = 1; k < parts.size(); ++k) bodies.push_back({parts[k].data<std::uint8_t>(), parts[k].size(), nullptr});
+    const std::vector<zmq::message_t> parts = receiveMessage(socket_);
     try {
-      return decode(parts[0].data<std::uint8_t>(), parts[0].size(), bodies, type_);
+      return decodeMessage(parts, type_);
     } catch (const std::exception& e) {  // a CodecError, or a message too large to hold
       if (++refused_ <= 10) f.log().warn("dropped a message from " + endpoint_.str() + ": " + e.what());
       return std::nullopt;

@@ -8,6 +8,7 @@
 #include <zmq.hpp>
 
 #include "packet_codec.hpp"
+#include "transport.hpp"
 #include "rhecs/domain/types.hpp"
 
 namespace {
@@ -31,38 +32,21 @@ struct Link {
   }
 };
 
-void receiveAll(zmq::socket_t& s, std::vector<zmq::message_t>& parts) {
-  parts.clear();
-  do {
-    parts.emplace_back();
-    (void)s.recv(parts.back());
-  } while (parts.back().more());
-}
-
 // The bare send: the two views' bytes as two message parts, copied into ZeroMQ's messages as a
 // program without our codec would, then received.
 void sendRaw(Link& link, const rhecs::StereoImages& pair, std::vector<zmq::message_t>& parts) {
   link.push.send(zmq::buffer(pair.view[0].pixels), zmq::send_flags::sndmore);
   link.push.send(zmq::buffer(pair.view[1].pixels), zmq::send_flags::none);
-  receiveAll(link.pull, parts);
+  parts = rhecs::net::receiveMessage(link.pull);
   benchmark::DoNotOptimize(parts.back().data());
 }
 
 // The transport: encode (a header; the pixels sent from the packet itself), send, receive, decode
 // into a new StereoImages packet (the pixels copied out of ZeroMQ's messages once).
 void sendPacket(Link& link, const rhecs::Packet& packet, std::uint64_t frame, std::vector<zmq::message_t>& parts) {
-  const rhecs::net::Encoded e = rhecs::net::encode({frame, 0.0, packet});
-  link.push.send(zmq::buffer(e.header), zmq::send_flags::sndmore);
-  for (std::size_t k = 0; k < e.bodies.size(); ++k) {
-    auto* keep = new std::shared_ptr<const void>(e.bodies[k].keep);
-    zmq::message_t body(const_cast<std::uint8_t*>(e.bodies[k].data), e.bodies[k].size,
-                        [](void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }, keep);
-    link.push.send(body, k + 1 < e.bodies.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
-  }
-  receiveAll(link.pull, parts);
-  std::vector<rhecs::net::Body> bodies;
-  for (std::size_t k = 1; k < parts.size(); ++k) bodies.push_back({parts[k].data<std::uint8_t>(), parts[k].size(), nullptr});
-  const rhecs::net::Stamped s = rhecs::net::decode(parts[0].data<std::uint8_t>(), parts[0].size(), bodies, "stereo_images");
+  rhecs::net::sendEncoded(link.push, rhecs::net::encode({frame, 0.0, packet}));
+  parts = rhecs::net::receiveMessage(link.pull);
+  const rhecs::net::Stamped s = rhecs::net::decodeMessage(parts, "stereo_images");
   benchmark::DoNotOptimize(s.packet.get<rhecs::StereoImages>().view[1].pixels.data());
 }
 
