@@ -9,6 +9,7 @@ namespace rhecs::app {
 
 void addKeys(CLI::App& app, Help& help, KeysCommand& keys) {
   CLI::App* group = addCommand(app, "keys", "CURVE keys for a pipeline split across machines");
+  help.usage(group, "rhecs keys create PATH");
   keys.create = addCommand(*group, "create", "write a new key pair: PATH.key and PATH.key_secret");
   help.usage(keys.create, "rhecs keys create PATH");
   keys.create->footer(R"(Writes a new CURVE key pair (ZeroMQ's, from libsodium): PATH.key, the public key, to give to

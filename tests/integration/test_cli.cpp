@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <optional>
+#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -561,4 +562,27 @@ TEST(Cli, TwoRunsOnOneRecordingPathAtOnceTheSecondIsRefused) {
   for (std::string line; std::getline(in, line);) ++rows;
   EXPECT_GT(frames, 100);
   EXPECT_EQ(rows, frames + 1);
+}
+
+TEST(Cli, KeysCreateWritesAPublicAndAPrivateKeyFileAndKeepsAnExistingPair) {
+  const fs::path dir = scratch() / "keys";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string path = (dir / "camera_pc").string();
+  Result r = runTool({"keys", "create", path});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // The public key printed is the one in both files; only the secret file is the owner's alone.
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.out, m, std::regex("public key (\\S{40})\\n"))) << r.out;
+  const std::string pub = rhecs::test::slurp(dir / "camera_pc.key"), sec = rhecs::test::slurp(dir / "camera_pc.key_secret");
+  EXPECT_NE(pub.find("public-key = \"" + m[1].str() + "\""), std::string::npos) << pub;
+  EXPECT_EQ(pub.find("secret-key"), std::string::npos) << pub;
+  EXPECT_NE(sec.find("public-key = \"" + m[1].str() + "\""), std::string::npos) << sec;
+  EXPECT_NE(sec.find("secret-key = \""), std::string::npos);
+  EXPECT_EQ(fs::status(dir / "camera_pc.key_secret").permissions() & (fs::perms::group_all | fs::perms::others_all), fs::perms::none);
+  // Again: refused, the pair kept as it was.
+  Result again = runTool({"keys", "create", path});
+  EXPECT_EQ(again.exit_code, 2);
+  EXPECT_NE(again.err.find("camera_pc.key exists: kept"), std::string::npos) << again.err;
+  EXPECT_EQ(rhecs::test::slurp(dir / "camera_pc.key_secret"), sec);
 }
