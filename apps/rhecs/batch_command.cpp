@@ -272,10 +272,16 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   options.notice = [](const std::string& what) { std::cerr << "rhecs: " << what << "\n"; };
   if (args.slurm) return submitToSlurm(spec, args, plugin_dirs);
   if (!speaks) {
-    mpiWorker(*mpi, spec, registry, options);
+    try {
+      mpiWorker(*mpi, spec, registry, options);
+    } catch (const std::exception& e) {  // rank 0 would wait for this rank's result forever
+      std::cerr << "rhecs: " << mpi->where() << ": " << e.what() << "\n";
+      mpi->abort(kRunFailed);
+    }
     return guard.interrupted() ? guard.exitCode() : kOk;
   }
   const std::optional<std::vector<BatchResult>> results = runAll(spec, registry, options, mpi ? &*mpi : nullptr);
+  if (!results && mpi && mpi->size() > 1) mpi->abort(kBadInput);  // the other ranks wait for runs
   if (!results) return kBadInput;
   printOutcome(spec, *results, mpi ? &*mpi : nullptr);
   if (!guard.interrupted()) return kOk;

@@ -88,10 +88,7 @@ KeyPair writeNewKeyPair(const std::string& path) {
   char pub[41], sec[41];
   if (zmq_curve_keypair(pub, sec) != 0) throw KeyError("ZeroMQ made no CURVE key pair (is it built without libsodium?)");
   writeFileAtomically(path + ".key", certificate(pub, ""));
-  const std::string secret = path + ".key_secret", temp = secret + ".part";
-  writeFileAtomically(temp, certificate(pub, sec));
-  fs::permissions(temp, fs::perms::owner_read | fs::perms::owner_write);
-  fs::rename(temp, secret);
+  writeFileAtomically(path + ".key_secret", certificate(pub, sec), 0600);  // the owner's alone from its first byte
   return {pub, sec};
 }
 
@@ -140,8 +137,8 @@ void ZapAuthenticator::serve() {
       socket_.send(zmq::buffer(std::string(ok ? "OK" : "this public key is not allowed")), zmq::send_flags::sndmore);
       socket_.send(zmq::str_buffer(""), zmq::send_flags::sndmore);  // user id
       socket_.send(zmq::str_buffer(""), zmq::send_flags::none);     // metadata
-    } catch (const zmq::error_t&) {  // EINTR, or the context ending: look at stop_ again
-      if (zmq_errno() == ETERM) return;
+    } catch (const zmq::error_t& e) {  // EINTR, or the context ending: look at stop_ again
+      if (e.num() == ETERM) return;
     }
   }
 }

@@ -43,7 +43,9 @@ void makeCurveClient(zmq::socket_t& socket, const KeyPair& keys, const std::stri
 
 /// ZeroMQ's ZAP handler for one context: a thread that answers the context's CURVE handshakes,
 /// allowing the public keys given and refusing (and counting) every other. It must exist before
-/// a CURVE server socket of the context binds; it ends with the context's shutdown().
+/// a CURVE server socket of the context binds; its destructor ends the thread (it polls every
+/// 100 ms), and must run before the context is closed. A peer refused tries again (ZeroMQ
+/// reconnects), so the counts are of handshakes, not of peers.
 class ZapAuthenticator {
  public:
   ZapAuthenticator(zmq::context_t& context, std::set<std::string> allowed_z85);

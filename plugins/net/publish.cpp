@@ -64,7 +64,8 @@ class Publish : public Stage {
 
   Metrics summary() const override {
     Metrics m{{"sent", static_cast<double>(sent_)}};
-    if (zap_) m.push_back({"peers_allowed", static_cast<double>(zap_->allowed())}), m.push_back({"peers_refused", static_cast<double>(zap_->refused())});
+    if (zap_) m.push_back({"handshakes_allowed", static_cast<double>(zap_->allowed())}),
+          m.push_back({"handshakes_refused", static_cast<double>(zap_->refused())});
     return m;
   }
 

@@ -50,7 +50,7 @@ class Subscribe : public Stage {
     if (secret.empty() && !endpoint_.loopback())
       throw std::runtime_error("address " + endpoint_.str() + " is not this machine (127.0.0.1): across machines the link needs "
                                "CURVE keys (curve_secret_key and curve_server_key; rhecs keys create NAME makes a pair)");
-    if (!secret.empty()) makeCurveClient(socket_, readSecretKeyFile(secret), readPublicKeyFile(server));
+    if (!secret.empty()) makeCurveClient(socket_, readSecretKeyFile(secret), readPublicKeyFile(server)), curve_ = true;
     watchHandshakes();
     socket_.set(zmq::sockopt::subscribe, "");
     socket_.set(zmq::sockopt::linger, 0);
@@ -71,7 +71,7 @@ class Subscribe : public Stage {
         if (e.num() == EINTR) continue;  // a signal (Ctrl-C) came to this thread: the engine sees the stop
         throw;
       }
-      if (items[1].revents & ZMQ_POLLIN) handshakeFailed();
+      if (items[1].revents & ZMQ_POLLIN) handshakeFailed(f);
       if (!(items[0].revents & ZMQ_POLLIN)) continue;
       if (std::optional<Stamped> s = receive(f)) return emit(f, *s);
     }
@@ -80,8 +80,9 @@ class Subscribe : public Stage {
   Metrics summary() const override {
     return {{"received", static_cast<double>(received_)}, {"gaps", static_cast<double>(gaps_)},
             {"frames_missed", static_cast<double>(missed_)}, {"restarts", static_cast<double>(restarts_)},
-            {"refused", static_cast<double>(refused_)}, {"transit_ms_p50", percentile(transit_ms_, 0.5)},
-            {"transit_ms_p99", percentile(transit_ms_, 0.99)}, {"transit_ms_max", percentile(transit_ms_, 1.0)}};
+            {"refused", static_cast<double>(refused_)}, {"handshake_failures", static_cast<double>(handshake_failures_)},
+            {"transit_ms_p50", transit_us_.quantile(0.5) * 1e-3},
+            {"transit_ms_p99", transit_us_.quantile(0.99) * 1e-3}, {"transit_ms_max", transit_us_.quantile(1.0) * 1e-3}};
   }
 
  private:
@@ -104,14 +105,16 @@ class Subscribe : public Stage {
                    std::to_string(*last_) + ")");
     }
     last_ = s.frame, ++received_;
-    if (s.sent_unix_ns > 0) transit_ms_.push_back(static_cast<double>(unixNowNs() - s.sent_unix_ns) * 1e-6);
+    if (s.sent_unix_ns > 0) transit_us_.add(static_cast<double>(unixNowNs() - s.sent_unix_ns) * 1e-3);
     f.outPacket("out", s.packet);
     f.out("frame", static_cast<std::int64_t>(s.frame));
     f.out("time_s", s.time_s);
   }
 
-  /// ZeroMQ tells `monitor_` of every handshake that fails: a CURVE key refused, or a peer that
-  /// speaks another mechanism. Either is the pipelines' keys, not the network: the run fails.
+  /// ZeroMQ tells `monitor_` of every handshake that fails. A key refused (AUTH), or a peer that
+  /// speaks another mechanism (PROTOCOL), is the pipelines' keys, not the network: the run fails.
+  /// One without detail (a peer reset or gone mid-handshake, a wrong server key) is counted, and
+  /// ZeroMQ tries again.
   void watchHandshakes() {
     const std::string at = "inproc://rhecs-net-subscribe-" + std::to_string(reinterpret_cast<std::uintptr_t>(this));
     zmq_socket_monitor(socket_.handle(), at.c_str(),
@@ -120,7 +123,7 @@ class Subscribe : public Stage {
     monitor_.connect(at);
   }
 
-  [[noreturn]] void handshakeFailed() {
+  void handshakeFailed(Frame& f) {
     zmq::message_t event, where;
     (void)monitor_.recv(event, zmq::recv_flags::none);  // 2 bytes of the event, 4 of its value
     if (event.more()) (void)monitor_.recv(where, zmq::recv_flags::none);
@@ -130,13 +133,21 @@ class Subscribe : public Stage {
     if (id == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH)
       throw std::runtime_error("the publisher at " + endpoint_.str() + " refused this subscriber's CURVE key (ZAP status " +
                                std::to_string(value) + "): its NAME.key must be in the publisher's curve_clients folder");
-    throw std::runtime_error("the handshake with the publisher at " + endpoint_.str() +
-                             " failed: one side uses CURVE and the other not, or curve_server_key is not the publisher's key");
+    if (id == ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL)
+      throw std::runtime_error("the handshake with the publisher at " + endpoint_.str() + " failed (ZMTP protocol error " +
+                               std::to_string(value) + "): " + (curve_ ? "it does not use CURVE" : "it uses CURVE, this subscriber not") +
+                               ", or it is not a net.publish");
+    if (++handshake_failures_ <= 3)
+      f.log().warn("a handshake with the publisher at " + endpoint_.str() + " failed" +
+                   (curve_ ? " (is curve_server_key the publisher's key?)" : "") + "; ZeroMQ tries again");
   }
 
   void timedOut(Frame& f) {
     if (end_on_timeout_) return f.endOfStream();
-    throw std::runtime_error("no packet from " + endpoint_.str() + " for " + formatted("%g", timeout_s_) + " s (timeout_s)");
+    throw std::runtime_error("no packet from " + endpoint_.str() + " for " + formatted("%g", timeout_s_) + " s (timeout_s)" +
+                             (handshake_failures_ ? "; " + std::to_string(handshake_failures_) + " handshakes with it failed" +
+                                                        (curve_ ? " (is curve_server_key the publisher's key?)" : "")
+                                                  : std::string()));
   }
 
   std::string type_;
@@ -146,8 +157,9 @@ class Subscribe : public Stage {
   zmq::context_t context_{1};
   zmq::socket_t socket_, monitor_;
   std::optional<std::uint64_t> last_;
-  std::uint64_t received_ = 0, gaps_ = 0, missed_ = 0, restarts_ = 0, refused_ = 0;
-  std::vector<double> transit_ms_;  // send to emit, by the two machines' clocks
+  bool curve_ = false;
+  std::uint64_t received_ = 0, gaps_ = 0, missed_ = 0, restarts_ = 0, refused_ = 0, handshake_failures_ = 0;
+  LatencyHistogram transit_us_;  // send to emit, by the two machines' clocks (fixed memory however long the run)
 };
 
 RHECS_REGISTER_STAGE(Subscribe);

@@ -91,10 +91,10 @@ pid_t rankPid(pid_t mpirun_pid, int rank) {
 }  // namespace
 
 TEST(MpiBatch, RanksTakeRunsAsTheyFinishAndTheTableIsThatOfOneProcess) {
-  // One slow run (2 s on its first frame) and seven quick ones: with runs handed out as ranks
+  // One slow run (6 s on its first frame) and seven quick ones: with runs handed out as ranks
   // finish, the rank that took the slow one runs it alone while the other runs all seven (a
   // split made beforehand would give each rank four).
-  std::string alternatives = "      slow: { stages.sink.params.first_sleep_us: 2000000 }\n";
+  std::string alternatives = "      slow: { stages.sink.params.first_sleep_us: 6000000 }\n";
   for (int k = 1; k <= 7; ++k) alternatives += "      quick" + std::to_string(k) + ": { run.frames: " + std::to_string(10 + k) + " }\n";
   const std::string file = writeBatch("dynamic", alternatives);
   const rhecs::BatchSpec spec = load(file);
@@ -181,4 +181,17 @@ TEST(MpiBatch, MpiTakesNeitherJobsNorAShard) {
     EXPECT_TRUE(r.err.find("--mpi excludes " + extra[0]) != std::string::npos || r.err.find(extra[0] + " excludes --mpi") != std::string::npos)
         << r.err;
   }
+}
+
+TEST(MpiBatch, ARank0ThatCannotGoOnEndsTheJobRatherThanLeaveTheOthersWaiting) {
+  const std::string file = writeBatch("foreign", "      a: { run.frames: 5 }\n      b: { run.frames: 6 }\n");
+  const fs::path out = dir() / "foreign_mpi";
+  fs::create_directories(out);
+  std::ofstream(out / "results.csv") << "not,a,batch\n1,2,3\n";
+  ToolProcess mpi(dir(), {kPlugins, "batch", file, "--mpi", "--resume", "--output", out.string()}, "foreign_mpi", mpirun(3));
+  const std::optional<int> code = mpi.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(code.has_value()) << "the job hung:\n" << mpi.err();
+  EXPECT_NE(*code, 0);
+  EXPECT_NE(mpi.err().find("not a results.csv of this batch"), std::string::npos) << mpi.err();
+  EXPECT_EQ(slurp(out / "results.csv"), "not,a,batch\n1,2,3\n");  // left as it was
 }

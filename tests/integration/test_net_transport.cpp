@@ -12,6 +12,7 @@
 #include <zmq.hpp>
 
 #include "../unit/helpers.hpp"
+#include "scratch.hpp"
 #include "curve.hpp"
 #include "packet_codec.hpp"
 #include "rhecs/engine/engine.hpp"
@@ -225,15 +226,16 @@ struct Keys {
 TEST(NetCurve, AnAllowedSubscriberGetsThePacketsOverCurveFromAPublisherOnEveryAddress) {
   const Keys keys;
   auto received = std::make_shared<Received>();
-  auto sub = runAsync(subscriber(5621), received, keys.subscriber("control_pc"));
+  const int port = rhecs::test::freePort();
+  auto sub = runAsync(subscriber(port), received, keys.subscriber("control_pc"));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   // Off 127.0.0.1 (every address) with its keys: allowed.
-  auto pub = runAsync(publisher(5621, 300), nullptr, keys.publisher("tcp://0.0.0.0:5621"));
+  auto pub = runAsync(publisher(port, 300), nullptr, keys.publisher("tcp://0.0.0.0:" + std::to_string(port)));
   const RunResult p = pub.get(), r = sub.get();
   ASSERT_EQ(p.status, RunStatus::Completed) << p.error;
   ASSERT_EQ(r.status, RunStatus::Completed) << r.error;
-  EXPECT_EQ(metric(p, "send", "peers_allowed"), 1);
-  EXPECT_EQ(metric(p, "send", "peers_refused"), 0);
+  EXPECT_EQ(metric(p, "send", "handshakes_allowed"), 1);
+  EXPECT_EQ(metric(p, "send", "handshakes_refused"), 0);
   EXPECT_GT(metric(r, "recv", "received"), 200);  // the first few go before the handshake is done
   std::lock_guard lock(received->mutex);
   for (const auto& [frame, ports] : received->frames)  // the value is the publisher's frame number
@@ -242,25 +244,37 @@ TEST(NetCurve, AnAllowedSubscriberGetsThePacketsOverCurveFromAPublisherOnEveryAd
 
 TEST(NetCurve, AStrangersKeyIsRefusedAndCountedAndItsRunFailsSayingWhy) {
   const Keys keys;
-  auto pub = runAsync(publisher(5622, 400), nullptr, keys.publisher("tcp://127.0.0.1:5622"));
+  const int port = rhecs::test::freePort();
+  const std::string at = "tcp://127.0.0.1:" + std::to_string(port);
+  auto pub = runAsync(publisher(port, 600), nullptr, keys.publisher(at));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  auto stranger = rhecs::test::loadText(subscriber(5622, "int", 1.5), keys.subscriber("stranger"));
-  ASSERT_TRUE(stranger.ok()) << rhecs::test::allErrors(stranger);
-  const RunResult s = rhecs::Engine(*stranger.pipeline).run();
+  auto run = [&](const std::vector<std::string>& sets) {
+    auto l = rhecs::test::loadText(subscriber(port, "int", 1.0), sets);
+    EXPECT_TRUE(l.ok()) << rhecs::test::allErrors(l);
+    return l.ok() ? rhecs::Engine(*l.pipeline).run() : RunResult{};
+  };
+  std::vector<std::string> stranger = keys.subscriber("stranger");
+  stranger.push_back("stages.recv.params.on_timeout=fail");
+  const RunResult s = run(stranger);
   EXPECT_EQ(s.status, RunStatus::Failed);
-  EXPECT_NE(s.error.find("the publisher at tcp://127.0.0.1:5622 refused this subscriber's CURVE key (ZAP status 400)"), std::string::npos)
-      << s.error;
-  // A subscriber without CURVE gets nothing either: its handshake fails.
-  auto plain = rhecs::test::loadText(subscriber(5622, "int", 1.0), {"stages.recv.params.on_timeout=fail"});
-  const RunResult n = rhecs::Engine(*plain.pipeline).run();
+  EXPECT_NE(s.error.find("the publisher at " + at + " refused this subscriber's CURVE key (ZAP status 400)"), std::string::npos) << s.error;
+  // Without CURVE: the handshake fails at once on the mechanism.
+  const RunResult n = run({"stages.recv.params.on_timeout=fail"});
   EXPECT_EQ(n.status, RunStatus::Failed);
-  EXPECT_TRUE(n.error.find("the handshake with the publisher at tcp://127.0.0.1:5622 failed") != std::string::npos ||
-              n.error.find("no packet from") != std::string::npos)
-      << n.error;
+  EXPECT_NE(n.error.find("the handshake with the publisher at " + at + " failed (ZMTP protocol error"), std::string::npos) << n.error;
+  EXPECT_NE(n.error.find("it uses CURVE, this subscriber not"), std::string::npos) << n.error;
+  // The control PC's own key but another server key: its handshakes fail, counted, and the
+  // timeout says so.
+  std::vector<std::string> wrong_server = keys.subscriber("control_pc");
+  wrong_server.back() = "stages.recv.params.curve_server_key=" + (keys.dir / "stranger.key").string();
+  wrong_server.push_back("stages.recv.params.on_timeout=fail");
+  const RunResult w = run(wrong_server);
+  EXPECT_EQ(w.status, RunStatus::Failed);
+  EXPECT_NE(w.error.find("handshakes with it failed (is curve_server_key the publisher's key?)"), std::string::npos) << w.error;
   const RunResult p = pub.get();
   ASSERT_EQ(p.status, RunStatus::Completed) << p.error;
-  EXPECT_GE(metric(p, "send", "peers_refused"), 1);
-  EXPECT_EQ(metric(p, "send", "peers_allowed"), 0);
+  EXPECT_GE(metric(p, "send", "handshakes_refused"), 1);
+  EXPECT_EQ(metric(p, "send", "handshakes_allowed"), 0);
 }
 
 TEST(NetCurve, KeyFilesAreReadAsZeroMQWritesThemAndCheckedNamingTheFile) {
@@ -290,11 +304,14 @@ TEST(NetCurve, KeyFilesAreReadAsZeroMQWritesThemAndCheckedNamingTheFile) {
   fs::create_directories(keys.dir / "empty");
   refused([&] { rhecs::net::readAllowedKeys((keys.dir / "empty").string()); }, "holds no NAME.key file");
   // In a pipeline: the run fails at its start naming the stage's file.
-  auto bad = rhecs::test::loadText(publisher(5623, 1), {"stages.send.params.curve_secret_key=" + man.string(),
+  const int port = rhecs::test::freePort();
+  auto bad = rhecs::test::loadText(publisher(port, 1), {"stages.send.params.curve_secret_key=" + man.string(),
                                                         "stages.send.params.curve_clients=" + (keys.dir / "allowed").string()});
+  ASSERT_TRUE(bad.ok()) << rhecs::test::allErrors(bad);
   const RunResult b = rhecs::Engine(*bad.pipeline).run();
   EXPECT_EQ(b.status, RunStatus::Failed);
   EXPECT_NE(b.error.find(man.string() + ": others may read"), std::string::npos) << b.error;
-  auto half = rhecs::test::loadText(subscriber(5623), {"stages.recv.params.curve_server_key=" + (keys.dir / "camera_pc.key").string()});
+  auto half = rhecs::test::loadText(subscriber(port), {"stages.recv.params.curve_server_key=" + (keys.dir / "camera_pc.key").string()});
+  ASSERT_TRUE(half.ok()) << rhecs::test::allErrors(half);
   EXPECT_NE(rhecs::Engine(*half.pipeline).run().error.find("CURVE needs both"), std::string::npos);
 }

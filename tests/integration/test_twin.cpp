@@ -150,8 +150,8 @@ TEST_F(TwinRig, ThePickAndPlaceSplitAcrossACameraPCAndAControlPCOverZeroMQWithCu
   EXPECT_EQ(figure(r, "task", "success"), 1);
   // The link: the control PC let in, nobody refused, every packet a frame, none foreign.
   const nlohmann::json cam = nlohmann::json::parse(slurp(dir_ / "camera_pc.json"), nullptr, false);
-  EXPECT_EQ(figure(cam, "send", "peers_allowed"), 1);
-  EXPECT_EQ(figure(cam, "send", "peers_refused"), 0);
+  EXPECT_EQ(figure(cam, "send", "handshakes_allowed"), 1);
+  EXPECT_EQ(figure(cam, "send", "handshakes_refused"), 0);
   EXPECT_EQ(figure(r, "recv", "refused"), 0);
   EXPECT_EQ(figure(r, "recv", "received"), figure(r, "task", "frames"));
   EXPECT_LT(figure(r, "recv", "transit_ms_p50"), 20.0);  // one machine: a fraction of a ms when idle

@@ -76,10 +76,10 @@ std::vector<std::string> csvSplit(const std::string& line) {
 
 namespace {
 
-std::string number(double v) {
+std::string number(double v, int digits = 8) {
   if (std::isnan(v)) return "";
   std::ostringstream o;
-  o.precision(8);
+  o.precision(digits);
   o << v;
   return o.str();
 }
@@ -569,11 +569,13 @@ std::string resultsHeader(const BatchSpec& spec) {
   return h + ",status,error,wall_s";
 }
 
-std::string resultsRow(const BatchResult& r) {
+/// `digits`: significant digits of the metrics (results.csv's 8; 17, every bit of a double, for
+/// a result on its way from another process).
+std::string resultsRow(const BatchResult& r, int digits = 8) {
   std::string row = std::to_string(r.run.index);
   for (const std::string& l : r.run.labels) row += "," + csvField(l);
   row += "," + (r.run.seed ? std::to_string(*r.run.seed) : std::string());
-  for (double m : r.metrics) row += "," + number(m);
+  for (double m : r.metrics) row += "," + number(m, digits);
   std::string error = r.error;  // a row is one line: results.csv is read a line at a time
   std::replace(error.begin(), error.end(), '\n', ' ');
   return row + "," + r.status + "," + csvField(error) + "," + number(r.wall_s);
@@ -826,7 +828,7 @@ int batchJobs(int jobs, std::size_t runs) {
   return static_cast<int>(std::max<std::size_t>(1, std::min({static_cast<std::size_t>(std::max(jobs, 1)), runs, threads})));
 }
 
-std::string batchResultRow(const BatchResult& r) { return resultsRow(r); }
+std::string batchResultRow(const BatchResult& r) { return resultsRow(r, 17); }
 
 BatchResult parseBatchResultRow(const BatchSpec& spec, const std::string& row) {
   const std::vector<std::string> columns = csvSplit(resultsHeader(spec)), f = csvSplit(row);

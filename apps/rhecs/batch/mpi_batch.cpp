@@ -4,6 +4,9 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
 #include <deque>
 #include <map>
 #include <stdexcept>
@@ -52,9 +55,20 @@ MpiSession::MpiSession() {
     throw std::runtime_error("MPI did not start (MPI_Init_thread)");
   MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
   MPI_Comm_size(MPI_COMM_WORLD, &size_);
+  // The runs' threads never call MPI; only this one does.
+  if (provided < MPI_THREAD_FUNNELED) abort(1);
 }
 
-MpiSession::~MpiSession() { MPI_Finalize(); }
+MpiSession::~MpiSession() {
+  if (std::uncaught_exceptions() > 0 && size_ > 1) abort(1);  // the others would wait for this rank forever
+  MPI_Finalize();
+}
+
+void MpiSession::abort(int code) const {
+  std::fflush(nullptr);
+  MPI_Abort(MPI_COMM_WORLD, code);
+  std::_Exit(code);  // MPI_Abort does not return; if it did, this rank still must not go on
+}
 
 std::string MpiSession::where() const {
   char host[256] = "";

@@ -8,7 +8,6 @@
 // A rank that dies: OpenMPI 4.1 (Debian 12) has no fault tolerance (ULFM), so mpirun ends the
 // whole job. Rank 0 then names the runs that were in flight and on which rank; every finished
 // run is already whole in results.csv, and the same command with --resume runs the rest.
-#include <memory>
 #include <string>
 
 #include "batch/batch.hpp"
@@ -25,6 +24,10 @@ class MpiSession {
   MpiSession& operator=(const MpiSession&) = delete;
   int rank() const { return rank_; }
   int size() const { return size_; }
+  /// Ends every rank of the job now (MPI_Abort) with `code`: what a rank that cannot go on does,
+  /// since MPI_Finalize would wait for the others, which wait for it. The destructor does so too
+  /// when an exception is leaving the rank.
+  [[noreturn]] void abort(int code) const;
   /// "rank R of N on HOST", for messages.
   std::string where() const;
 
@@ -33,9 +36,9 @@ class MpiSession {
 };
 
 /// Rank 0's executor for runBatch: hands out `todo` to ranks 1..N-1 and records each result as
-/// it arrives. A stop request (mpirun forwards Ctrl-C and SIGTERM to every rank) hands out no
-/// more runs and waits for those in flight, which come back interrupted (not recorded);
-/// options.notice is told which runs were in flight and where.
+/// it arrives. A stop request (mpirun sends every rank SIGTERM on Ctrl-C, and when a rank dies)
+/// hands out no more runs and waits for those in flight, which come back interrupted (not
+/// recorded); options.notice is told which runs were in flight and where.
 BatchExecutor mpiCoordinator(const MpiSession& mpi, const BatchSpec& spec, const BatchOptions& options);
 
 /// Ranks 1..N-1: asks rank 0 for a run, runs it, sends its result and asks again, until rank 0

@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <atomic>
 #include <filesystem>
 #include <stdexcept>
 
@@ -54,9 +55,12 @@ bool writeAll(int fd, std::string_view bytes) {
   return true;
 }
 
-void writeFileAtomically(const std::string& path, std::string_view bytes) {
-  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+void writeFileAtomically(const std::string& path, std::string_view bytes, unsigned mode) {
+  static std::atomic<unsigned> serial{0};  // two threads writing one path do not share a temporary
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(serial++);
+  std::error_code ec;
+  std::filesystem::remove(tmp, ec);  // a leftover of a process of the same pid: O_EXCL makes it with `mode`
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, static_cast<mode_t>(mode));
   if (fd < 0) throw ioError("cannot write", tmp);
   const bool written = writeAll(fd, bytes) && ::fsync(fd) == 0;
   const int error = errno;
@@ -64,7 +68,6 @@ void writeFileAtomically(const std::string& path, std::string_view bytes) {
   if (!written || ::rename(tmp.c_str(), path.c_str()) != 0) {
     if (!written) errno = error;
     const std::runtime_error failure = ioError("cannot write", path);
-    std::error_code ec;
     std::filesystem::remove(tmp, ec);
     throw failure;
   }

@@ -34,8 +34,9 @@ class OutputFile {
 
 /// Writes bytes to path whole or not at all: a temporary file in its folder, fsync'ed, renamed
 /// over path (a summary, a merged results.csv, a recorded image). Throws std::runtime_error
-/// naming path when it cannot.
-void writeFileAtomically(const std::string& path, std::string_view bytes);
+/// naming path when it cannot. `mode`: the file's permissions from its first byte (0600: a
+/// secret key, never readable by others even while it is written).
+void writeFileAtomically(const std::string& path, std::string_view bytes, unsigned mode = 0644);
 
 /// All of bytes to the open file descriptor fd, retrying after a signal; false on an error (errno).
 bool writeAll(int fd, std::string_view bytes);
