@@ -44,6 +44,9 @@ and never replaces the output's results.csv with one of fewer runs.
   out.merge->add_option("FILE", args.merge_file, "the batch file")->option_text("FILE");
   out.merge->add_option("RESULTS.csv", args.merge_results, "a shard's results")->option_text("RESULTS.csv...");
   out.merge->add_option("--output", args.output, "write into DIR instead of the file's output")->option_text("DIR");
+  out.merge->add_option("--max-runs", args.max_runs, "a batch of more runs than N is refused\n(default: " +
+                                                         std::to_string(kDefaultMaxRuns) + ")")
+      ->option_text("N");
 }
 
 void addStatus(CLI::App* batch, Help& help, BatchArgs& args, BatchCommands& out) {
@@ -229,14 +232,16 @@ void printOutcome(const BatchSpec& spec, const std::vector<BatchResult>& results
 }
 
 /// --slurm: the scripts written and submitted, their job ids printed.
-int submitToSlurm(const BatchSpec& spec, const BatchArgs& args, const std::vector<std::string>& plugin_dirs) {
+int submitToSlurm(const BatchSpec& spec, const BatchArgs& args, const std::vector<std::string>& plugin_dirs, const LogOptions& log) {
   SlurmOptions o;
+  o.max_runs = args.max_runs, o.log_level = log.quiet ? "warn" : log.level_name;
   o.partition = args.partition, o.time = args.time, o.array_max = args.array_max, o.tasks = args.tasks, o.cpus_per_task = args.cpus_per_task;
   std::error_code ec;
   o.rhecs = std::filesystem::read_symlink("/proc/self/exe", ec).string();
   for (const std::string& dir : plugin_dirs) o.plugin_args.push_back("--plugin-path=" + std::filesystem::absolute(dir).string());
   try {
     const SlurmSubmission s = submitSlurmBatch(spec, o);
+    for (const std::string& note : s.notes) std::cerr << "rhecs: " << note << "\n";
     std::cout << "submitted to Slurm: array job " << s.array_job << " (" << s.tasks << " tasks"
               << (o.array_max ? ", " + std::to_string(o.array_max) + " at once" : "") << "), merge job " << s.merge_job
               << " after it; scripts and task output in " << s.folder << "\nrhecs batch status " << spec.output << "\n";
@@ -270,7 +275,7 @@ int cmdBatch(const std::vector<std::string>& plugin_dirs, const BatchArgs& args,
   options.stop_request = &guard.flag(), options.abort_request = &guard.urgentFlag();
   options.progress = progressPrinter();
   options.notice = [](const std::string& what) { std::cerr << "rhecs: " << what << "\n"; };
-  if (args.slurm) return submitToSlurm(spec, args, plugin_dirs);
+  if (args.slurm) return submitToSlurm(spec, args, plugin_dirs, log);
   if (!speaks) {
     try {
       mpiWorker(*mpi, spec, registry, options);
@@ -340,9 +345,12 @@ int cmdBatchStatus(const BatchArgs& args) {
   try {
     std::cout << batchProgress(args.status_dir).text;
     return kOk;
-  } catch (const std::exception& e) {
+  } catch (const BatchInputError& e) {  // not a batch's folder
     std::cerr << "rhecs: " << e.what() << "\n";
     return kBadInput;
+  } catch (const std::exception& e) {  // a folder it could not read
+    std::cerr << "rhecs: batch status " << args.status_dir << ": " << e.what() << "\n";
+    return kRunFailed;
   }
 }
 

@@ -38,16 +38,17 @@ inline std::string slurp(const std::filesystem::path& p) {
   return ss.str();
 }
 
-/// A TCP port on 127.0.0.1 that no one listens on now (bound to port 0, then let go).
+/// A TCP port on 127.0.0.1 that no one listens on now (bound to port 0, then let go); -1 when
+/// the kernel gives none.
 inline int freePort() {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET, a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   socklen_t len = sizeof a;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
+  const bool bound = fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                     ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
+  if (fd >= 0) ::close(fd);
+  return bound ? ntohs(a.sin_port) : -1;
 }
 
 struct ToolResult {

@@ -89,14 +89,14 @@ class LocalSlurm : public ::testing::Environment {
 const ::testing::Environment* const kSlurm = ::testing::AddGlobalTestEnvironment(new LocalSlurm);
 const std::string kPlugins = "--plugin-path=" RHECS_TEST_PLUGIN_DIR;
 
-std::string writeBatch(const std::string& name) {
+std::string writeBatch(const std::string& name, const std::string& sleep_us = "[0, 1000]") {
   const fs::path dir = LocalSlurm::dir();
   std::ofstream(dir / "base.yaml") << "stages:\n  src:  { type: test.source }\n  sink: { type: test.sink, in: { in: src.value } }\n"
                                       "run: { frames: 10 }\n";
   std::ofstream(dir / (name + ".yaml")) << "base: base.yaml\nvary:\n  - name: sink\n    alternatives:\n"
                                            "      fine: { stages.sink.params.throw_at: -1 }\n      fails: { stages.sink.params.throw_at: 5 }\n"
                                            "  - { name: frames, path: run.frames, values: [10, 20, 30] }\n"
-                                           "repeat: { path: stages.sink.params.sleep_us, seeds: [0, 1000] }\n"
+                                           "repeat: { path: stages.sink.params.sleep_us, seeds: " << sleep_us << " }\n"
                                            "metrics: [sink.frames_seen, stats.frames]\noutput: "
                                         << name << "_out\n";
   return (dir / (name + ".yaml")).string();
@@ -170,9 +170,12 @@ TEST(SlurmBatch, ATaskThatFailsHoldsTheMergeAndSubmittingAgainFinishes) {
   EXPECT_NE(slurp(out + "/slurm/task-1.out").find("not a folder"), std::string::npos) << slurp(out + "/slurm/task-1.out");
   const std::string shard0 = slurp(out + "/shards/0/results.csv");
 
-  sh("scancel --quiet " + slurp(out + "/slurm/jobs").substr(slurp(out + "/slurm/jobs").find("merge ") + 6, 12));
   fs::remove(out + "/shards/1");
-  ASSERT_EQ(runTool(LocalSlurm::dir(), submit).exit_code, 0);
+  // Submitted again: the held merge of the first submission is cancelled, a new pair queued.
+  const auto again = runTool(LocalSlurm::dir(), submit);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("merge job"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("(PENDING (DependencyNeverSatisfied)) was cancelled"), std::string::npos) << again.err;
   const std::string said = statusUntilComplete(out, std::chrono::seconds(150));
   ASSERT_NE(said.find(": complete, 12 of 12 runs"), std::string::npos) << said;
   // The shards that had finished ran nothing again: their results.csv is as it was.
@@ -181,7 +184,8 @@ TEST(SlurmBatch, ATaskThatFailsHoldsTheMergeAndSubmittingAgainFinishes) {
 
 TEST(SlurmBatch, WithoutSbatchTheBatchIsNotSubmittedAndSaysWhy) {
   const std::string file = writeBatch("nosbatch");
-  const std::string path = std::getenv("PATH");
+  const char* given = std::getenv("PATH");
+  const std::string path = given ? given : "/usr/bin:/bin";
   ::setenv("PATH", "/nonexistent", 1);
   const auto r = runTool(LocalSlurm::dir(), {kPlugins, "batch", file, "--slurm"});
   ::setenv("PATH", path.c_str(), 1);
@@ -194,4 +198,22 @@ TEST(SlurmBatch, StatusOfAFolderThatIsNoBatchsIsRefused) {
   const auto r = runTool(LocalSlurm::dir(), {"batch", "status", (LocalSlurm::dir() / "state").string()});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("not a batch's output folder"), std::string::npos) << r.err;
+}
+
+TEST(SlurmBatch, ABatchWhoseArrayIsStillQueuedIsNotSubmittedAgainAndAPathSbatchCannotHoldIsRefused) {
+  const std::string file = writeBatch("twice", "[100000, 200000]"), out = (LocalSlurm::dir() / "twice_out").string();
+  // Slow tasks (a second a frame), one at a time: the array is still queued when it comes again.
+  const std::vector<std::string> slow = {kPlugins, "batch", file, "--slurm", "--tasks", "3", "--array-max", "1"};
+  ASSERT_EQ(runTool(LocalSlurm::dir(), slow).exit_code, 0);
+  const auto again = runTool(LocalSlurm::dir(), slow);
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_TRUE(std::regex_search(again.err, std::regex(R"(this batch's array job \d+ still has \d+ tasks in the queue: wait for it, or scancel \d+)")))
+      << again.err;
+  sh("scancel --quiet --user=$(id -un)");
+  const auto spaced = runTool(LocalSlurm::dir(), {kPlugins, "batch", file, "--slurm", "--output", out + " two"});
+  EXPECT_EQ(spaced.exit_code, 1);
+  EXPECT_NE(spaced.err.find("has a space, a quote or a % in its path"), std::string::npos) << spaced.err;
+  const auto partition = runTool(LocalSlurm::dir(), {kPlugins, "batch", file, "--slurm", "--partition", "a b"});
+  EXPECT_EQ(partition.exit_code, 1);
+  EXPECT_NE(partition.err.find("is not a partition's name"), std::string::npos) << partition.err;
 }

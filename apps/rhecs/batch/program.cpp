@@ -13,12 +13,15 @@ extern char** environ;
 
 namespace rhecs {
 
-ProgramRun runProgram(const std::vector<std::string>& argv, const std::filesystem::path& folder, const std::filesystem::path& messages) {
+ProgramRun runProgram(const std::vector<std::string>& argv, const std::filesystem::path& folder, const std::filesystem::path& messages,
+                      bool errors_apart) {
   ProgramRun run;
+  const std::string errors = messages.string() + ".err";
   posix_spawn_file_actions_t files;
   posix_spawn_file_actions_init(&files);
   posix_spawn_file_actions_addopen(&files, 1, messages.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&files, 1, 2);
+  if (errors_apart) posix_spawn_file_actions_addopen(&files, 2, errors.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  else posix_spawn_file_actions_adddup2(&files, 1, 2);
   if (!folder.empty()) posix_spawn_file_actions_addchdir_np(&files, folder.c_str());
   std::vector<std::string> args = argv;
   std::vector<char*> c_args;
@@ -37,6 +40,10 @@ ProgramRun runProgram(const std::vector<std::string>& argv, const std::filesyste
   run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   const TextFile said = readTextFile(messages.string());
   run.output = said.ok() ? said.text : std::string();
+  if (errors_apart) {
+    const TextFile err = readTextFile(errors);
+    run.errors = err.ok() ? err.text : std::string();
+  }
   return run;
 }
 

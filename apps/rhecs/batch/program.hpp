@@ -10,12 +10,15 @@ namespace rhecs {
 struct ProgramRun {
   bool started = false;  ///< false: it could not be started (not installed?); `output` says why
   int exit_code = -1;    ///< its exit status; -1 when a signal ended it
-  std::string output;    ///< what it wrote (its output and errors, together)
+  std::string output;    ///< what it wrote (its output and errors, together unless kept apart)
+  std::string errors;    ///< with errors kept apart: what it wrote on stderr
   bool ok() const { return started && exit_code == 0; }
 };
 
 /// Runs argv[0] (found on the PATH) with argv[1...] in `folder` (empty: this one) and waits for
-/// it; its output and errors go to the file `messages`, and are read back into the result.
-ProgramRun runProgram(const std::vector<std::string>& argv, const std::filesystem::path& folder, const std::filesystem::path& messages);
+/// it; its output and errors go to the file `messages` (errors to `messages`.err when kept
+/// apart), and are read back into the result.
+ProgramRun runProgram(const std::vector<std::string>& argv, const std::filesystem::path& folder, const std::filesystem::path& messages,
+                      bool errors_apart = false);
 
 }  // namespace rhecs

@@ -23,6 +23,8 @@ struct SlurmOptions {
   int cpus_per_task = 1;  ///< each task's cores: its runs at a time (--jobs)
   std::string rhecs;      ///< the rhecs program the tasks run (absolute)
   std::vector<std::string> plugin_args;  ///< --plugin-path=DIR options the tasks pass on
+  std::size_t max_runs = kDefaultMaxRuns;  ///< passed on to the tasks and the merge
+  std::string log_level = "info";          ///< of each run's log file, passed on
 };
 
 /// Slurm's default MaxArraySize is 1001 (task indices 0..1000).
@@ -32,6 +34,7 @@ struct SlurmSubmission {
   std::string array_job, merge_job;  ///< Slurm's job ids
   int tasks = 0;
   std::string folder;  ///< OUTPUT/slurm
+  std::vector<std::string> notes;  ///< what it did besides (a held merge of the last submission cancelled)
 };
 
 /// A batch that Slurm could not take (sbatch missing or refusing): exit status 1, its reason.
@@ -40,7 +43,9 @@ struct SlurmError : std::runtime_error {
 };
 
 /// Writes the scripts and submits them (sbatch --parsable): the array, then the merge after it.
-/// When the merge cannot be submitted, the array is cancelled (scancel) before the throw.
+/// When the merge cannot be submitted, the array is cancelled (scancel) before the throw. A
+/// batch submitted before: refused while its array still has tasks queued; its merge, if still
+/// held, cancelled. Refuses an output path or a partition an #SBATCH line cannot hold.
 SlurmSubmission submitSlurmBatch(const BatchSpec& spec, const SlurmOptions& options);
 
 /// The text of an sbatch script for the array, or for the merge: exposed for the tests.
