@@ -35,7 +35,12 @@ function(rhecs_test name)
   if(DEFINED ${name}_timeout_s)
     set(timeout_s ${${name}_timeout_s})
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT ${timeout_s})
+  # ${name}_environment (set before the call): ENVIRONMENT_MODIFICATION entries for its tests.
+  set(environment "")
+  if(DEFINED ${name}_environment)
+    set(environment ENVIRONMENT_MODIFICATION "${${name}_environment}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT ${timeout_s} ${environment})
 endfunction()
 
 rhecs_test(test_engine_unit unit/test_text.cpp unit/test_validation.cpp unit/test_plugins.cpp unit/test_engine.cpp)
@@ -47,6 +52,9 @@ rhecs_test(test_batch unit/test_batch.cpp unit/test_batch_plots.cpp)
 target_link_libraries(test_batch PRIVATE rhecs_batch)
 # Issue 18: mpirun -n 3 rhecs batch FILE --mpi (OpenMPI), its hand-out, a dead rank and --resume.
 set(test_mpi_batch_timeout_s 240)
+# Under ASan: OpenMPI's own allocations are suppressed by the OpenMPI functions in their stacks
+# (.ci/lsan.supp), which only the slow unwinder reaches through its libraries.
+set(test_mpi_batch_environment "ASAN_OPTIONS=string_append::fast_unwind_on_malloc=0")
 rhecs_test(test_mpi_batch integration/test_mpi_batch.cpp)
 target_link_libraries(test_mpi_batch PRIVATE rhecs_batch)
 # Issue 18: rhecs batch FILE --slurm against a one-node Slurm the test starts (munged, slurmctld, slurmd).
